@@ -1,0 +1,37 @@
+# sphpipe — everything installs from nothing into .venv.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+OUT ?= out
+# Numba's JIT cache lives beside the sources (cache=True); one thread pool per run.
+export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+
+.PHONY: demo test test-slow bench docs clean
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	@mkdir -p $(OUT)
+	$(BIN)/sphpipe simulate scenes/dam_break.toml -o $(OUT)/dam_break.h5
+	@$(BIN)/sphpipe info $(OUT)/dam_break.h5
+	@echo "demo output: $(OUT)/dam_break.h5 (open $(OUT)/dam_break.h5 with h5py, or 'sphpipe info')"
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_fluid.py
+
+docs: $(STAMP)
+	$(BIN)/python -m sphpipe.scene.docs > docs/scene.md
+
+clean:
+	rm -rf $(VENV) $(OUT) .numba_cache .pytest_cache

@@ -1,0 +1,90 @@
+"""Command line: a thin click layer over library functions that tests call directly."""
+
+import sys
+
+import click
+
+from . import __version__
+
+
+def _fail(msg, code=2):
+    click.echo(f"error: {msg}", err=True)
+    sys.exit(code)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="sphpipe")
+def main():
+    """sphpipe: unified SPH fluids and solids (Solenthaler et al. 2007)."""
+
+
+@main.command()
+@click.argument("scene", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+              help="Frame file to write (HDF5).")
+@click.option("--scale", type=float, default=1.0, show_default=True,
+              help="Resolution factor: the particle spacing is divided by it (0.5 = an eighth of the particles).")
+@click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
+              help="Override a scene value, e.g. --set simulation.duration=0.5 (repeatable).")
+@click.option("--progress/--no-progress", default=None,
+              help="Progress bar (default: on when stderr is a terminal).")
+def simulate(scene, output, scale, overrides, progress):
+    """Simulate SCENE (a TOML file) and write frames to OUTPUT."""
+    from .io.frames import FrameWriter  # noqa: F401  (fail early if h5py is missing)
+    from .scene import SceneError, load_scene
+    from .sim.run import simulate as run_sim
+
+    try:
+        loaded = load_scene(scene, scale=scale, overrides=overrides)
+    except SceneError as e:
+        _fail(str(e))
+    bar = None
+    show = sys.stderr.isatty() if progress is None else progress
+
+    def report(done, total, t, rate):
+        nonlocal bar
+        if not show:
+            return
+        if bar is None:
+            from tqdm import tqdm
+            bar = tqdm(total=total, unit="frame", desc=loaded.scene.name, file=sys.stderr)
+        bar.set_postfix_str(f"t={t:.3f}s {rate:,.0f} steps/s")
+        bar.update(done - bar.n)
+
+    try:
+        result = run_sim(loaded, output, progress=report)
+    except SceneError as e:
+        _fail(str(e))
+    except KeyboardInterrupt:
+        _fail(f"interrupted; the finished frames are kept in {output} (complete = false)", 130)
+    finally:
+        if bar is not None:
+            bar.close()
+    if result.error:
+        _fail(result.error, 3)
+    click.echo(f"wrote {result.frames} frames of {result.particles} particles "
+               f"({result.steps} steps, {result.time:.3f} s simulated, "
+               f"{result.wall_seconds:.1f} s wall) to {output}")
+
+
+@main.command()
+@click.argument("frames", type=click.Path(dir_okay=False))
+def info(frames):
+    """Print a summary of a frame file."""
+    from .io.frames import FormatError, info as frame_info
+
+    try:
+        d = frame_info(frames)
+    except FormatError as e:
+        _fail(str(e))
+    click.echo(f"file:       {d['path']}")
+    click.echo(f"scene:      {d['scene']}")
+    click.echo(f"frames:     {d['frames']}")
+    click.echo(f"particles:  {d['particles']} (+ {d['boundary_particles']} wall particles)")
+    click.echo(f"time:       {d['time']:.4f} s simulated")
+    click.echo(f"spacing:    {d['particle_spacing']:g} m")
+    click.echo(f"complete:   {'yes' if d['complete'] else 'no (run stopped early)'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""File formats: HDF5 frame files (write, read) and exports."""

@@ -1,0 +1,145 @@
+"""The HDF5 frame file: one file per run, one group per output frame.
+
+Contract (later stages and outside tools rely on it; add, never change):
+
+root attributes
+    format = "sphpipe-frames", format_version, sphpipe_version, scene (the scene
+    file's full text), scene_name, particle_spacing (m), smoothing_radius (m),
+    units = "SI", scale, overrides, complete (True only after the last frame).
+/frames/NNNNNN (six digits, from 000000)
+    attributes time (s), step, dt (s);
+    datasets position (N,3), velocity (N,3), density (N), pressure (N),
+    temperature (N), phase (N, int8: 0 liquid, 1 elastic, 2 rigid, 3 boundary),
+    object_id (N, int32), body_id (N, int32, -1 for liquid).
+/boundary
+    static wall particles, stored once: position (Nb,3), phase (Nb, int8 = 3).
+/particles
+    per-particle constants: mass (N, kg), material (N, int32 index into the root
+    attribute material_names).
+
+Float data are stored as float32 (7 significant digits are ample for output and
+halve the file); the solver itself runs in float64. A frame group is created, filled
+and flushed before the next one starts, so a run that stops early leaves a valid
+file holding every finished frame, with ``complete = False``.
+"""
+
+import h5py
+import numpy as np
+
+from .. import __version__
+
+FORMAT = "sphpipe-frames"
+FORMAT_VERSION = 1
+FRAME_FIELDS = ("position", "velocity", "density", "pressure", "temperature", "phase",
+                "object_id", "body_id")
+
+
+class FormatError(ValueError):
+    """The file is not a sphpipe frame file (one line for the user)."""
+
+
+class FrameWriter:
+    """Writes a frame file incrementally. Use as a context manager."""
+
+    def __init__(self, path, loaded, model, mass, material, boundary_x):
+        self.path = path
+        self.f = h5py.File(path, "w")
+        a = self.f.attrs
+        a["format"] = FORMAT
+        a["format_version"] = FORMAT_VERSION
+        a["sphpipe_version"] = __version__
+        a["scene"] = loaded.text
+        a["scene_name"] = loaded.scene.name
+        a["scene_file"] = str(loaded.path)
+        a["particle_spacing"] = model.spacing
+        a["smoothing_radius"] = model.h
+        a["units"] = "SI"
+        a["scale"] = loaded.scale
+        a["overrides"] = "\n".join(loaded.overrides)
+        a["material_names"] = np.array(model.materials.names, dtype=h5py.string_dtype())
+        a["container_min"] = model.lo
+        a["container_max"] = model.hi
+        a["complete"] = False
+        b = self.f.create_group("boundary")
+        b.create_dataset("position", data=boundary_x.astype(np.float32))
+        b.create_dataset("phase", data=np.full(len(boundary_x), 3, dtype=np.int8))
+        p = self.f.create_group("particles")
+        p.create_dataset("mass", data=mass)
+        p.create_dataset("material", data=material.astype(np.int32))
+        self.frames = self.f.create_group("frames")
+        self.count = 0
+        self.f.flush()
+
+    def write(self, time, step, dt, data):
+        """Append one frame; ``data`` maps every name in FRAME_FIELDS to an array."""
+        g = self.frames.create_group(f"{self.count:06d}")
+        g.attrs["time"] = float(time)
+        g.attrs["step"] = int(step)
+        g.attrs["dt"] = float(dt)
+        for name in FRAME_FIELDS:
+            arr = np.asarray(data[name])
+            if arr.dtype.kind == "f":
+                arr = arr.astype(np.float32)
+            g.create_dataset(name, data=arr)
+        self.count += 1
+        self.f.flush()
+
+    def finish(self):
+        self.f.attrs["complete"] = True
+        self.f.flush()
+
+    def close(self):
+        if self.f.id.valid:
+            self.f.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def open_frames(path):
+    """Open a frame file for reading; raises FormatError with one line if it is not one."""
+    try:
+        f = h5py.File(path, "r")
+    except FileNotFoundError:
+        raise FormatError(f"{path}: no such file") from None
+    except OSError as e:
+        raise FormatError(f"{path}: not an HDF5 file ({e})") from None
+    if f.attrs.get("format") != FORMAT:
+        f.close()
+        raise FormatError(f"{path}: not a sphpipe frame file (root attribute format != '{FORMAT}')")
+    return f
+
+
+def frame_names(f):
+    """Names of the frames in order."""
+    return sorted(f["frames"].keys())
+
+
+def read_frame(f, index):
+    """Dict of arrays plus 'time', 'step', 'dt' for frame number ``index``."""
+    g = f["frames"][f"{index:06d}"]
+    out = {name: g[name][()] for name in g.keys()}
+    out.update({k: g.attrs[k] for k in ("time", "step", "dt")})
+    return out
+
+
+def info(path):
+    """Summary of a frame file: a dict with frames, particles, boundary, time, scene, complete."""
+    with open_frames(path) as f:
+        names = frame_names(f)
+        n = f["particles/mass"].shape[0]
+        t = float(f["frames"][names[-1]].attrs["time"]) if names else 0.0
+        return {
+            "path": str(path),
+            "scene": str(f.attrs["scene_name"]),
+            "frames": len(names),
+            "particles": int(n),
+            "boundary_particles": int(f["boundary/position"].shape[0]),
+            "time": t,
+            "particle_spacing": float(f.attrs["particle_spacing"]),
+            "complete": bool(f.attrs["complete"]),
+            "sphpipe_version": str(f.attrs["sphpipe_version"]),
+        }

@@ -1,0 +1,191 @@
+"""Reading a scene file: TOML parse, command-line overrides, validation, cross checks.
+
+Every failure raises :class:`SceneError` whose message is one line naming the file,
+the key path and what was expected, e.g.::
+
+    scenes/bad.toml: objects[0].radius: Input should be greater than 0 (got -1.0)
+"""
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from .schema import Scene
+
+
+class SceneError(ValueError):
+    """A scene file or override is invalid; ``str(err)`` is one line for the user."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadedScene:
+    """A validated scene with where it came from.
+
+    Attributes
+    ----------
+    scene : the validated :class:`Scene`, overrides and ``scale`` applied.
+    text : the scene file's full text, as stored in the output file.
+    path : the scene file.
+    scale : resolution factor; the particle spacing was divided by it.
+    overrides : the ``key.path=value`` strings applied, in order.
+    """
+
+    scene: Scene
+    text: str
+    path: Path
+    scale: float = 1.0
+    overrides: tuple[str, ...] = ()
+
+    @property
+    def spacing(self):
+        return self.scene.simulation.particle_spacing
+
+    def resolve(self, relative):
+        """A path named in the scene, relative to the scene file's folder."""
+        p = Path(relative)
+        return p if p.is_absolute() else (self.path.parent / p)
+
+
+def _fmt_loc(loc):
+    out = ""
+    for i, part in enumerate(loc):
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif i > 0 and isinstance(loc[i - 1], int) and part in ("box", "sphere", "cylinder", "mesh"):
+            continue  # pydantic's discriminated-union tag, not a key the user wrote
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top level)"
+
+
+def _parse_value(text):
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare word: take it as a string
+
+
+def _split_key(key):
+    parts = []
+    for piece in key.replace("]", "").replace("[", ".").split("."):
+        if piece == "":
+            raise ValueError
+        parts.append(int(piece) if piece.isdigit() else piece)
+    return parts
+
+
+def apply_override(data, assignment):
+    """Apply ``key.path=value`` to the raw scene dict (value parsed as TOML).
+
+    List items are addressed by index (``objects.0.velocity`` or ``objects[0].velocity``)
+    or, for objects, by their ``name`` (``objects.column.velocity``).
+    """
+    if "=" not in assignment:
+        raise SceneError(f"--set {assignment}: expected key.path=value")
+    key, _, text = assignment.partition("=")
+    try:
+        parts = _split_key(key.strip())
+    except ValueError:
+        raise SceneError(f"--set {assignment}: malformed key path '{key}'") from None
+    node = data
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        if isinstance(node, list):
+            if isinstance(part, str):
+                names = [o.get("name") if isinstance(o, dict) else None for o in node]
+                if part not in names:
+                    raise SceneError(f"--set {assignment}: no list item named '{part}'")
+                part = names.index(part)
+            if not 0 <= part < len(node):
+                raise SceneError(f"--set {assignment}: index {part} out of range (list has {len(node)})")
+        elif isinstance(node, dict):
+            if not last and part not in node:
+                node[part] = {}
+        else:
+            raise SceneError(f"--set {assignment}: '{key}' does not name a table or list")
+        if last:
+            node[part] = _parse_value(text.strip())
+        else:
+            node = node[part]
+
+
+def _cross_check(scene, path):
+    c = scene.container
+    for k in range(3):
+        if not c.min[k] < c.max[k]:
+            raise SceneError(f"{path}: container: expected min < max on every axis, "
+                             f"got min={list(c.min)} max={list(c.max)}")
+    sim = scene.simulation
+    if not sim.dt_min < sim.dt_max:
+        raise SceneError(f"{path}: simulation.dt_min: expected less than dt_max ({sim.dt_max}), "
+                         f"got {sim.dt_min}")
+    seen = set()
+    for i, obj in enumerate(scene.objects):
+        if obj.name in seen:
+            raise SceneError(f"{path}: objects[{i}].name: expected a unique name, "
+                             f"'{obj.name}' is used twice")
+        seen.add(obj.name)
+        if obj.material not in scene.materials:
+            raise SceneError(f"{path}: objects[{i}].material: expected one of "
+                             f"{sorted(scene.materials)}, got '{obj.material}'")
+        if obj.shape == "box":
+            for k in range(3):
+                if not obj.min[k] < obj.max[k]:
+                    raise SceneError(f"{path}: objects[{i}]: expected min < max on every axis, "
+                                     f"got min={list(obj.min)} max={list(obj.max)}")
+    for name, mat in scene.materials.items():
+        for field in ("rest_density", "gas_constant"):
+            if not math.isfinite(getattr(mat, field)):
+                raise SceneError(f"{path}: materials.{name}.{field}: expected a finite number")
+
+
+def load_scene(path, scale=1.0, overrides=()):
+    """Read, override, validate and cross-check a scene file.
+
+    Parameters
+    ----------
+    path : str or Path, the TOML scene file.
+    scale : float > 0, resolution factor: the particle spacing is divided by it
+        (2 gives 8x the particles in 3-D, 0.5 an eighth).
+    overrides : iterable of ``key.path=value`` strings, applied before validation.
+
+    Returns
+    -------
+    LoadedScene
+
+    Raises
+    ------
+    SceneError : one line naming the file, the key path and what was expected.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise SceneError(f"{path}: cannot read scene file ({e.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path}: not valid TOML: {e}") from None
+    overrides = tuple(overrides)
+    for assignment in overrides:
+        apply_override(data, assignment)
+    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
+        raise SceneError(f"{path}: --scale: expected a number greater than 0, got {scale}")
+    try:
+        scene = Scene.model_validate(data)
+    except ValidationError as e:
+        err = e.errors()[0]
+        more = len(e.errors()) - 1
+        got = f" (got {err['input']!r})" if err["type"] not in ("missing",) and not isinstance(
+            err.get("input"), dict) else ""
+        tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
+        raise SceneError(f"{path}: {_fmt_loc(err['loc'])}: {err['msg']}{got}{tail}") from None
+    _cross_check(scene, path)
+    if scale != 1.0:
+        sim = scene.simulation.model_copy(
+            update={"particle_spacing": scene.simulation.particle_spacing / scale})
+        scene = scene.model_copy(update={"simulation": sim})
+    return LoadedScene(scene=scene, text=text, path=path, scale=float(scale), overrides=overrides)

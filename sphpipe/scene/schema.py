@@ -1,0 +1,132 @@
+"""The declarative scene schema: every key, its type, range, unit and meaning in one place.
+
+Validated with pydantic (unknown keys rejected, types and ranges checked); the scene
+reference page ``docs/scene.md`` is generated from these classes by
+``python -m sphpipe.scene.docs`` and a test keeps the committed page in sync.
+Cross-field checks (an object's material exists, objects lie inside the container)
+live in :mod:`sphpipe.scene.load` because they need the whole scene.
+"""
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field
+
+Vec3 = tuple[float, float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+class Simulation(_Strict):
+    """Time, resolution and numerical settings."""
+
+    duration: float = Field(gt=0, le=1e4, description="Simulated time (s).")
+    fps: float = Field(30.0, gt=0, le=10000, description="Output frames per simulated second (1/s).")
+    particle_spacing: float = Field(
+        gt=0, le=10,
+        description="Lattice spacing of the initial particles (m); divided by `--scale`.")
+    smoothing_ratio: float = Field(
+        2.0, ge=1.5, le=4.0,
+        description="Kernel support radius h as a multiple of the particle spacing (-).")
+    gravity: Vec3 = Field((0.0, 0.0, -9.81), description="Gravitational acceleration (m/s^2); z is up by default.")
+    cfl: float = Field(
+        0.4, gt=0, le=1.0,
+        description="CFL number: dt <= cfl * spacing / (sqrt(k) + max|v|) (-).")
+    artificial_viscosity: float = Field(
+        0.1, ge=0, le=2.0,
+        description="Numerical viscosity alpha (Monaghan 1992): adds the kinematic viscosity "
+                    "alpha h c / 10 to every fluid, which scales with resolution and keeps "
+                    "weakly compressible SPH stable (-). 0 leaves only the material viscosity.")
+    dt_max: float = Field(1e-3, gt=0, le=1.0, description="Largest time step (s).")
+    dt_min: float = Field(
+        1e-7, gt=0, le=1.0,
+        description="Smallest time step (s); a step that needs less stops the run as a blow-up.")
+
+
+class Container(_Strict):
+    """The box the scene happens in; its walls are layers of boundary particles."""
+
+    min: Vec3 = Field(description="Lower corner of the inside of the box (m).")
+    max: Vec3 = Field(description="Upper corner of the inside of the box (m).")
+    open_top: bool = Field(True, description="Leave out the top wall (+z side).")
+    wall_friction: float = Field(
+        0.0, ge=0.0, le=1.0,
+        description="Share of the fluid viscosity acting against the walls: 0 free slip, 1 full (-).")
+
+
+class Material(_Strict):
+    """Physical attributes shared by the particles of a material."""
+
+    rest_density: float = Field(gt=0, le=1e5, description="Rest density rho0 (kg/m^3).")
+    gas_constant: float = Field(
+        gt=0, le=1e9,
+        description="Stiffness k of p = k (rho - rho0) (m^2/s^2); sqrt(k) is the speed of sound.")
+    viscosity: float = Field(
+        0.0, ge=0, le=1e6,
+        description="Dynamic viscosity mu (Pa s) of the SPH viscosity force (Mueller 2003, Eq. 8).")
+
+
+class _ObjectBase(_Strict):
+    name: str = Field(min_length=1, description="Unique name of the object.")
+    material: str = Field(min_length=1, description="Key of an entry in `[materials]`.")
+    velocity: Vec3 = Field((0.0, 0.0, 0.0), description="Initial velocity (m/s).")
+    temperature: float = Field(293.15, gt=0, le=1e5, description="Initial temperature (K).")
+
+
+class BoxObject(_ObjectBase):
+    """An axis-aligned box filled with particles."""
+
+    shape: Literal["box"] = Field(description="`box`")
+    min: Vec3 = Field(description="Lower corner (m).")
+    max: Vec3 = Field(description="Upper corner (m).")
+
+
+class SphereObject(_ObjectBase):
+    """A ball filled with particles."""
+
+    shape: Literal["sphere"] = Field(description="`sphere`")
+    center: Vec3 = Field(description="Centre (m).")
+    radius: float = Field(gt=0, description="Radius (m).")
+
+
+class CylinderObject(_ObjectBase):
+    """A solid circular cylinder filled with particles."""
+
+    shape: Literal["cylinder"] = Field(description="`cylinder`")
+    center: Vec3 = Field(description="Centre of the cylinder, at mid-height (m).")
+    radius: float = Field(gt=0, description="Radius (m).")
+    height: float = Field(gt=0, description="Length along the axis (m).")
+    axis: Literal["x", "y", "z"] = Field("z", description="Axis direction.")
+
+
+class MeshObject(_ObjectBase):
+    """A closed triangle mesh (OBJ, PLY or STL) filled with particles on the lattice."""
+
+    shape: Literal["mesh"] = Field(description="`mesh`")
+    file: str = Field(min_length=1, description="Mesh file, relative to the scene file.")
+    scale: float = Field(1.0, gt=0, description="Uniform scale applied first (-).")
+    rotate: Vec3 = Field(
+        (0.0, 0.0, 0.0),
+        description="Rotation about x, then y, then z (degrees), applied after scaling.")
+    translate: Vec3 = Field((0.0, 0.0, 0.0), description="Translation applied last (m).")
+
+
+SceneObject = Annotated[
+    Union[BoxObject, SphereObject, CylinderObject, MeshObject], Field(discriminator="shape")
+]
+
+
+class Scene(_Strict):
+    """A whole scene file."""
+
+    name: str = Field(min_length=1, description="Scene name, shown by `sphpipe info`.")
+    description: str = Field("", description="Free text.")
+    simulation: Simulation
+    container: Container
+    materials: dict[str, Material] = Field(min_length=1, description="Materials by name.")
+    objects: list[SceneObject] = Field(min_length=1, description="Objects, sampled in order.")
+
+
+SECTIONS = [Scene, Simulation, Container, Material, BoxObject, SphereObject, CylinderObject,
+            MeshObject]

@@ -1,0 +1,1 @@
+"""The SPH solver: one module per physical effect, one step function calling them in order."""

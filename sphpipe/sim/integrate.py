@@ -1,0 +1,80 @@
+"""Leap-Frog time integration (kick-drift-kick form) and the adaptive time step.
+
+Kick-drift-kick is the velocity-Verlet form of Leap-Frog: second order, time
+reversible and symplectic for a fixed step, with one force evaluation per step and
+velocities available at whole steps for output and viscosity.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True, parallel=True)
+def kick_drift(x, v, a, dt, movable):
+    """v += a dt/2 then x += v dt, for particles with ``movable[i]``."""
+    hdt = 0.5 * dt
+    for i in prange(x.shape[0]):
+        if movable[i]:
+            for k in range(3):
+                v[i, k] += hdt * a[i, k]
+                x[i, k] += dt * v[i, k]
+
+
+@njit(cache=True, parallel=True)
+def kick(v, a, dt, movable):
+    """v += a dt/2, the closing half kick."""
+    hdt = 0.5 * dt
+    for i in prange(v.shape[0]):
+        if movable[i]:
+            for k in range(3):
+                v[i, k] += hdt * a[i, k]
+
+
+@njit(cache=True)
+def motion_extremes(x, v, a, lo, hi, margin, open_top):
+    """Largest |v|^2, |a|^2, a non-finite flag and the first particle outside the box.
+
+    Returns (vmax2, amax2, bad, outside): ``bad`` is True when any value is not
+    finite, ``outside`` the index of a particle farther than ``margin`` outside
+    [lo, hi] (the top is unbounded for an open container), or -1.
+    """
+    vmax2 = 0.0
+    amax2 = 0.0
+    bad = False
+    outside = -1
+    for i in range(x.shape[0]):
+        v2 = v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
+        a2 = a[i, 0] ** 2 + a[i, 1] ** 2 + a[i, 2] ** 2
+        if not (math.isfinite(v2) and math.isfinite(a2)
+                and math.isfinite(x[i, 0] + x[i, 1] + x[i, 2])):
+            bad = True
+            return vmax2, amax2, bad, i
+        vmax2 = max(vmax2, v2)
+        amax2 = max(amax2, a2)
+        if outside < 0:
+            for k in range(3):
+                if x[i, k] < lo[k] - margin:
+                    outside = i
+                elif x[i, k] > hi[k] + margin and not (open_top and k == 2):
+                    outside = i
+    return vmax2, amax2, bad, outside
+
+
+def stable_dt(vmax, amax, sound_speed, nu_max, spacing, cfl, dt_min, dt_max):
+    """Adaptive time step (s): the smallest of three stability bounds, capped by dt_max.
+
+    - CFL on the speed of sound c = sqrt(k) plus the fastest particle:
+      dt <= cfl * spacing / (c + vmax)   (Monaghan 1992)
+    - force criterion: dt <= 0.25 sqrt(spacing / amax)   (Monaghan 1992)
+    - viscous diffusion: dt <= 0.125 spacing^2 / nu_max  (explicit diffusion bound)
+
+    The result may fall below ``dt_min``; the caller treats that as a blow-up.
+    """
+    dt = cfl * spacing / (sound_speed + vmax)
+    if amax > 0.0:
+        dt = min(dt, 0.25 * math.sqrt(spacing / amax))
+    if nu_max > 0.0:
+        dt = min(dt, 0.125 * spacing * spacing / nu_max)
+    return min(dt, dt_max)

@@ -1,0 +1,106 @@
+"""SPH smoothing kernels with compact support radius ``h`` (m).
+
+Müller, Charypar, Gross 2003, *Particle-Based Fluid Simulation for Interactive
+Applications* (poly6, spiky, viscosity), and the cosine elasticity kernel of
+Solenthaler et al. 2007, §Elastic Bodies. Every kernel is normalised so that its
+3-D integral over the ball of radius ``h`` is 1; the normalisation constant sits
+beside each kernel and ``tests/test_kernels.py`` checks it by quadrature.
+
+All functions take a distance ``r >= 0`` (m) and return 0 for ``r >= h``. Gradients
+are returned as the scalar ``dW/dr`` (1/m⁴); the vector gradient with respect to
+``x_i`` is ``dW/dr * (x_i - x_j) / r``.
+"""
+
+import math
+
+from numba import njit
+
+PI = math.pi
+
+
+# --- poly6: density estimate (Müller 2003, Eq. 20) -------------------------------
+# W(r) = 315 / (64 pi h^9) (h^2 - r^2)^3
+@njit(cache=True, inline="always")
+def poly6(r, h):
+    if r >= h:
+        return 0.0
+    d = h * h - r * r
+    return 315.0 / (64.0 * PI * h**9) * d * d * d
+
+
+@njit(cache=True, inline="always")
+def poly6_r2(r2, h2, c_poly6):
+    """poly6 from squared distance with the constant ``c_poly6 = 315/(64 pi h^9)`` hoisted."""
+    if r2 >= h2:
+        return 0.0
+    d = h2 - r2
+    return c_poly6 * d * d * d
+
+
+@njit(cache=True, inline="always")
+def poly6_dr(r, h):
+    if r >= h:
+        return 0.0
+    d = h * h - r * r
+    return -6.0 * r * 315.0 / (64.0 * PI * h**9) * d * d
+
+
+# --- spiky: pressure gradient (Müller 2003, Eq. 21) ------------------------------
+# W(r) = 15 / (pi h^6) (h - r)^3; its gradient does not vanish at r -> 0, which
+# keeps particles from clustering under pressure.
+@njit(cache=True, inline="always")
+def spiky(r, h):
+    if r >= h:
+        return 0.0
+    d = h - r
+    return 15.0 / (PI * h**6) * d * d * d
+
+
+@njit(cache=True, inline="always")
+def spiky_dr(r, h):
+    if r >= h:
+        return 0.0
+    d = h - r
+    return -45.0 / (PI * h**6) * d * d
+
+
+# --- viscosity kernel (Müller 2003, Eq. 22) -------------------------------------
+# W(r) = 15 / (2 pi h^3) (-r^3/(2h^3) + r^2/h^2 + h/(2r) - 1), Laplacian
+# 45 / (pi h^6) (h - r) > 0, so viscosity only ever damps relative velocity.
+@njit(cache=True, inline="always")
+def viscosity(r, h):
+    if r >= h:
+        return 0.0
+    q = r / h
+    return 15.0 / (2.0 * PI * h**3) * (-0.5 * q**3 + q * q + 0.5 / q - 1.0)
+
+
+@njit(cache=True, inline="always")
+def viscosity_lap(r, h):
+    if r >= h:
+        return 0.0
+    return 45.0 / (PI * h**6) * (h - r)
+
+
+# --- cosine elasticity kernel (Solenthaler 2007, §Elastic Bodies) ---------------
+# W(r) = c (2h/pi) cos((r + h) pi / (2h)) + c (2h/pi),
+# c = pi / (8 h^4 (pi/3 - 8/pi + 16/pi^2)). Its gradient stays non-zero down to
+# r -> 0 and its shape is smooth, which keeps sparse or coplanar bond sets stable.
+@njit(cache=True, inline="always")
+def elastic_c(h):
+    return PI / (8.0 * h**4 * (PI / 3.0 - 8.0 / PI + 16.0 / (PI * PI)))
+
+
+@njit(cache=True, inline="always")
+def elastic(r, h):
+    if r >= h:
+        return 0.0
+    c = elastic_c(h)
+    return c * (2.0 * h / PI) * (math.cos((r + h) * PI / (2.0 * h)) + 1.0)
+
+
+@njit(cache=True, inline="always")
+def elastic_dr(r, h):
+    if r >= h:
+        return 0.0
+    return -elastic_c(h) * math.sin((r + h) * PI / (2.0 * h))

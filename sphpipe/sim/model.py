@@ -1,0 +1,216 @@
+"""The frozen model (materials, constants, geometry) and the mutable particle state.
+
+Numba code takes the arrays held here, never these objects. Units are SI throughout.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..scene.load import SceneError
+from ..scene.sampling import lattice_in_box, sample_object, wall_particles
+from .kernels import poly6
+
+PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = 0, 1, 2, 3
+
+
+@dataclasses.dataclass(frozen=True)
+class Materials:
+    """Material tables indexed by the per-particle material id.
+
+    Attributes
+    ----------
+    names : tuple of str, material names as in the scene.
+    rest_density : (M,) float64, kg/m^3.
+    gas_constant : (M,) float64, m^2/s^2.
+    viscosity : (M,) float64, Pa s: the material's viscosity plus the numerical
+        viscosity rho0 alpha h c / 10 (Monaghan 1992's artificial viscosity written as
+        a kinematic viscosity, c = sqrt(k) of the material).
+    """
+
+    names: tuple
+    rest_density: np.ndarray
+    gas_constant: np.ndarray
+    viscosity: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """Everything that does not change during a run.
+
+    Attributes
+    ----------
+    spacing : float, initial lattice spacing s (m).
+    h : float, kernel support radius (m).
+    v0 : float, lattice volume 1 / sum_j W_poly6 over a full lattice (m^3); a
+        particle of rest density rho0 has mass rho0 v0, so the initial lattice is
+        exactly at rest density.
+    gravity : (3,) float64, m/s^2.
+    lo, hi : (3,) float64, inside of the container (m).
+    open_top : bool.
+    wall_friction : float in [0, 1].
+    cfl, dt_min, dt_max : time-step controls (-, s, s).
+    materials : Materials.
+    """
+
+    spacing: float
+    h: float
+    v0: float
+    gravity: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    open_top: bool
+    wall_friction: float
+    cfl: float
+    dt_min: float
+    dt_max: float
+    materials: Materials
+
+    @property
+    def sound_speed(self):
+        """Largest speed of sound sqrt(k) over the materials (m/s)."""
+        return float(np.sqrt(self.materials.gas_constant.max()))
+
+    @property
+    def nu_max(self):
+        """Largest kinematic viscosity mu / rho0 (m^2/s)."""
+        m = self.materials
+        return float(np.max(m.viscosity / m.rest_density))
+
+
+class State:
+    """Particle state as a structure of arrays, in the solver's (cell-sorted) order.
+
+    Attributes (N particles)
+    ------------------------
+    x, v, a : (N, 3) float64, position (m), velocity (m/s), acceleration (m/s^2).
+    mass : (N,) float64, kg.
+    rho, delta, p : (N,) float64, density (kg/m^3), number density (1/m^3), pressure (Pa).
+    temperature : (N,) float64, K.
+    material : (N,) int32, index into Materials.
+    phase : (N,) int8, PHASE_* codes.
+    object_id : (N,) int32, index of the scene object.
+    body_id : (N,) int32, connected solid body, -1 for liquid.
+    pid : (N,) int64, index of the particle in output order (stable over the run).
+    movable : (N,) bool, False for particles the integrator must not move.
+    cells : (N,) int64, grid cell of each particle after the last sort.
+    """
+
+    VEC = ("x", "v", "a")
+    SCALAR = ("mass", "rho", "delta", "p", "temperature", "material", "phase", "object_id",
+              "body_id", "pid", "movable")
+
+    def __init__(self, n):
+        self.x = np.zeros((n, 3))
+        self.v = np.zeros((n, 3))
+        self.a = np.zeros((n, 3))
+        self.mass = np.zeros(n)
+        self.rho = np.zeros(n)
+        self.delta = np.zeros(n)
+        self.p = np.zeros(n)
+        self.temperature = np.zeros(n)
+        self.material = np.zeros(n, dtype=np.int32)
+        self.phase = np.zeros(n, dtype=np.int8)
+        self.object_id = np.zeros(n, dtype=np.int32)
+        self.body_id = np.full(n, -1, dtype=np.int32)
+        self.pid = np.arange(n, dtype=np.int64)
+        self.movable = np.ones(n, dtype=np.bool_)
+        self.cells = np.zeros(n, dtype=np.int64)
+
+    @property
+    def n(self):
+        return self.x.shape[0]
+
+    def in_output_order(self, name):
+        """A copy of attribute ``name`` ordered by ``pid`` (the order written to disk)."""
+        arr = getattr(self, name)
+        out = np.empty_like(arr)
+        out[self.pid] = arr
+        return out
+
+
+def lattice_volume(s, h):
+    """1 / sum_j W_poly6(|x_j|, h) over an infinite cubic lattice of spacing s (m^3)."""
+    m = int(math.ceil(h / s)) + 1
+    r = np.arange(-m, m + 1) * s
+    X, Y, Z = np.meshgrid(r, r, r, indexing="ij")
+    d = np.sqrt(X**2 + Y**2 + Z**2).ravel()
+    return 1.0 / sum(poly6(float(di), h) for di in d)
+
+
+def wall_layers(s, h):
+    """Number of boundary layers so that the walls fill a whole kernel support."""
+    return int(math.ceil(h / s - 1e-9))
+
+
+def build(loaded):
+    """Model, initial state and boundary particle positions for a loaded scene.
+
+    Raises SceneError for objects outside the container, objects with no particle
+    and meshes that cannot be read.
+    """
+    sc = loaded.scene
+    sim = sc.simulation
+    s = sim.particle_spacing
+    h = sim.smoothing_ratio * s
+    lo = np.array(sc.container.min, dtype=np.float64)
+    hi = np.array(sc.container.max, dtype=np.float64)
+    names = tuple(sc.materials)
+    mats = Materials(
+        names=names,
+        rest_density=np.array([sc.materials[k].rest_density for k in names]),
+        gas_constant=np.array([sc.materials[k].gas_constant for k in names]),
+        viscosity=np.array([
+            sc.materials[k].viscosity + sc.materials[k].rest_density * sim.artificial_viscosity
+            * h * math.sqrt(sc.materials[k].gas_constant) / 10.0 for k in names]),
+    )
+    v0 = lattice_volume(s, h)
+    model = Model(spacing=s, h=h, v0=v0, gravity=np.array(sim.gravity, dtype=np.float64),
+                  lo=lo, hi=hi, open_top=sc.container.open_top,
+                  wall_friction=sc.container.wall_friction, cfl=sim.cfl,
+                  dt_min=sim.dt_min, dt_max=sim.dt_max, materials=mats)
+
+    taken = set()
+    parts = []
+    tol = 1e-9 * max(1.0, float(np.abs(hi - lo).max()))
+    for oid, obj in enumerate(sc.objects):
+        I, X, (olo, ohi) = sample_object(obj, lo, s, loaded.resolve)
+        if np.any(olo < lo - tol) or np.any(ohi > hi + tol):
+            raise SceneError(
+                f"{loaded.path}: objects[{oid}] ('{obj.name}'): expected inside the container "
+                f"{list(map(float, lo))}..{list(map(float, hi))}, but it spans "
+                f"{[round(float(v), 6) for v in olo]}..{[round(float(v), 6) for v in ohi]}")
+        # sites closer than s/2 to a wall would overlap the wall particles
+        near = np.any(X < lo + 0.5 * s - tol, axis=1) | np.any(X > hi - 0.5 * s + tol, axis=1)
+        I, X = I[~near], X[~near]
+        keys = [tuple(row) for row in I]
+        fresh = np.array([k not in taken for k in keys], dtype=bool)
+        taken.update(keys)
+        X = X[fresh]
+        if len(X) == 0:
+            raise SceneError(
+                f"{loaded.path}: objects[{oid}] ('{obj.name}'): no lattice site inside it at "
+                f"particle spacing {s:g} m (too small, or covered by earlier objects)")
+        parts.append((oid, obj, X))
+
+    n = sum(len(X) for _, _, X in parts)
+    st = State(n)
+    k = 0
+    for oid, obj, X in parts:
+        m = names.index(obj.material)
+        sl = slice(k, k + len(X))
+        st.x[sl] = X
+        st.v[sl] = obj.velocity
+        st.temperature[sl] = obj.temperature
+        st.material[sl] = m
+        st.mass[sl] = mats.rest_density[m] * v0
+        st.object_id[sl] = oid
+        k += len(X)
+    st.phase[:] = PHASE_LIQUID
+    bx = wall_particles(lo, hi, s, wall_layers(s, h), sc.container.open_top)
+    return model, st, bx
+
+
+__all__ = ["Model", "Materials", "State", "build", "lattice_in_box", "PHASE_LIQUID",
+           "PHASE_ELASTIC", "PHASE_RIGID", "PHASE_BOUNDARY"]

@@ -1,0 +1,180 @@
+"""Uniform-grid neighbour search (cell size = support radius h), O(N) and parallel.
+
+Particles are sorted by cell every step with a counting sort, so the particles of
+one cell are contiguous and, because cells are numbered x-fastest, so are the three
+cells of one x-row. A neighbour query therefore walks 9 contiguous index ranges
+instead of 27 cells and builds no neighbour list (measured faster than a CSR list,
+DESIGN.md "Solver speed facts").
+
+Positions outside the grid are clamped into the border cells. Clamping is monotone,
+so two particles closer than h still land in the same or adjacent cells: queries stay
+exact, only slower, for particles that leave the grid (an open-top container).
+"""
+
+import numpy as np
+from numba import njit, prange
+
+
+class Grid:
+    """Geometry of the uniform grid: ``origin`` (3,) m, ``cell`` m, ``dims`` (3,) int64."""
+
+    __slots__ = ("origin", "cell", "dims")
+
+    def __init__(self, lo, hi, cell):
+        lo = np.asarray(lo, dtype=np.float64)
+        hi = np.asarray(hi, dtype=np.float64)
+        self.cell = float(cell)
+        self.dims = np.maximum(np.ceil((hi - lo) / self.cell).astype(np.int64), 1)
+        self.origin = lo
+
+    @property
+    def ncell(self):
+        return int(np.prod(self.dims))
+
+
+@njit(cache=True, parallel=True)
+def compute_cells(x, origin, cell, dims, out):
+    """Linear cell index (x fastest) of every position, clamped into the grid."""
+    inv = 1.0 / cell
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in prange(x.shape[0]):
+        cx = min(max(int(np.floor((x[i, 0] - origin[0]) * inv)), 0), nx - 1)
+        cy = min(max(int(np.floor((x[i, 1] - origin[1]) * inv)), 0), ny - 1)
+        cz = min(max(int(np.floor((x[i, 2] - origin[2]) * inv)), 0), nz - 1)
+        out[i] = cx + nx * (cy + ny * cz)
+
+
+@njit(cache=True)
+def counting_sort(cells, ncell, cell_start, order, counts):
+    """Stable counting sort by cell.
+
+    Fills ``cell_start`` (ncell+1) with the first sorted index of every cell and
+    ``order`` (N) with the old index of each sorted slot. ``counts`` (ncell) is
+    scratch. Stable, so equal input gives identical output (determinism).
+    """
+    counts[:] = 0
+    for i in range(cells.shape[0]):
+        counts[cells[i]] += 1
+    cell_start[0] = 0
+    for c in range(ncell):
+        cell_start[c + 1] = cell_start[c] + counts[c]
+        counts[c] = cell_start[c]
+    for i in range(cells.shape[0]):
+        c = cells[i]
+        order[counts[c]] = i
+        counts[c] += 1
+
+
+@njit(cache=True, inline="always")
+def row_range(cell_start, c, dims, dy, dz):
+    """Index range [start, end) of the x-row of 3 cells around cell ``c`` offset by (dy, dz).
+
+    Returns (0, 0) when the row lies outside the grid.
+    """
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    cx = c % nx
+    cy = (c // nx) % ny
+    cz = c // (nx * ny)
+    y = cy + dy
+    z = cz + dz
+    if y < 0 or y >= ny or z < 0 or z >= nz:
+        return 0, 0
+    x0 = max(cx - 1, 0)
+    x1 = min(cx + 1, nx - 1)
+    base = nx * (y + ny * z)
+    return cell_start[base + x0], cell_start[base + x1 + 1]
+
+
+@njit(cache=True, parallel=True)
+def gather_vec(src, order, dst):
+    for i in prange(order.shape[0]):
+        k = order[i]
+        dst[i, 0] = src[k, 0]
+        dst[i, 1] = src[k, 1]
+        dst[i, 2] = src[k, 2]
+
+
+@njit(cache=True, parallel=True)
+def gather(src, order, dst):
+    for i in prange(order.shape[0]):
+        dst[i] = src[order[i]]
+
+
+class SortedGrid:
+    """A grid plus the buffers of one sort: reused every step, allocated once."""
+
+    def __init__(self, grid, n):
+        self.grid = grid
+        self.cell_start = np.zeros(grid.ncell + 1, dtype=np.int64)
+        self.counts = np.zeros(grid.ncell, dtype=np.int64)
+        self.cells = np.zeros(n, dtype=np.int64)
+        self.order = np.zeros(n, dtype=np.int64)
+
+    def sort(self, x):
+        """Bin ``x`` and compute the permutation; ``self.cells`` is in old order."""
+        g = self.grid
+        compute_cells(x, g.origin, g.cell, g.dims, self.cells)
+        counting_sort(self.cells, g.ncell, self.cell_start, self.order, self.counts)
+
+    def sorted_cells(self, out):
+        gather(self.cells, self.order, out)
+
+
+@njit(cache=True)
+def _count_pairs(x, cell_start, cells_sorted, dims, h):
+    h2 = h * h
+    n = x.shape[0]
+    count = 0
+    for i in range(n):
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                a, b = row_range(cell_start, cells_sorted[i], dims, dy, dz)
+                for j in range(a, b):
+                    if j > i:
+                        d0 = x[i, 0] - x[j, 0]
+                        d1 = x[i, 1] - x[j, 1]
+                        d2 = x[i, 2] - x[j, 2]
+                        if d0 * d0 + d1 * d1 + d2 * d2 < h2:
+                            count += 1
+    return count
+
+
+@njit(cache=True)
+def _fill_pairs(x, cell_start, cells_sorted, dims, h, out):
+    h2 = h * h
+    n = x.shape[0]
+    k = 0
+    for i in range(n):
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                a, b = row_range(cell_start, cells_sorted[i], dims, dy, dz)
+                for j in range(a, b):
+                    if j > i:
+                        d0 = x[i, 0] - x[j, 0]
+                        d1 = x[i, 1] - x[j, 1]
+                        d2 = x[i, 2] - x[j, 2]
+                        if d0 * d0 + d1 * d1 + d2 * d2 < h2:
+                            out[k, 0] = i
+                            out[k, 1] = j
+                            k += 1
+
+
+def neighbour_pairs(x, h, lo=None, hi=None):
+    """All unordered pairs (i, j), i < j, with |x_i - x_j| < h, found through the grid.
+
+    A reference implementation of the query the solver passes use, for tests and
+    tools. Returns an (M, 2) int64 array of indices into ``x``, rows sorted.
+    """
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    lo = x.min(axis=0) if lo is None else np.asarray(lo, dtype=np.float64)
+    hi = x.max(axis=0) + 1e-12 if hi is None else np.asarray(hi, dtype=np.float64)
+    sg = SortedGrid(Grid(lo, hi, h), x.shape[0])
+    sg.sort(x)
+    xs = x[sg.order]
+    cs = sg.cells[sg.order]
+    m = _count_pairs(xs, sg.cell_start, cs, sg.grid.dims, h)
+    out = np.empty((m, 2), dtype=np.int64)
+    _fill_pairs(xs, sg.cell_start, cs, sg.grid.dims, h, out)
+    pairs = sg.order[out]
+    pairs.sort(axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]

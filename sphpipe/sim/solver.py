@@ -1,0 +1,132 @@
+"""The time step: a short ordered list of named calls over the particle state.
+
+neighbours -> density -> pressure -> forces (fluid; elastic later) -> heat (later)
+-> phase change (later) -> integrate -> rigid bodies (later) -> boundaries.
+"""
+
+import math
+
+import numpy as np
+
+from . import fluid, integrate
+from .model import wall_layers
+from .neighbours import Grid, SortedGrid, gather, gather_vec
+
+
+class BlowUp(RuntimeError):
+    """The simulation became invalid (NaN, a particle left the container, dt too small)."""
+
+
+class Solver:
+    """Advances a :class:`~sphpipe.sim.model.State` in time under a frozen Model.
+
+    Allocates every buffer once; a step allocates nothing.
+    """
+
+    def __init__(self, model, state, boundary_x):
+        self.model = model
+        self.state = state
+        s, h = model.spacing, model.h
+        pad = (wall_layers(s, h) + 1) * s
+        lo = model.lo - pad
+        hi = model.hi + pad
+        if model.open_top:
+            hi = hi.copy()
+            hi[2] += model.hi[2] - model.lo[2]  # room above an open tank; beyond, cells clamp
+        self.grid = Grid(lo, hi, h)
+        self.sorter = SortedGrid(self.grid, state.n)
+        # Boundary particles never move: sort them once.
+        bsort = SortedGrid(self.grid, boundary_x.shape[0])
+        bsort.sort(boundary_x)
+        self.bx = np.ascontiguousarray(boundary_x[bsort.order])
+        self.bcell_start = bsort.cell_start
+        self._scratch = {name: np.empty_like(getattr(state, name))
+                         for name in state.VEC + state.SCALAR}
+        self.time = 0.0
+        self.steps = 0
+        self.dt = 0.0
+        self._primed = False
+
+    # -- pieces of the step ---------------------------------------------------------
+    def sort_particles(self):
+        """Neighbours: bin particles into grid cells and reorder every array by cell."""
+        st = self.state
+        self.sorter.sort(st.x)
+        order = self.sorter.order
+        for name in st.VEC + st.SCALAR:
+            src = getattr(st, name)
+            dst = self._scratch[name]
+            (gather_vec if src.ndim == 2 else gather)(src, order, dst)
+            setattr(st, name, dst)
+            self._scratch[name] = src
+        gather(self.sorter.cells, order, st.cells)
+
+    def compute_forces(self):
+        """Density, pressure and forces at the current positions."""
+        m, st = self.model, self.state
+        mats = m.materials
+        cs, dims = self.sorter.cell_start, self.grid.dims
+        # density: fluid and wall particles (Mueller 2005 number density)
+        fluid.density(st.x, st.cells, st.mass, cs, self.bx, self.bcell_start, dims, m.h,
+                      st.rho, st.delta)
+        # pressure: equation of state (Solenthaler 2007, Eq. 9)
+        fluid.pressure(st.rho, st.material, mats.rest_density, mats.gas_constant, st.p)
+        # forces: pressure, viscosity, gravity (Eqs. 7-8)
+        fluid.forces(st.x, st.v, st.cells, st.mass, st.delta, st.p, st.material,
+                     mats.viscosity, cs, self.bx, self.bcell_start, dims, m.h, m.v0,
+                     m.wall_friction, m.gravity, st.a)
+        # (elastic forces, heat and phase change join here in later issues)
+
+    def prime(self):
+        """Forces of the initial state, needed by the first half kick."""
+        self.sort_particles()
+        self.compute_forces()
+        self._primed = True
+
+    def choose_dt(self):
+        """Adaptive dt from the current velocities and accelerations; checks for blow-up."""
+        m, st = self.model, self.state
+        vmax2, amax2, bad, idx = integrate.motion_extremes(
+            st.x, st.v, st.a, m.lo, m.hi, m.h, m.open_top)
+        if bad:
+            raise BlowUp(f"non-finite position, velocity or acceleration (particle {st.pid[idx]})")
+        if idx >= 0:
+            raise BlowUp(f"particle {st.pid[idx]} left the container at "
+                         f"{np.round(st.x[idx], 4).tolist()}")
+        dt = integrate.stable_dt(math.sqrt(vmax2), math.sqrt(amax2), m.sound_speed, m.nu_max,
+                                 m.spacing, m.cfl, m.dt_min, m.dt_max)
+        if dt < m.dt_min:
+            raise BlowUp(f"time step {dt:.3g} s fell below dt_min = {m.dt_min:g} s "
+                         f"(max |v| = {math.sqrt(vmax2):.3g} m/s, max |a| = {math.sqrt(amax2):.3g} m/s^2)")
+        return dt
+
+    def step(self, dt):
+        """Advance by ``dt`` seconds with kick-drift-kick Leap-Frog."""
+        st = self.state
+        if not self._primed:
+            self.prime()
+        # integrate (first half): v += a dt/2, x += v dt
+        integrate.kick_drift(st.x, st.v, st.a, dt, st.movable)
+        # neighbours: resort by grid cell
+        self.sort_particles()
+        # density -> pressure -> forces
+        self.compute_forces()
+        # integrate (second half): v += a dt/2
+        integrate.kick(st.v, st.a, dt, st.movable)
+        # (rigid bodies and boundary conditions of later issues go here)
+        self.time += dt
+        self.steps += 1
+        self.dt = dt
+
+    def advance_to(self, t_end, on_step=None):
+        """Step until ``self.time`` reaches ``t_end`` exactly (the last step is shortened)."""
+        if not self._primed:
+            self.prime()
+        while self.time < t_end - 1e-12:
+            dt = self.choose_dt()
+            remaining = t_end - self.time
+            if remaining < 1.5 * dt:  # land on the frame time without a sliver step
+                dt = remaining if remaining <= dt else 0.5 * remaining
+            self.step(dt)
+            if on_step is not None:
+                on_step(self)
