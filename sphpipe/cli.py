@@ -38,6 +38,12 @@ def simulate(scene, output, scale, overrides, progress):
         loaded = load_scene(scene, scale=scale, overrides=overrides)
     except SceneError as e:
         _fail(str(e))
+    import os
+    parent = os.path.dirname(os.path.abspath(output))
+    try:
+        os.makedirs(parent, exist_ok=True)
+    except OSError as e:
+        _fail(f"{output}: cannot create the output folder ({e.strerror})")
     bar = None
     show = sys.stderr.isatty() if progress is None else progress
 
@@ -86,5 +92,17 @@ def info(frames):
     click.echo(f"complete:   {'yes' if d['complete'] else 'no (run stopped early)'}")
 
 
+def run():
+    """Console entry point: click's own usage errors become one line and exit code 2."""
+    try:
+        code = main(standalone_mode=False)
+    except click.exceptions.Abort:
+        _fail("aborted", 130)
+    except click.ClickException as e:
+        msg = e.format_message().replace("\n", " ")
+        _fail(msg, e.exit_code if isinstance(e, click.UsageError) else 1)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
 if __name__ == "__main__":
-    main()
+    run()

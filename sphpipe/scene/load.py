@@ -171,7 +171,10 @@ def load_scene(path, scale=1.0, overrides=()):
         raise SceneError(f"{path}: not valid TOML: {e}") from None
     overrides = tuple(overrides)
     for assignment in overrides:
-        apply_override(data, assignment)
+        try:
+            apply_override(data, assignment)
+        except SceneError as e:
+            raise SceneError(f"{path}: {e}") from None
     if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
         raise SceneError(f"{path}: --scale: expected a number greater than 0, got {scale}")
     try:
@@ -185,7 +188,12 @@ def load_scene(path, scale=1.0, overrides=()):
         raise SceneError(f"{path}: {_fmt_loc(err['loc'])}: {err['msg']}{got}{tail}") from None
     _cross_check(scene, path)
     if scale != 1.0:
-        sim = scene.simulation.model_copy(
-            update={"particle_spacing": scene.simulation.particle_spacing / scale})
-        scene = scene.model_copy(update={"simulation": sim})
+        data.setdefault("simulation", {})["particle_spacing"] = (
+            scene.simulation.particle_spacing / scale)
+        try:  # validate again so the scaled spacing meets the schema's range too
+            scene = Scene.model_validate(data)
+        except ValidationError as e:
+            err = e.errors()[0]
+            raise SceneError(f"{path}: --scale {scale}: {_fmt_loc(err['loc'])}: {err['msg']} "
+                             f"(got {err['input']!r})") from None
     return LoadedScene(scene=scene, text=text, path=path, scale=float(scale), overrides=overrides)

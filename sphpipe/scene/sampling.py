@@ -7,6 +7,7 @@ object listed first keeps the lattice site.
 """
 
 import math
+import os
 
 import numpy as np
 from numba import njit
@@ -52,24 +53,31 @@ def load_mesh(path, scale=1.0, rotate=(0.0, 0.0, 0.0), translate=(0.0, 0.0, 0.0)
     Reads OBJ, PLY and STL through meshio; polygons are fanned into triangles.
     Raises SceneError if the file is missing, unreadable or has no triangles.
     """
+    import warnings
+
     import meshio  # imported here: only mesh objects need it
 
+    if not os.path.isfile(path):
+        raise SceneError(f"mesh file {path} not found")
     try:
-        m = meshio.read(path)
-    except FileNotFoundError:
-        raise SceneError(f"{path}: mesh file not found") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # meshio's ASCII STL reader warns harmlessly
+            m = meshio.read(path)
     except Exception as e:  # meshio raises many kinds for malformed files
-        raise SceneError(f"{path}: cannot read mesh ({type(e).__name__}: {e})") from None
+        raise SceneError(f"cannot read mesh {path} ({type(e).__name__}: {e})") from None
     tris = []
     for block in m.cells:
         c = np.asarray(block.data)
         if block.type == "triangle":
             tris.append(c)
-        elif block.type in ("quad", "polygon") or c.shape[1] > 3:
+        elif block.type == "quad" or block.type.startswith("polygon"):
             for k in range(1, c.shape[1] - 1):
                 tris.append(c[:, [0, k, k + 1]])
+        elif block.type not in ("vertex", "line"):
+            raise SceneError(f"mesh {path} holds '{block.type}' cells; expected a closed "
+                             "surface of triangles or polygons")
     if not tris:
-        raise SceneError(f"{path}: mesh has no triangles")
+        raise SceneError(f"mesh {path} has no triangles")
     faces = np.concatenate(tris).astype(np.int64)
     v = np.asarray(m.points[:, :3], dtype=np.float64) * scale
     v = v @ _rotation(rotate).T + np.asarray(translate, dtype=np.float64)

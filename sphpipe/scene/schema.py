@@ -9,9 +9,12 @@ live in :mod:`sphpipe.scene.load` because they need the whole scene.
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, Strict
 
-Vec3 = tuple[float, float, float]
+# Strict numbers: TOML has real numbers, so a string or a boolean where a number
+# belongs is a mistake to report, not to coerce (integers are still accepted).
+Float = Annotated[float, Strict()]
+Vec3 = tuple[Float, Float, Float]
 
 
 class _Strict(BaseModel):
@@ -21,25 +24,25 @@ class _Strict(BaseModel):
 class Simulation(_Strict):
     """Time, resolution and numerical settings."""
 
-    duration: float = Field(gt=0, le=1e4, description="Simulated time (s).")
-    fps: float = Field(30.0, gt=0, le=10000, description="Output frames per simulated second (1/s).")
-    particle_spacing: float = Field(
+    duration: Float = Field(gt=0, le=1e4, description="Simulated time (s).")
+    fps: Float = Field(30.0, gt=0, le=10000, description="Output frames per simulated second (1/s).")
+    particle_spacing: Float = Field(
         gt=0, le=10,
         description="Lattice spacing of the initial particles (m); divided by `--scale`.")
-    smoothing_ratio: float = Field(
+    smoothing_ratio: Float = Field(
         2.0, ge=1.5, le=4.0,
         description="Kernel support radius h as a multiple of the particle spacing (-).")
     gravity: Vec3 = Field((0.0, 0.0, -9.81), description="Gravitational acceleration (m/s^2); z is up by default.")
-    cfl: float = Field(
+    cfl: Float = Field(
         0.4, gt=0, le=1.0,
         description="CFL number: dt <= cfl * spacing / (sqrt(k) + max|v|) (-).")
-    artificial_viscosity: float = Field(
+    artificial_viscosity: Float = Field(
         0.1, ge=0, le=2.0,
         description="Numerical viscosity alpha (Monaghan 1992): adds the kinematic viscosity "
                     "alpha h c / 10 to every fluid, which scales with resolution and keeps "
                     "weakly compressible SPH stable (-). 0 leaves only the material viscosity.")
-    dt_max: float = Field(1e-3, gt=0, le=1.0, description="Largest time step (s).")
-    dt_min: float = Field(
+    dt_max: Float = Field(1e-3, gt=0, le=1.0, description="Largest time step (s).")
+    dt_min: Float = Field(
         1e-7, gt=0, le=1.0,
         description="Smallest time step (s); a step that needs less stops the run as a blow-up.")
 
@@ -49,8 +52,8 @@ class Container(_Strict):
 
     min: Vec3 = Field(description="Lower corner of the inside of the box (m).")
     max: Vec3 = Field(description="Upper corner of the inside of the box (m).")
-    open_top: bool = Field(True, description="Leave out the top wall (+z side).")
-    wall_friction: float = Field(
+    open_top: Annotated[bool, Strict()] = Field(True, description="Leave out the top wall (+z side).")
+    wall_friction: Float = Field(
         0.0, ge=0.0, le=1.0,
         description="Share of the fluid viscosity acting against the walls: 0 free slip, 1 full (-).")
 
@@ -58,11 +61,11 @@ class Container(_Strict):
 class Material(_Strict):
     """Physical attributes shared by the particles of a material."""
 
-    rest_density: float = Field(gt=0, le=1e5, description="Rest density rho0 (kg/m^3).")
-    gas_constant: float = Field(
+    rest_density: Float = Field(gt=0, le=1e5, description="Rest density rho0 (kg/m^3).")
+    gas_constant: Float = Field(
         gt=0, le=1e9,
         description="Stiffness k of p = k (rho - rho0) (m^2/s^2); sqrt(k) is the speed of sound.")
-    viscosity: float = Field(
+    viscosity: Float = Field(
         0.0, ge=0, le=1e6,
         description="Dynamic viscosity mu (Pa s) of the SPH viscosity force (Mueller 2003, Eq. 8).")
 
@@ -71,7 +74,7 @@ class _ObjectBase(_Strict):
     name: str = Field(min_length=1, description="Unique name of the object.")
     material: str = Field(min_length=1, description="Key of an entry in `[materials]`.")
     velocity: Vec3 = Field((0.0, 0.0, 0.0), description="Initial velocity (m/s).")
-    temperature: float = Field(293.15, gt=0, le=1e5, description="Initial temperature (K).")
+    temperature: Float = Field(293.15, gt=0, le=1e5, description="Initial temperature (K).")
 
 
 class BoxObject(_ObjectBase):
@@ -87,7 +90,7 @@ class SphereObject(_ObjectBase):
 
     shape: Literal["sphere"] = Field(description="`sphere`")
     center: Vec3 = Field(description="Centre (m).")
-    radius: float = Field(gt=0, description="Radius (m).")
+    radius: Float = Field(gt=0, description="Radius (m).")
 
 
 class CylinderObject(_ObjectBase):
@@ -95,8 +98,8 @@ class CylinderObject(_ObjectBase):
 
     shape: Literal["cylinder"] = Field(description="`cylinder`")
     center: Vec3 = Field(description="Centre of the cylinder, at mid-height (m).")
-    radius: float = Field(gt=0, description="Radius (m).")
-    height: float = Field(gt=0, description="Length along the axis (m).")
+    radius: Float = Field(gt=0, description="Radius (m).")
+    height: Float = Field(gt=0, description="Length along the axis (m).")
     axis: Literal["x", "y", "z"] = Field("z", description="Axis direction.")
 
 
@@ -105,7 +108,7 @@ class MeshObject(_ObjectBase):
 
     shape: Literal["mesh"] = Field(description="`mesh`")
     file: str = Field(min_length=1, description="Mesh file, relative to the scene file.")
-    scale: float = Field(1.0, gt=0, description="Uniform scale applied first (-).")
+    scale: Float = Field(1.0, gt=0, description="Uniform scale applied first (-).")
     rotate: Vec3 = Field(
         (0.0, 0.0, 0.0),
         description="Rotation about x, then y, then z (degrees), applied after scaling.")

@@ -7,16 +7,35 @@ Solenthaler et al. 2007 §Fluids, Eqs. 7-9:
     delta_i = sum_j W_poly6(r_ij, h)            number density (1/m^3)
     rho_i   = m_i delta_i                        so each particle keeps its own rest density
     p_i     = k_i (rho_i - rho0_i)               clamped at 0 (see below)
-    m_i a_i = -sum_j (p_i + p_j) / (2 delta_i delta_j) grad W_spiky
+    m_i a_i = -sum_j (p_i / delta_i^2 + p_j / delta_j^2) grad W_poly6
               + sum_j mu_ij (v_j - v_i) / (delta_i delta_j) lap W_visc
 
-With V = 1/delta this is Eqs. 7-8 multiplied by the particle volume; the pair force
-is antisymmetric, so linear momentum is conserved to round-off.
+The pair forces are antisymmetric, so linear momentum is conserved to round-off.
 
-Walls are layers of static boundary particles on the fluid lattice (Akinci et al.
-2012's boundary particles, with the lattice volume V0 because the layers are thick
-enough to fill a whole kernel support). A boundary particle contributes to the
-number density like a fluid particle and pushes with the mirrored pressure p_b = p_i.
+Two deliberate deviations from the paper, both measured (tests/test_energy.py,
+tests/test_hydrostatic.py):
+
+1. Eq. 7 as printed (after Müller 2003) averages (p_i + p_j)/2 with one volume V_j.
+   Inside the fluid sum_j V_j grad W_ij = 0, so that sum estimates grad(p)/2, not
+   grad(p): a resting column then needs twice the hydrostatic pressure (we measured a
+   bottom pressure of ~2 rho g H). We use Monaghan's (1992) symmetric form
+   p_i/delta_i^2 + p_j/delta_j^2, which estimates grad(p).
+2. The pressure gradient uses the gradient of the density kernel (poly6) instead of
+   Müller's spiky kernel. With that choice the pressure force is exactly minus the
+   derivative of the internal energy sum_i m_i e(rho_i) with respect to the positions,
+   so an inviscid, closed tank conserves energy (measured: 1e-3 relative over 1 s);
+   with the spiky gradient the same tank gained energy exponentially (x1000 in 1 s),
+   an instability that numerical viscosity then has to fight at all times. The
+   spiky kernel's argument, a gradient that does not vanish at r -> 0, matters little
+   here because the pressure is clamped at 0 and stays small (weak compressibility).
+
+Walls are layers of static particles on the fluid lattice with their own number
+density and pressure (the "dynamic boundary particles" of Crespo et al. 2007, see
+:mod:`sphpipe.sim.boundary`), so the wall term has the same symmetric form and the
+whole system, walls included, stays variational.
+
+Viscosity (Eq. 8) uses Müller's viscosity kernel, whose Laplacian is positive, so it
+only ever damps relative motion.
 
 Negative pressure is clamped to 0: at the free surface the kernel support is only
 partly filled, delta drops below rest and an unclamped p = k (rho - rho0) pulls the
@@ -24,9 +43,12 @@ surface into clumps (DESIGN.md, "Solver speed facts"). Clamping removes the tens
 instability at the price of no cohesion, the standard choice in WCSPH for graphics
 (SPlisHSPlasH clamps the density the same way).
 
-Inner loops run over ``range(uint64(a), uint64(b))``: unsigned indices let LLVM drop
-the negative-index wraparound and vectorise the loop (measured 10.4 -> 3.6 ms per
-density pass, DESIGN.md).
+Performance notes (measured, benchmarks/bench_fluid.py): positions and velocities are
+(3, N) so each coordinate is a contiguous array; inner loops run over
+``range(uint64(a), uint64(b))`` (unsigned indices drop Numba's negative-index
+wraparound) and are branch-free (``max(h - r, 0)`` instead of ``if r < h``), which
+lets LLVM vectorise them. The i == j term is harmless without a branch: its distance
+vector and velocity difference are exactly zero.
 """
 
 import math
@@ -35,7 +57,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import PI
-from .neighbours import row_range
+from .neighbours import cell_coords, row_range
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -44,41 +66,40 @@ def density(x, cells, mass, cell_start, bx, bcell_start, dims, h, rho, delta):
 
     Parameters
     ----------
-    x : (N, 3) float64, m, sorted by cell.
+    x : (3, N) float64, m, sorted by cell.
     cells : (N,) int64, cell of each sorted particle.
     mass : (N,) float64, kg.
     cell_start, bcell_start : (ncell+1,) int64, particle / boundary cell ranges.
-    bx : (Nb, 3) float64, m, boundary particles sorted by cell.
+    bx : (3, Nb) float64, m, boundary particles sorted by cell.
     h : float, support radius (m).
     rho, delta : (N,) float64 outputs, kg/m^3 and 1/m^3.
     """
     h2 = h * h
     c6 = 315.0 / (64.0 * PI * h**9)
-    for i in prange(x.shape[0]):
-        xi0 = x[i, 0]
-        xi1 = x[i, 1]
-        xi2 = x[i, 2]
+    px, py, pz = x[0], x[1], x[2]
+    bpx, bpy, bpz = bx[0], bx[1], bx[2]
+    for i in prange(px.shape[0]):
+        xi = px[i]
+        yi = py[i]
+        zi = pz[i]
         s = 0.0
+        cx, cy, cz = cell_coords(cells[i], dims)
         for dz in range(-1, 2):
             for dy in range(-1, 2):
-                a, b = row_range(cell_start, cells[i], dims, dy, dz)
+                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi0 - x[j, 0]
-                    d1 = xi1 - x[j, 1]
-                    d2 = xi2 - x[j, 2]
-                    r2 = d0 * d0 + d1 * d1 + d2 * d2
-                    if r2 < h2:
-                        q = h2 - r2
-                        s += q * q * q
-                a, b = row_range(bcell_start, cells[i], dims, dy, dz)
+                    d0 = xi - px[j]
+                    d1 = yi - py[j]
+                    d2 = zi - pz[j]
+                    q = max(h2 - (d0 * d0 + d1 * d1 + d2 * d2), 0.0)
+                    s += q * q * q
+                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi0 - bx[j, 0]
-                    d1 = xi1 - bx[j, 1]
-                    d2 = xi2 - bx[j, 2]
-                    r2 = d0 * d0 + d1 * d1 + d2 * d2
-                    if r2 < h2:
-                        q = h2 - r2
-                        s += q * q * q
+                    d0 = xi - bpx[j]
+                    d1 = yi - bpy[j]
+                    d2 = zi - bpz[j]
+                    q = max(h2 - (d0 * d0 + d1 * d1 + d2 * d2), 0.0)
+                    s += q * q * q
         delta[i] = c6 * s
         rho[i] = mass[i] * delta[i]
 
@@ -92,70 +113,87 @@ def pressure(rho, material, rest_density, gas_constant, p):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def forces(x, v, cells, mass, delta, p, material, viscosity, cell_start,
-           bx, bcell_start, dims, h, v0, wall_friction, gravity, acc):
+def forces(x, v, cells, mass, delta, p, mu, cell_start, bx, bcell_start, bdelta, bp, dims,
+           h, v0, wall_friction, gravity, acc):
     """Pressure, viscosity and gravity acceleration of every particle.
 
     Parameters
     ----------
-    v0 : float, lattice volume of a boundary particle (m^3).
+    x, v : (3, N) float64, m and m/s, sorted by cell.
+    mu : (N,) float64, dynamic viscosity of each particle (Pa s).
+    bdelta, bp : (Nb,) float64, number density (1/m^3) and pressure (Pa) of the wall
+        particles (:mod:`sphpipe.sim.boundary`).
+    v0 : float, lattice volume of a wall particle (m^3).
     wall_friction : float in [0, 1], share of the fluid viscosity acting against the
         (resting) walls; 0 is a free-slip wall.
     gravity : (3,) float64, m/s^2.
-    acc : (N, 3) float64 output, m/s^2.
+    acc : (3, N) float64 output, m/s^2.
     """
     h2 = h * h
-    cgrad = -45.0 / (PI * h**6)   # spiky dW/dr = cgrad (h - r)^2
-    clap = 45.0 / (PI * h**6)     # viscosity lap W = clap (h - r)
-    for i in prange(x.shape[0]):
-        xi0 = x[i, 0]
-        xi1 = x[i, 1]
-        xi2 = x[i, 2]
-        vi0 = v[i, 0]
-        vi1 = v[i, 1]
-        vi2 = v[i, 2]
-        pi_ = p[i]
-        di = delta[i]
-        mui = viscosity[material[i]]
+    c6 = 6.0 * 315.0 / (64.0 * PI * h**9)   # poly6: -(dW/dr)/r = c6 (h^2 - r^2)^2
+    clap = 45.0 / (PI * h**6)               # viscosity: lap W = clap (h - r)
+    px, py, pz = x[0], x[1], x[2]
+    vx, vy, vz = v[0], v[1], v[2]
+    bpx, bpy, bpz = bx[0], bx[1], bx[2]
+    for i in prange(px.shape[0]):
+        xi = px[i]
+        yi = py[i]
+        zi = pz[i]
+        vxi = vx[i]
+        vyi = vy[i]
+        vzi = vz[i]
+        idi = 1.0 / delta[i]
+        pdi = p[i] * idi * idi
+        mui = mu[i]
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
+        cx, cy, cz = cell_coords(cells[i], dims)
         for dz in range(-1, 2):
             for dy in range(-1, 2):
-                a, b = row_range(cell_start, cells[i], dims, dy, dz)
+                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi0 - x[j, 0]
-                    d1 = xi1 - x[j, 1]
-                    d2 = xi2 - x[j, 2]
+                    d0 = xi - px[j]
+                    d1 = yi - py[j]
+                    d2 = zi - pz[j]
                     r2 = d0 * d0 + d1 * d1 + d2 * d2
-                    if r2 < h2 and r2 > 0.0:
-                        r = math.sqrt(r2)
-                        hr = h - r
-                        inv = 1.0 / (di * delta[j])
-                        # pressure: -(p_i + p_j)/2 V_i V_j grad W_spiky
-                        fp = -0.5 * (pi_ + p[j]) * inv * cgrad * hr * hr / r
-                        # viscosity: mu_ij V_i V_j (v_j - v_i) lap W_visc
-                        fv = 0.5 * (mui + viscosity[material[j]]) * inv * clap * hr
-                        f0 += fp * d0 + fv * (v[j, 0] - vi0)
-                        f1 += fp * d1 + fv * (v[j, 1] - vi1)
-                        f2 += fp * d2 + fv * (v[j, 2] - vi2)
-                a, b = row_range(bcell_start, cells[i], dims, dy, dz)
+                    q = max(h2 - r2, 0.0)
+                    hr = max(h - math.sqrt(r2), 0.0)
+                    idj = 1.0 / delta[j]
+                    # pressure: -(p_i/delta_i^2 + p_j/delta_j^2) grad W, repulsive along d
+                    fp = (pdi + p[j] * idj * idj) * c6 * q * q
+                    # viscosity: mu_ij V_i V_j (v_j - v_i) lap W_visc
+                    fv = 0.5 * (mui + mu[j]) * idi * idj * clap * hr
+                    f0 += fp * d0 + fv * (vx[j] - vxi)
+                    f1 += fp * d1 + fv * (vy[j] - vyi)
+                    f2 += fp * d2 + fv * (vz[j] - vzi)
+                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi0 - bx[j, 0]
-                    d1 = xi1 - bx[j, 1]
-                    d2 = xi2 - bx[j, 2]
+                    d0 = xi - bpx[j]
+                    d1 = yi - bpy[j]
+                    d2 = zi - bpz[j]
                     r2 = d0 * d0 + d1 * d1 + d2 * d2
-                    if r2 < h2 and r2 > 0.0:
-                        r = math.sqrt(r2)
-                        hr = h - r
-                        inv = v0 / di
-                        # mirrored pressure p_b = p_i
-                        fp = -pi_ * inv * cgrad * hr * hr / r
-                        fv = wall_friction * mui * inv * clap * hr
-                        f0 += fp * d0 - fv * vi0
-                        f1 += fp * d1 - fv * vi1
-                        f2 += fp * d2 - fv * vi2
+                    q = max(h2 - r2, 0.0)
+                    hr = max(h - math.sqrt(r2), 0.0)
+                    idb = 1.0 / bdelta[j]
+                    # wall particles carry their own pressure; walls rest, so v_b = 0
+                    fp = (pdi + bp[j] * idb * idb) * c6 * q * q
+                    fv = wall_friction * mui * v0 * idi * clap * hr
+                    f0 += fp * d0 - fv * vxi
+                    f1 += fp * d1 - fv * vyi
+                    f2 += fp * d2 - fv * vzi
         im = 1.0 / mass[i]
-        acc[i, 0] = f0 * im + gravity[0]
-        acc[i, 1] = f1 * im + gravity[1]
-        acc[i, 2] = f2 * im + gravity[2]
+        acc[0, i] = f0 * im + gravity[0]
+        acc[1, i] = f1 * im + gravity[1]
+        acc[2, i] = f2 * im + gravity[2]
+
+
+@njit(cache=True, parallel=True)
+def particle_viscosity(material, viscosity, mu):
+    """Per-particle dynamic viscosity from the material table (Pa s).
+
+    A per-particle array rather than a table lookup in the pair loop: the heat issue
+    interpolates mu in temperature per particle (Solenthaler 2007, Fig. 5).
+    """
+    for i in prange(material.shape[0]):
+        mu[i] = viscosity[material[i]]

@@ -13,23 +13,23 @@ from numba import njit, prange
 
 @njit(cache=True, parallel=True)
 def kick_drift(x, v, a, dt, movable):
-    """v += a dt/2 then x += v dt, for particles with ``movable[i]``."""
+    """v += a dt/2 then x += v dt, for particles with ``movable[i]``; arrays (3, N)."""
     hdt = 0.5 * dt
-    for i in prange(x.shape[0]):
+    for i in prange(x.shape[1]):
         if movable[i]:
             for k in range(3):
-                v[i, k] += hdt * a[i, k]
-                x[i, k] += dt * v[i, k]
+                v[k, i] += hdt * a[k, i]
+                x[k, i] += dt * v[k, i]
 
 
 @njit(cache=True, parallel=True)
 def kick(v, a, dt, movable):
     """v += a dt/2, the closing half kick."""
     hdt = 0.5 * dt
-    for i in prange(v.shape[0]):
+    for i in prange(v.shape[1]):
         if movable[i]:
             for k in range(3):
-                v[i, k] += hdt * a[i, k]
+                v[k, i] += hdt * a[k, i]
 
 
 @njit(cache=True)
@@ -44,20 +44,20 @@ def motion_extremes(x, v, a, lo, hi, margin, open_top):
     amax2 = 0.0
     bad = False
     outside = -1
-    for i in range(x.shape[0]):
-        v2 = v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
-        a2 = a[i, 0] ** 2 + a[i, 1] ** 2 + a[i, 2] ** 2
+    for i in range(x.shape[1]):
+        v2 = v[0, i] ** 2 + v[1, i] ** 2 + v[2, i] ** 2
+        a2 = a[0, i] ** 2 + a[1, i] ** 2 + a[2, i] ** 2
         if not (math.isfinite(v2) and math.isfinite(a2)
-                and math.isfinite(x[i, 0] + x[i, 1] + x[i, 2])):
+                and math.isfinite(x[0, i] + x[1, i] + x[2, i])):
             bad = True
             return vmax2, amax2, bad, i
         vmax2 = max(vmax2, v2)
         amax2 = max(amax2, a2)
         if outside < 0:
             for k in range(3):
-                if x[i, k] < lo[k] - margin:
+                if x[k, i] < lo[k] - margin:
                     outside = i
-                elif x[i, k] > hi[k] + margin and not (open_top and k == 2):
+                elif x[k, i] > hi[k] + margin and not (open_top and k == 2):
                     outside = i
     return vmax2, amax2, bad, outside
 

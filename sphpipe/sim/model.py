@@ -10,6 +10,7 @@ import numpy as np
 
 from ..scene.load import SceneError
 from ..scene.sampling import lattice_in_box, sample_object, wall_particles
+from .boundary import wall_layers
 from .kernels import poly6
 
 PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = 0, 1, 2, 3
@@ -73,6 +74,12 @@ class Model:
         return float(np.sqrt(self.materials.gas_constant.max()))
 
     @property
+    def wall_modulus(self):
+        """Pressure modulus of the wall particles, max(k rho0) (Pa); see boundary.py."""
+        m = self.materials
+        return float(1.0 * np.max(m.gas_constant * m.rest_density))
+
+    @property
     def nu_max(self):
         """Largest kinematic viscosity mu / rho0 (m^2/s)."""
         m = self.materials
@@ -84,9 +91,11 @@ class State:
 
     Attributes (N particles)
     ------------------------
-    x, v, a : (N, 3) float64, position (m), velocity (m/s), acceleration (m/s^2).
+    x, v, a : (3, N) float64, position (m), velocity (m/s), acceleration (m/s^2);
+        coordinate-major so that each coordinate is contiguous for the pair loops.
     mass : (N,) float64, kg.
     rho, delta, p : (N,) float64, density (kg/m^3), number density (1/m^3), pressure (Pa).
+    mu : (N,) float64, dynamic viscosity (Pa s).
     temperature : (N,) float64, K.
     material : (N,) int32, index into Materials.
     phase : (N,) int8, PHASE_* codes.
@@ -98,17 +107,18 @@ class State:
     """
 
     VEC = ("x", "v", "a")
-    SCALAR = ("mass", "rho", "delta", "p", "temperature", "material", "phase", "object_id",
+    SCALAR = ("mass", "rho", "delta", "p", "mu", "temperature", "material", "phase", "object_id",
               "body_id", "pid", "movable")
 
     def __init__(self, n):
-        self.x = np.zeros((n, 3))
-        self.v = np.zeros((n, 3))
-        self.a = np.zeros((n, 3))
+        self.x = np.zeros((3, n))
+        self.v = np.zeros((3, n))
+        self.a = np.zeros((3, n))
         self.mass = np.zeros(n)
         self.rho = np.zeros(n)
         self.delta = np.zeros(n)
         self.p = np.zeros(n)
+        self.mu = np.zeros(n)
         self.temperature = np.zeros(n)
         self.material = np.zeros(n, dtype=np.int32)
         self.phase = np.zeros(n, dtype=np.int8)
@@ -120,13 +130,18 @@ class State:
 
     @property
     def n(self):
-        return self.x.shape[0]
+        return self.x.shape[1]
 
     def in_output_order(self, name):
-        """A copy of attribute ``name`` ordered by ``pid`` (the order written to disk)."""
+        """A copy of attribute ``name`` ordered by ``pid`` (the order written to disk);
+        vectors come back as (N, 3)."""
         arr = getattr(self, name)
-        out = np.empty_like(arr)
-        out[self.pid] = arr
+        if arr.ndim == 2:
+            out = np.empty((arr.shape[1], 3), dtype=arr.dtype)
+            out[self.pid] = arr.T
+        else:
+            out = np.empty_like(arr)
+            out[self.pid] = arr
         return out
 
 
@@ -137,11 +152,6 @@ def lattice_volume(s, h):
     X, Y, Z = np.meshgrid(r, r, r, indexing="ij")
     d = np.sqrt(X**2 + Y**2 + Z**2).ravel()
     return 1.0 / sum(poly6(float(di), h) for di in d)
-
-
-def wall_layers(s, h):
-    """Number of boundary layers so that the walls fill a whole kernel support."""
-    return int(math.ceil(h / s - 1e-9))
 
 
 def build(loaded):
@@ -175,7 +185,10 @@ def build(loaded):
     parts = []
     tol = 1e-9 * max(1.0, float(np.abs(hi - lo).max()))
     for oid, obj in enumerate(sc.objects):
-        I, X, (olo, ohi) = sample_object(obj, lo, s, loaded.resolve)
+        try:
+            I, X, (olo, ohi) = sample_object(obj, lo, s, loaded.resolve)
+        except SceneError as e:
+            raise SceneError(f"{loaded.path}: objects[{oid}].file: {e}") from None
         if np.any(olo < lo - tol) or np.any(ohi > hi + tol):
             raise SceneError(
                 f"{loaded.path}: objects[{oid}] ('{obj.name}'): expected inside the container "
@@ -200,11 +213,12 @@ def build(loaded):
     for oid, obj, X in parts:
         m = names.index(obj.material)
         sl = slice(k, k + len(X))
-        st.x[sl] = X
-        st.v[sl] = obj.velocity
+        st.x[:, sl] = X.T
+        st.v[:, sl] = np.asarray(obj.velocity, dtype=np.float64)[:, None]
         st.temperature[sl] = obj.temperature
         st.material[sl] = m
         st.mass[sl] = mats.rest_density[m] * v0
+        st.mu[sl] = mats.viscosity[m]
         st.object_id[sl] = oid
         k += len(X)
     st.phase[:] = PHASE_LIQUID

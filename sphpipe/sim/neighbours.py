@@ -16,14 +16,19 @@ from numba import njit, prange
 
 
 class Grid:
-    """Geometry of the uniform grid: ``origin`` (3,) m, ``cell`` m, ``dims`` (3,) int64."""
+    """Geometry of the uniform grid: ``origin`` (3,) m, ``cell`` m, ``dims`` (3,) int64.
+
+    The cell is made larger than the query radius by a relative 1e-9: binning rounds
+    (x - origin) / cell, and without the margin two points an ulp closer than h could
+    land two cells apart and be missed.
+    """
 
     __slots__ = ("origin", "cell", "dims")
 
     def __init__(self, lo, hi, cell):
         lo = np.asarray(lo, dtype=np.float64)
         hi = np.asarray(hi, dtype=np.float64)
-        self.cell = float(cell)
+        self.cell = float(cell) * (1.0 + 1e-9)
         self.dims = np.maximum(np.ceil((hi - lo) / self.cell).astype(np.int64), 1)
         self.origin = lo
 
@@ -34,13 +39,13 @@ class Grid:
 
 @njit(cache=True, parallel=True)
 def compute_cells(x, origin, cell, dims, out):
-    """Linear cell index (x fastest) of every position, clamped into the grid."""
+    """Linear cell index (x fastest) of every position in ``x`` (3, N), clamped into the grid."""
     inv = 1.0 / cell
     nx, ny, nz = dims[0], dims[1], dims[2]
-    for i in prange(x.shape[0]):
-        cx = min(max(int(np.floor((x[i, 0] - origin[0]) * inv)), 0), nx - 1)
-        cy = min(max(int(np.floor((x[i, 1] - origin[1]) * inv)), 0), ny - 1)
-        cz = min(max(int(np.floor((x[i, 2] - origin[2]) * inv)), 0), nz - 1)
+    for i in prange(x.shape[1]):
+        cx = min(max(int(np.floor((x[0, i] - origin[0]) * inv)), 0), nx - 1)
+        cy = min(max(int(np.floor((x[1, i] - origin[1]) * inv)), 0), ny - 1)
+        cz = min(max(int(np.floor((x[2, i] - origin[2]) * inv)), 0), nz - 1)
         out[i] = cx + nx * (cy + ny * cz)
 
 
@@ -66,15 +71,20 @@ def counting_sort(cells, ncell, cell_start, order, counts):
 
 
 @njit(cache=True, inline="always")
-def row_range(cell_start, c, dims, dy, dz):
-    """Index range [start, end) of the x-row of 3 cells around cell ``c`` offset by (dy, dz).
+def cell_coords(c, dims):
+    """(cx, cy, cz) of linear cell index ``c``; decode once per particle, not per row
+    (integer division is the most expensive instruction of a row lookup)."""
+    nx, ny = dims[0], dims[1]
+    return c % nx, (c // nx) % ny, c // (nx * ny)
+
+
+@njit(cache=True, inline="always")
+def row_range(cell_start, cx, cy, cz, dims, dy, dz):
+    """Index range [start, end) of the x-row of 3 cells around (cx, cy, cz) offset by (dy, dz).
 
     Returns (0, 0) when the row lies outside the grid.
     """
     nx, ny, nz = dims[0], dims[1], dims[2]
-    cx = c % nx
-    cy = (c // nx) % ny
-    cz = c // (nx * ny)
     y = cy + dy
     z = cz + dz
     if y < 0 or y >= ny or z < 0 or z >= nz:
@@ -87,11 +97,12 @@ def row_range(cell_start, c, dims, dy, dz):
 
 @njit(cache=True, parallel=True)
 def gather_vec(src, order, dst):
+    """dst[:, i] = src[:, order[i]] for (3, N) arrays."""
     for i in prange(order.shape[0]):
         k = order[i]
-        dst[i, 0] = src[k, 0]
-        dst[i, 1] = src[k, 1]
-        dst[i, 2] = src[k, 2]
+        dst[0, i] = src[0, k]
+        dst[1, i] = src[1, k]
+        dst[2, i] = src[2, k]
 
 
 @njit(cache=True, parallel=True)
@@ -111,7 +122,7 @@ class SortedGrid:
         self.order = np.zeros(n, dtype=np.int64)
 
     def sort(self, x):
-        """Bin ``x`` and compute the permutation; ``self.cells`` is in old order."""
+        """Bin ``x`` (3, N) and compute the permutation; ``self.cells`` is in old order."""
         g = self.grid
         compute_cells(x, g.origin, g.cell, g.dims, self.cells)
         counting_sort(self.cells, g.ncell, self.cell_start, self.order, self.counts)
@@ -126,9 +137,10 @@ def _count_pairs(x, cell_start, cells_sorted, dims, h):
     n = x.shape[0]
     count = 0
     for i in range(n):
+        cx, cy, cz = cell_coords(cells_sorted[i], dims)
         for dz in range(-1, 2):
             for dy in range(-1, 2):
-                a, b = row_range(cell_start, cells_sorted[i], dims, dy, dz)
+                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(a, b):
                     if j > i:
                         d0 = x[i, 0] - x[j, 0]
@@ -145,9 +157,10 @@ def _fill_pairs(x, cell_start, cells_sorted, dims, h, out):
     n = x.shape[0]
     k = 0
     for i in range(n):
+        cx, cy, cz = cell_coords(cells_sorted[i], dims)
         for dz in range(-1, 2):
             for dy in range(-1, 2):
-                a, b = row_range(cell_start, cells_sorted[i], dims, dy, dz)
+                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(a, b):
                     if j > i:
                         d0 = x[i, 0] - x[j, 0]
@@ -169,7 +182,7 @@ def neighbour_pairs(x, h, lo=None, hi=None):
     lo = x.min(axis=0) if lo is None else np.asarray(lo, dtype=np.float64)
     hi = x.max(axis=0) + 1e-12 if hi is None else np.asarray(hi, dtype=np.float64)
     sg = SortedGrid(Grid(lo, hi, h), x.shape[0])
-    sg.sort(x)
+    sg.sort(np.ascontiguousarray(x.T))
     xs = x[sg.order]
     cs = sg.cells[sg.order]
     m = _count_pairs(xs, sg.cell_start, cs, sg.grid.dims, h)
@@ -178,3 +191,69 @@ def neighbour_pairs(x, h, lo=None, hi=None):
     pairs = sg.order[out]
     pairs.sort(axis=1)
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def _fill_lists(x, cells, cell_start, other, other_start, dims, h, same, nbr, count):
+    """For each particle of ``x`` (3, N): the indices of points of ``other`` (3, M)
+    within h (strict), in ``nbr[i, :count[i]]``. ``same`` skips j == i.
+
+    Branch-free compaction: every candidate is written to the next free slot and the
+    slot only advances on a hit, so mispredicted branches (85% of candidates miss)
+    cost nothing. Counts beyond the width are still counted (writes clamp to the last
+    slot) so the caller can detect an overflow and widen the lists.
+    """
+    h2 = h * h
+    last = nbr.shape[1] - 1
+    px, py, pz = x[0], x[1], x[2]
+    ox, oy, oz = other[0], other[1], other[2]
+    for i in prange(px.shape[0]):
+        xi = px[i]
+        yi = py[i]
+        zi = pz[i]
+        c = 0
+        cx, cy, cz = cell_coords(cells[i], dims)
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                a, b = row_range(other_start, cx, cy, cz, dims, dy, dz)
+                for j in range(np.uint64(a), np.uint64(b)):
+                    d0 = xi - ox[j]
+                    d1 = yi - oy[j]
+                    d2 = zi - oz[j]
+                    hit = (d0 * d0 + d1 * d1 + d2 * d2 < h2) and not (same and j == i)
+                    nbr[i, min(c, last)] = j
+                    c += 1 if hit else 0
+        count[i] = c
+
+
+class NeighbourLists:
+    """Fixed-width neighbour lists, rebuilt every step from the sorted grid.
+
+    ``nbr[i, :count[i]]`` are the particles within h of particle i (i itself
+    excluded), ``bnbr[i, :bcount[i]]`` the boundary particles. The width grows
+    (a rare reallocation) when a list overflows; otherwise nothing is allocated.
+    One search serves every effect: density, forces and, in later issues, heat and
+    phase change. Measured cheaper overall than walking all 27 cells in every pass,
+    because a cell walk tests ~6.5x more candidates than there are neighbours.
+    """
+
+    def __init__(self, n, width=64, bwidth=48):
+        self.count = np.zeros(n, dtype=np.int32)
+        self.bcount = np.zeros(n, dtype=np.int32)
+        self.nbr = np.zeros((n, width), dtype=np.int32)
+        self.bnbr = np.zeros((n, bwidth), dtype=np.int32)
+
+    def build(self, x, cells, cell_start, bx, bcell_start, dims, h):
+        while True:
+            _fill_lists(x, cells, cell_start, x, cell_start, dims, h, True, self.nbr, self.count)
+            m = int(self.count.max()) if self.count.size else 0
+            if m <= self.nbr.shape[1]:
+                break
+            self.nbr = np.zeros((self.count.size, int(m * 1.25) + 1), dtype=np.int32)
+        while True:
+            _fill_lists(x, cells, cell_start, bx, bcell_start, dims, h, False, self.bnbr,
+                        self.bcount)
+            m = int(self.bcount.max()) if self.bcount.size else 0
+            if m <= self.bnbr.shape[1]:
+                break
+            self.bnbr = np.zeros((self.bcount.size, int(m * 1.25) + 1), dtype=np.int32)

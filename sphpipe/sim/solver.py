@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
-from . import fluid, integrate
-from .model import wall_layers
+from . import boundary, fluid, integrate
+from .boundary import wall_layers
 from .neighbours import Grid, SortedGrid, gather, gather_vec
 
 
@@ -37,9 +37,17 @@ class Solver:
         self.sorter = SortedGrid(self.grid, state.n)
         # Boundary particles never move: sort them once.
         bsort = SortedGrid(self.grid, boundary_x.shape[0])
-        bsort.sort(boundary_x)
-        self.bx = np.ascontiguousarray(boundary_x[bsort.order])
+        bxt = np.ascontiguousarray(boundary_x.T)
+        bsort.sort(bxt)
+        self.bx = np.ascontiguousarray(bxt[:, bsort.order])
         self.bcell_start = bsort.cell_start
+        self.bcells = np.empty(boundary_x.shape[0], dtype=np.int64)
+        bsort.sorted_cells(self.bcells)
+        self.bstatic = np.empty(boundary_x.shape[0])
+        boundary.static_density(self.bx, self.bcells, self.bcell_start, self.grid.dims, h,
+                                self.bstatic)
+        self.bdelta = self.bstatic.copy()
+        self.bp = np.zeros(boundary_x.shape[0])
         self._scratch = {name: np.empty_like(getattr(state, name))
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
@@ -69,11 +77,14 @@ class Solver:
         # density: fluid and wall particles (Mueller 2005 number density)
         fluid.density(st.x, st.cells, st.mass, cs, self.bx, self.bcell_start, dims, m.h,
                       st.rho, st.delta)
-        # pressure: equation of state (Solenthaler 2007, Eq. 9)
+        boundary.wall_density(self.bx, self.bcells, self.bstatic, st.x, cs, dims, m.h,
+                              self.bdelta)
+        # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
         fluid.pressure(st.rho, st.material, mats.rest_density, mats.gas_constant, st.p)
+        boundary.wall_pressure(self.bdelta, m.v0, m.wall_modulus, self.bp)
         # forces: pressure, viscosity, gravity (Eqs. 7-8)
-        fluid.forces(st.x, st.v, st.cells, st.mass, st.delta, st.p, st.material,
-                     mats.viscosity, cs, self.bx, self.bcell_start, dims, m.h, m.v0,
+        fluid.forces(st.x, st.v, st.cells, st.mass, st.delta, st.p, st.mu, cs, self.bx,
+                     self.bcell_start, self.bdelta, self.bp, dims, m.h, m.v0,
                      m.wall_friction, m.gravity, st.a)
         # (elastic forces, heat and phase change join here in later issues)
 
@@ -92,7 +103,7 @@ class Solver:
             raise BlowUp(f"non-finite position, velocity or acceleration (particle {st.pid[idx]})")
         if idx >= 0:
             raise BlowUp(f"particle {st.pid[idx]} left the container at "
-                         f"{np.round(st.x[idx], 4).tolist()}")
+                         f"{np.round(st.x[:, idx], 4).tolist()}")
         dt = integrate.stable_dt(math.sqrt(vmax2), math.sqrt(amax2), m.sound_speed, m.nu_max,
                                  m.spacing, m.cfl, m.dt_min, m.dt_max)
         if dt < m.dt_min:

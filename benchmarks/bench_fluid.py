@@ -1,0 +1,87 @@
+"""Throughput of the fluid solver on the 40k-particle dam break (issue: foundation, Speed).
+
+Prints particle-steps per second (fluid particles x steps / wall time), seconds per
+step, and the JIT start-up cost cold (empty Numba cache) and warm (from the cache),
+each measured in a fresh subprocess so that the two are honest.
+
+    .venv/bin/python benchmarks/bench_fluid.py [--steps 200] [--repeats 3] [--scale 1]
+
+Run on a quiet machine and quote the median; two-thread runs suffer badly when
+another process loads the machine (DESIGN.md).
+"""
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "scenes" / "dam_break.toml"
+
+CHILD = r"""
+import sys, time
+t0 = time.perf_counter()
+from sphpipe.scene import load_scene
+from sphpipe.sim.model import build
+from sphpipe.sim.solver import Solver
+loaded = load_scene(sys.argv[1], scale=float(sys.argv[2]))
+model, state, bx = build(loaded)
+solver = Solver(model, state, bx)
+solver.prime()
+dt = solver.choose_dt()
+solver.step(dt)
+t_ready = time.perf_counter() - t0
+steps = int(sys.argv[3])
+for r in range(int(sys.argv[4])):
+    t1 = time.perf_counter()
+    for _ in range(steps):
+        solver.step(solver.choose_dt())
+    el = time.perf_counter() - t1
+    print("RUN", state.n, len(bx), steps, el, flush=True)
+print("STARTUP", t_ready, flush=True)
+"""
+
+
+def run_child(cache_dir, scale, steps, repeats):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+    out = subprocess.run([sys.executable, "-c", CHILD, str(SCENE), str(scale), str(steps),
+                          str(repeats)], env=env, capture_output=True, text=True, check=True)
+    runs, startup = [], None
+    for line in out.stdout.splitlines():
+        parts = line.split()
+        if parts[0] == "RUN":
+            runs.append((int(parts[1]), int(parts[2]), int(parts[3]), float(parts[4])))
+        elif parts[0] == "STARTUP":
+            startup = float(parts[1])
+    return runs, startup
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scale", type=float, default=1.0)
+    args = ap.parse_args()
+    cache = Path(tempfile.mkdtemp(prefix="sphpipe-numba-"))
+    try:
+        t = time.perf_counter()
+        _, cold = run_child(cache, args.scale, 1, 1)
+        runs, warm = run_child(cache, args.scale, args.steps, args.repeats)
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+    n, nb, steps, _ = runs[0]
+    per_step = statistics.median(r[3] / r[2] for r in runs)
+    print(f"scene: {SCENE.name} scale {args.scale}: {n} fluid + {nb} wall particles")
+    print(f"threads: {os.environ.get('NUMBA_NUM_THREADS', 'all cores')} ({os.cpu_count()} cpus)")
+    print(f"seconds per step (median of {len(runs)} x {steps} steps): {per_step * 1e3:.2f} ms")
+    print(f"fluid particle-steps per second: {n / per_step / 1e6:.2f} million")
+    print(f"start-up to first step, cold JIT: {cold:.1f} s; from Numba cache: {warm:.1f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+"""Walls as static particles with their own density and pressure.
+
+"Dynamic boundary particles" after Crespo, Gómez-Gesteira, Dalrymple 2007: wall
+particles sit on the fluid lattice, in enough layers that a wall particle next to the
+fluid has a full kernel support (``wall_layers``). Each step a wall particle's number
+density is its constant wall-wall sum plus the fluid's contribution, and its pressure
+follows an equation of state; fluid and wall then push each other with the same
+symmetric pressure term as two fluid particles (:func:`sphpipe.sim.fluid.forces`).
+
+Why not Akinci et al. 2012's mirrored pressure p_b = p_i: in the symmetric form the
+mirror is not the derivative of any energy, and we measured it pumping energy into a
+resting column (a bounce at the acoustic period that never decays); with the single
+p_i/rho_i^2 term the fluid sinks into the wall (a resting column sank by 1.5
+spacings). With its own pressure the wall is part of one energy, and the test of a
+closed inviscid tank conserves it.
+
+Wall stiffness: the pressure modulus of the walls is the stiffest material's k rho0.
+Twice that (a wall particle sees compressed fluid on one side only, so its density
+deviation is about half the fluid's) held the fluid no better and left the resting
+column noisier (mean speed 0.015 vs 0.008 m/s, tests/test_hydrostatic.py's scene).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .kernels import PI
+from .neighbours import cell_coords, row_range
+
+
+def wall_layers(s, h):
+    """Layers of wall particles so that the innermost layer has a full kernel support."""
+    return int(math.ceil(h / s - 1e-9)) + 1
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def static_density(bx, bcells, bcell_start, dims, h, out):
+    """Wall-wall part of each wall particle's number density (1/m^3), self included."""
+    h2 = h * h
+    c6 = 315.0 / (64.0 * PI * h**9)
+    px, py, pz = bx[0], bx[1], bx[2]
+    for i in prange(px.shape[0]):
+        s = 0.0
+        cx, cy, cz = cell_coords(bcells[i], dims)
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
+                for j in range(np.uint64(a), np.uint64(b)):
+                    d0 = px[i] - px[j]
+                    d1 = py[i] - py[j]
+                    d2 = pz[i] - pz[j]
+                    q = max(h2 - (d0 * d0 + d1 * d1 + d2 * d2), 0.0)
+                    s += q * q * q
+        out[i] = c6 * s
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def wall_density(bx, bcells, bstatic, x, cell_start, dims, h, bdelta):
+    """Number density of every wall particle: static part plus the fluid's (1/m^3)."""
+    h2 = h * h
+    c6 = 315.0 / (64.0 * PI * h**9)
+    bpx, bpy, bpz = bx[0], bx[1], bx[2]
+    px, py, pz = x[0], x[1], x[2]
+    for i in prange(bpx.shape[0]):
+        s = 0.0
+        cx, cy, cz = cell_coords(bcells[i], dims)
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
+                for j in range(np.uint64(a), np.uint64(b)):
+                    d0 = bpx[i] - px[j]
+                    d1 = bpy[i] - py[j]
+                    d2 = bpz[i] - pz[j]
+                    q = max(h2 - (d0 * d0 + d1 * d1 + d2 * d2), 0.0)
+                    s += q * q * q
+        bdelta[i] = bstatic[i] + c6 * s
+
+
+@njit(cache=True, parallel=True)
+def wall_pressure(bdelta, v0, modulus, bp):
+    """p_b = K (delta_b v0 - 1), clamped at 0 (Pa); ``modulus`` K in Pa."""
+    for i in prange(bdelta.shape[0]):
+        bp[i] = max(modulus * (bdelta[i] * v0 - 1.0), 0.0)

@@ -1,0 +1,74 @@
+"""The committed scene reference page is exactly what the generator makes from the schema."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sphpipe.scene import docs, schema
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGE = ROOT / "docs" / "scene.md"
+REGEN = "regenerate it with `make docs` (python -m sphpipe.scene.docs > docs/scene.md)"
+
+
+@pytest.fixture(scope="module")
+def page():
+    return PAGE.read_text(encoding="utf-8")
+
+
+def _section(text, cls):
+    """The part of the page from the heading of ``cls`` up to the next heading."""
+    heading = f"### {docs.section_title(cls)}\n"
+    assert text.count(heading) == 1, f"no single section '{heading.strip()}' in docs/scene.md"
+    body = text.split(heading, 1)[1]
+    return body.split("\n#", 1)[0]
+
+
+def test_committed_page_is_generated(page):
+    assert page == docs.render(), f"docs/scene.md is out of date; {REGEN}"
+
+
+def test_module_runs_and_prints_the_page(page):
+    r = subprocess.run([sys.executable, "-m", "sphpipe.scene.docs"], capture_output=True,
+                       text=True, cwd=ROOT, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == page, f"`python -m sphpipe.scene.docs` differs from docs/scene.md; {REGEN}"
+
+
+@pytest.mark.parametrize("cls", schema.SECTIONS, ids=lambda c: c.__name__)
+def test_every_field_is_documented(page, cls):
+    sec = _section(page, cls)
+    for name, f in cls.model_fields.items():
+        rows = [ln for ln in sec.splitlines() if ln.startswith(f"| `{name}` |")]
+        assert len(rows) == 1, f"{cls.__name__}.{name} has no row in its section of docs/scene.md"
+        row = rows[0]
+        if f.description:
+            assert f.description.replace("|", "\\|") in row, f"{cls.__name__}.{name}: description"
+        if f.is_required():
+            assert "| required |" in row, f"{cls.__name__}.{name}: should say required"
+        else:
+            assert "| required |" not in row, f"{cls.__name__}.{name}: has a default"
+
+
+def test_ranges_defaults_and_literals_are_shown(page):
+    sim = _section(page, schema.Simulation)
+    row = next(ln for ln in sim.splitlines() if ln.startswith("| `particle_spacing` |"))
+    assert "> 0" in row and "<= 10" in row and "required" in row
+    row = next(ln for ln in sim.splitlines() if ln.startswith("| `smoothing_ratio` |"))
+    assert ">= 1.5" in row and "`2.0`" in row
+    row = next(ln for ln in sim.splitlines() if ln.startswith("| `gravity` |"))
+    assert "`[0.0, 0.0, -9.81]`" in row
+    cyl = _section(page, schema.CylinderObject)
+    row = next(ln for ln in cyl.splitlines() if ln.startswith("| `axis` |"))
+    assert '`"x"`, `"y"`, `"z"`' in row and '`"z"`' in row
+    assert 'shape = "cylinder"' in docs.section_title(schema.CylinderObject)
+
+
+def test_page_has_intro_overrides_and_example(page):
+    assert page.startswith("# Scene files\n")
+    assert "--scale" in page and "divided" in page
+    assert "--set key.path=value" in page and "objects[0]" in page and "objects.column" in page
+    example = (ROOT / "scenes" / "dam_break.toml").read_text(encoding="utf-8")
+    assert "```toml\n" + example.rstrip("\n") + "\n```" in page
