@@ -56,13 +56,15 @@ def static_density(bx, bcells, bcell_start, dims, h, out):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def wall_density(bx, bcells, bstatic, x, cell_start, dims, h, bdelta):
-    """Number density of every wall particle: static part plus the fluid's (1/m^3)."""
+def wall_density(bx, bcells, bstatic, active, x, cell_start, dims, h, bdelta):
+    """Number density of the wall particles ``active`` (indices): static part plus
+    the fluid's (1/m^3). The others cannot meet fluid and keep their static density."""
     h2 = h * h
     c6 = 315.0 / (64.0 * PI * h**9)
     bpx, bpy, bpz = bx[0], bx[1], bx[2]
     px, py, pz = x[0], x[1], x[2]
-    for i in prange(bpx.shape[0]):
+    for k in prange(active.shape[0]):
+        i = active[k]
         s = 0.0
         cx, cy, cz = cell_coords(bcells[i], dims)
         for dz in range(-1, 2):
@@ -78,7 +80,25 @@ def wall_density(bx, bcells, bstatic, x, cell_start, dims, h, bdelta):
 
 
 @njit(cache=True, parallel=True)
-def wall_pressure(bdelta, v0, modulus, bp):
-    """p_b = K (delta_b v0 - 1), clamped at 0 (Pa); ``modulus`` K in Pa."""
-    for i in prange(bdelta.shape[0]):
+def wall_pressure(bdelta, active, v0, modulus, bp, bpd, bvol):
+    """p_b = K (delta_b v0 - 1), clamped at 0 (Pa), ``modulus`` K in Pa, for the active
+    wall particles; also p_b/delta_b^2 and 1/delta_b as in fluid.pressure."""
+    for k in prange(active.shape[0]):
+        i = active[k]
         bp[i] = max(modulus * (bdelta[i] * v0 - 1.0), 0.0)
+        bvol[i] = 1.0 / bdelta[i]
+        bpd[i] = bp[i] * bvol[i] * bvol[i]
+
+
+@njit(cache=True, parallel=True)
+def cells_near_walls(bcell_start, dims, out):
+    """Mark the cells whose 27-cell neighbourhood holds a wall particle."""
+    for c in prange(out.shape[0]):
+        cx, cy, cz = cell_coords(c, dims)
+        near = False
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
+                if b > a:
+                    near = True
+        out[c] = near

@@ -61,7 +61,7 @@ from .neighbours import cell_coords, row_range
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def density(x, cells, mass, cell_start, bx, bcell_start, dims, h, rho, delta):
+def density(x, cells, mass, cell_start, bx, bcell_start, wall_near, dims, h, rho, delta):
     """Number density and density of every particle, boundary particles included.
 
     Parameters
@@ -71,6 +71,8 @@ def density(x, cells, mass, cell_start, bx, bcell_start, dims, h, rho, delta):
     mass : (N,) float64, kg.
     cell_start, bcell_start : (ncell+1,) int64, particle / boundary cell ranges.
     bx : (3, Nb) float64, m, boundary particles sorted by cell.
+    wall_near : (ncell,) bool, cells with wall particles within reach; elsewhere the
+        wall rows are skipped (most of the fluid never sees a wall).
     h : float, support radius (m).
     rho, delta : (N,) float64 outputs, kg/m^3 and 1/m^3.
     """
@@ -83,7 +85,9 @@ def density(x, cells, mass, cell_start, bx, bcell_start, dims, h, rho, delta):
         yi = py[i]
         zi = pz[i]
         s = 0.0
-        cx, cy, cz = cell_coords(cells[i], dims)
+        ci = cells[i]
+        near = wall_near[ci]
+        cx, cy, cz = cell_coords(ci, dims)
         for dz in range(-1, 2):
             for dy in range(-1, 2):
                 a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
@@ -93,6 +97,8 @@ def density(x, cells, mass, cell_start, bx, bcell_start, dims, h, rho, delta):
                     d2 = zi - pz[j]
                     q = max(h2 - (d0 * d0 + d1 * d1 + d2 * d2), 0.0)
                     s += q * q * q
+                if not near:
+                    continue
                 a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(np.uint64(a), np.uint64(b)):
                     d0 = xi - bpx[j]
@@ -105,24 +111,31 @@ def density(x, cells, mass, cell_start, bx, bcell_start, dims, h, rho, delta):
 
 
 @njit(cache=True, parallel=True)
-def pressure(rho, material, rest_density, gas_constant, p):
-    """Equation of state p = k (rho - rho0), clamped at 0 (Solenthaler 2007, Eq. 9)."""
+def pressure(rho, delta, material, rest_density, gas_constant, p, pd, vol):
+    """Equation of state p = k (rho - rho0), clamped at 0 (Solenthaler 2007, Eq. 9).
+
+    Also the per-particle factors of the pair loops, so that they divide nothing:
+    ``pd`` = p / delta^2 (Pa m^6) and ``vol`` = 1 / delta (m^3).
+    """
     for i in prange(rho.shape[0]):
         m = material[i]
         p[i] = max(gas_constant[m] * (rho[i] - rest_density[m]), 0.0)
+        vol[i] = 1.0 / delta[i]
+        pd[i] = p[i] * vol[i] * vol[i]
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def forces(x, v, cells, mass, delta, p, mu, cell_start, bx, bcell_start, bdelta, bp, dims,
-           h, v0, wall_friction, gravity, acc):
+def forces(x, v, cells, mass, vol, pd, mu, cell_start, bx, bcell_start, bvol, bpd, wall_near,
+           dims, h, v0, wall_friction, gravity, acc):
     """Pressure, viscosity and gravity acceleration of every particle.
 
     Parameters
     ----------
     x, v : (3, N) float64, m and m/s, sorted by cell.
+    vol, pd : (N,) float64, 1/delta (m^3) and p/delta^2 (Pa m^6), from :func:`pressure`.
     mu : (N,) float64, dynamic viscosity of each particle (Pa s).
-    bdelta, bp : (Nb,) float64, number density (1/m^3) and pressure (Pa) of the wall
-        particles (:mod:`sphpipe.sim.boundary`).
+    bvol, bpd : (Nb,) float64, the same for the wall particles (:mod:`sphpipe.sim.boundary`).
+    wall_near : (ncell,) bool, cells with wall particles within reach.
     v0 : float, lattice volume of a wall particle (m^3).
     wall_friction : float in [0, 1], share of the fluid viscosity acting against the
         (resting) walls; 0 is a free-slip wall.
@@ -142,13 +155,15 @@ def forces(x, v, cells, mass, delta, p, mu, cell_start, bx, bcell_start, bdelta,
         vxi = vx[i]
         vyi = vy[i]
         vzi = vz[i]
-        idi = 1.0 / delta[i]
-        pdi = p[i] * idi * idi
+        idi = vol[i]
+        pdi = pd[i]
         mui = mu[i]
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
-        cx, cy, cz = cell_coords(cells[i], dims)
+        ci = cells[i]
+        near = wall_near[ci]
+        cx, cy, cz = cell_coords(ci, dims)
         for dz in range(-1, 2):
             for dy in range(-1, 2):
                 a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
@@ -159,14 +174,15 @@ def forces(x, v, cells, mass, delta, p, mu, cell_start, bx, bcell_start, bdelta,
                     r2 = d0 * d0 + d1 * d1 + d2 * d2
                     q = max(h2 - r2, 0.0)
                     hr = max(h - math.sqrt(r2), 0.0)
-                    idj = 1.0 / delta[j]
                     # pressure: -(p_i/delta_i^2 + p_j/delta_j^2) grad W, repulsive along d
-                    fp = (pdi + p[j] * idj * idj) * c6 * q * q
+                    fp = (pdi + pd[j]) * c6 * q * q
                     # viscosity: mu_ij V_i V_j (v_j - v_i) lap W_visc
-                    fv = 0.5 * (mui + mu[j]) * idi * idj * clap * hr
+                    fv = 0.5 * (mui + mu[j]) * idi * vol[j] * clap * hr
                     f0 += fp * d0 + fv * (vx[j] - vxi)
                     f1 += fp * d1 + fv * (vy[j] - vyi)
                     f2 += fp * d2 + fv * (vz[j] - vzi)
+                if not near:
+                    continue
                 a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(np.uint64(a), np.uint64(b)):
                     d0 = xi - bpx[j]
@@ -175,9 +191,8 @@ def forces(x, v, cells, mass, delta, p, mu, cell_start, bx, bcell_start, bdelta,
                     r2 = d0 * d0 + d1 * d1 + d2 * d2
                     q = max(h2 - r2, 0.0)
                     hr = max(h - math.sqrt(r2), 0.0)
-                    idb = 1.0 / bdelta[j]
                     # wall particles carry their own pressure; walls rest, so v_b = 0
-                    fp = (pdi + bp[j] * idb * idb) * c6 * q * q
+                    fp = (pdi + bpd[j]) * c6 * q * q
                     fv = wall_friction * mui * v0 * idi * clap * hr
                     f0 += fp * d0 - fv * vxi
                     f1 += fp * d1 - fv * vyi

@@ -96,6 +96,8 @@ class State:
     mass : (N,) float64, kg.
     rho, delta, p : (N,) float64, density (kg/m^3), number density (1/m^3), pressure (Pa).
     mu : (N,) float64, dynamic viscosity (Pa s).
+    pd, vol : (N,) float64, p / delta^2 (Pa m^6) and 1 / delta (m^3), per-step factors
+        of the pair loops.
     temperature : (N,) float64, K.
     material : (N,) int32, index into Materials.
     phase : (N,) int8, PHASE_* codes.
@@ -107,7 +109,7 @@ class State:
     """
 
     VEC = ("x", "v", "a")
-    SCALAR = ("mass", "rho", "delta", "p", "mu", "temperature", "material", "phase", "object_id",
+    SCALAR = ("mass", "rho", "delta", "p", "pd", "vol", "mu", "temperature", "material", "phase", "object_id",
               "body_id", "pid", "movable")
 
     def __init__(self, n):
@@ -119,6 +121,8 @@ class State:
         self.delta = np.zeros(n)
         self.p = np.zeros(n)
         self.mu = np.zeros(n)
+        self.pd = np.zeros(n)
+        self.vol = np.zeros(n)
         self.temperature = np.zeros(n)
         self.material = np.zeros(n, dtype=np.int32)
         self.phase = np.zeros(n, dtype=np.int8)

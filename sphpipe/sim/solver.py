@@ -47,7 +47,17 @@ class Solver:
         boundary.static_density(self.bx, self.bcells, self.bcell_start, self.grid.dims, h,
                                 self.bstatic)
         self.bdelta = self.bstatic.copy()
-        self.bp = np.zeros(boundary_x.shape[0])
+        nb = boundary_x.shape[0]
+        self.bp = np.zeros(nb)
+        self.bpd = np.zeros(nb)
+        self.bvol = 1.0 / self.bdelta
+        # walls that fluid can reach: within h of the inside of the container
+        gap = np.maximum(np.maximum(model.lo[:, None] - self.bx, self.bx - model.hi[:, None]), 0.0)
+        if model.open_top:
+            gap[2] = np.maximum(model.lo[2] - self.bx[2], 0.0)
+        self.bactive = np.flatnonzero(np.sqrt((gap**2).sum(axis=0)) < h).astype(np.int64)
+        self.wall_near = np.zeros(self.grid.ncell, dtype=np.bool_)
+        boundary.cells_near_walls(self.bcell_start, self.grid.dims, self.wall_near)
         self._scratch = {name: np.empty_like(getattr(state, name))
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
@@ -75,16 +85,18 @@ class Solver:
         mats = m.materials
         cs, dims = self.sorter.cell_start, self.grid.dims
         # density: fluid and wall particles (Mueller 2005 number density)
-        fluid.density(st.x, st.cells, st.mass, cs, self.bx, self.bcell_start, dims, m.h,
-                      st.rho, st.delta)
-        boundary.wall_density(self.bx, self.bcells, self.bstatic, st.x, cs, dims, m.h,
-                              self.bdelta)
+        fluid.density(st.x, st.cells, st.mass, cs, self.bx, self.bcell_start, self.wall_near,
+                      dims, m.h, st.rho, st.delta)
+        boundary.wall_density(self.bx, self.bcells, self.bstatic, self.bactive, st.x, cs, dims,
+                              m.h, self.bdelta)
         # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
-        fluid.pressure(st.rho, st.material, mats.rest_density, mats.gas_constant, st.p)
-        boundary.wall_pressure(self.bdelta, m.v0, m.wall_modulus, self.bp)
+        fluid.pressure(st.rho, st.delta, st.material, mats.rest_density, mats.gas_constant,
+                       st.p, st.pd, st.vol)
+        boundary.wall_pressure(self.bdelta, self.bactive, m.v0, m.wall_modulus, self.bp,
+                               self.bpd, self.bvol)
         # forces: pressure, viscosity, gravity (Eqs. 7-8)
-        fluid.forces(st.x, st.v, st.cells, st.mass, st.delta, st.p, st.mu, cs, self.bx,
-                     self.bcell_start, self.bdelta, self.bp, dims, m.h, m.v0,
+        fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, cs, self.bx,
+                     self.bcell_start, self.bvol, self.bpd, self.wall_near, dims, m.h, m.v0,
                      m.wall_friction, m.gravity, st.a)
         # (elastic forces, heat and phase change join here in later issues)
 
