@@ -57,9 +57,11 @@ def simulate(scene, output, scale, overrides, progress):
         bar.set_postfix_str(f"t={t:.3f}s {rate:,.0f} steps/s")
         bar.update(done - bar.n)
 
+    from .io.frames import FormatError
+
     try:
         result = run_sim(loaded, output, progress=report)
-    except SceneError as e:
+    except (SceneError, FormatError) as e:
         _fail(str(e))
     except KeyboardInterrupt:
         _fail(f"interrupted; the finished frames are kept in {output} (complete = false)", 130)

@@ -34,6 +34,7 @@ KERNELS = {
     "spiky": (K.spiky, K.spiky_dr),
     "viscosity": (K.viscosity, None),
     "elastic": (K.elastic, K.elastic_dr),
+    "wendland": (K.wendland, K.wendland_dr),
 }
 GRADIENTS = {name: (w, dw) for name, (w, dw) in KERNELS.items() if dw is not None}
 

@@ -553,14 +553,15 @@ def test_build_overlap_first_object_keeps_the_sites(tmp_path):
 # --- lattice volume ------------------------------------------------------------------
 
 def test_lattice_volume_h2s_close_to_cell_volume():
-    # Quadrature: poly6 integrates to 1 over its support, so its lattice sum is ~1/s^3;
-    # at h = 2 s the midpoint-rule error is ~1 % (measured 0.99 s^3); 2 % is the bound.
+    # Quadrature: the density kernel (Wendland C2) integrates to 1 over its support, so
+    # its lattice sum is ~1/s^3; at h = 2 s the midpoint-rule error is a few percent
+    # (measured 0.967 s^3; poly6 gave 0.990 s^3); 4 % is the bound.
     for s in (0.01, 0.0054, 1.0):
-        assert abs(lattice_volume(s, 2 * s) / s**3 - 1) < 0.02
+        assert abs(lattice_volume(s, 2 * s) / s**3 - 1) < 0.04
 
 
 def test_lattice_volume_scales_as_s_cubed():
-    # Exact up to rounding (1e-12): W_poly6(r, h) is h^-3 times a function of r/h, and the
+    # Exact up to rounding (1e-12): W(r, h) is h^-3 times a function of r/h, and the
     # lattice at fixed h/s is the same in units of s.
     ref = lattice_volume(1.0, 2.0)
     for s in (0.5, 0.0054, 3.0, 1e-3):

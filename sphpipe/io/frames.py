@@ -17,8 +17,10 @@ root attributes
     per-particle constants: mass (N, kg), material (N, int32 index into the root
     attribute material_names).
 
-Float data are stored as float32 (7 significant digits are ample for output and
-halve the file); the solver itself runs in float64. A frame group is created, filled
+Per-frame float data are stored as float32 (7 significant digits are ample for
+output and halve the file); the solver itself runs in float64, and the constants in
+/particles (mass) and the root attributes stay float64. Root attributes also hold
+scene_file, container_min, container_max (m) and material_names. A frame group is created, filled
 and flushed before the next one starts, so a run that stops early leaves a valid
 file holding every finished frame, with ``complete = False``.
 """
@@ -43,7 +45,10 @@ class FrameWriter:
 
     def __init__(self, path, loaded, model, mass, material, boundary_x):
         self.path = path
-        self.f = h5py.File(path, "w")
+        try:
+            self.f = h5py.File(path, "w")
+        except OSError as e:
+            raise FormatError(f"{path}: cannot create the frame file ({e})") from None
         a = self.f.attrs
         a["format"] = FORMAT
         a["format_version"] = FORMAT_VERSION
@@ -114,8 +119,8 @@ def open_frames(path):
 
 
 def frame_names(f):
-    """Names of the frames in order."""
-    return sorted(f["frames"].keys())
+    """Names of the frames in order (numeric, so frame 1000000 follows 999999)."""
+    return sorted(f["frames"].keys(), key=int)
 
 
 def read_frame(f, index):

@@ -162,9 +162,11 @@ def load_scene(path, scale=1.0, overrides=()):
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_bytes().decode("utf-8")  # verbatim: line endings kept
     except OSError as e:
         raise SceneError(f"{path}: cannot read scene file ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise SceneError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

@@ -1,41 +1,41 @@
 """Weakly compressible SPH fluid: density, equation of state, pressure and viscosity.
 
-Müller, Charypar, Gross 2003 (kernels, symmetrised forces) with the multi-fluid
-number-density formulation of Müller, Solenthaler, Keiser, Gross 2005, as used by
-Solenthaler et al. 2007 §Fluids, Eqs. 7-9:
+Müller, Charypar, Gross 2003 (symmetrised forces, viscosity kernel) with the
+multi-fluid number-density formulation of Müller, Solenthaler, Keiser, Gross 2005, as
+used by Solenthaler et al. 2007 §Fluids, Eqs. 7-9:
 
-    delta_i = sum_j W_poly6(r_ij, h)            number density (1/m^3)
-    rho_i   = m_i delta_i                        so each particle keeps its own rest density
-    p_i     = k_i (rho_i - rho0_i)               clamped at 0 (see below)
-    m_i a_i = -sum_j (p_i / delta_i^2 + p_j / delta_j^2) grad W_poly6
+    delta_i = sum_j W(r_ij, h)                   number density (1/m^3)
+    rho_i   = m_i delta_i                         so each particle keeps its own rest density
+    p_i     = k_i (rho_i - rho0_i)                clamped at 0 (see below)
+    m_i a_i = -sum_j (p_i / delta_i^2 + p_j / delta_j^2) grad W
               + sum_j mu_ij (v_j - v_i) / (delta_i delta_j) lap W_visc
 
 The pair forces are antisymmetric, so linear momentum is conserved to round-off.
 
-Two deliberate deviations from the paper, both measured (tests/test_energy.py,
-tests/test_hydrostatic.py):
+Deliberate deviations from the paper, each measured (tests/test_hydrostatic.py,
+tests/test_energy.py, and the notes of issue 2):
 
 1. Eq. 7 as printed (after Müller 2003) averages (p_i + p_j)/2 with one volume V_j.
    Inside the fluid sum_j V_j grad W_ij = 0, so that sum estimates grad(p)/2, not
    grad(p): a resting column then needs twice the hydrostatic pressure (we measured a
    bottom pressure of ~2 rho g H). We use Monaghan's (1992) symmetric form
    p_i/delta_i^2 + p_j/delta_j^2, which estimates grad(p).
-2. The pressure gradient uses the gradient of the density kernel (poly6) instead of
-   Müller's spiky kernel. With that choice the pressure force is exactly minus the
-   derivative of the internal energy sum_i m_i e(rho_i) with respect to the positions,
-   so an inviscid, closed tank conserves energy (measured: 1e-3 relative over 1 s);
-   with the spiky gradient the same tank gained energy exponentially (x1000 in 1 s),
-   an instability that numerical viscosity then has to fight at all times. The
-   spiky kernel's argument, a gradient that does not vanish at r -> 0, matters little
-   here because the pressure is clamped at 0 and stays small (weak compressibility).
+2. One kernel, Wendland C2, for the density and (its gradient) the pressure force,
+   instead of Müller's poly6 density with a spiky pressure gradient. With the
+   gradient of the density kernel the pressure force is minus the derivative of the
+   internal energy, so an inviscid closed tank keeps its energy; with poly6 + spiky
+   the same tank gained energy exponentially (x1000 in 1 s), an instability the
+   numerical viscosity had to fight for ever (a resting column kept bouncing at its
+   acoustic period). poly6 with its own gradient conserved energy but let the
+   lattice collapse into a noisy glass (pressure scatter 20-40% per layer, the
+   bottom layer sinking into the floor): poly6's Fourier transform is not positive,
+   the pairing-instability criterion of Dehnen & Aly 2012. Wendland C2 passes it: the
+   resting column keeps its layers, pressure scatter ~2%, floor pressure within 1%.
+   The viscosity keeps Müller's viscosity kernel (Eq. 8), whose Laplacian is positive.
 
 Walls are layers of static particles on the fluid lattice with their own number
 density and pressure (the "dynamic boundary particles" of Crespo et al. 2007, see
-:mod:`sphpipe.sim.boundary`), so the wall term has the same symmetric form and the
-whole system, walls included, stays variational.
-
-Viscosity (Eq. 8) uses Müller's viscosity kernel, whose Laplacian is positive, so it
-only ever damps relative motion.
+:mod:`sphpipe.sim.boundary`), so the wall term has the same symmetric form.
 
 Negative pressure is clamped to 0: at the free surface the kernel support is only
 partly filled, delta drops below rest and an unclamped p = k (rho - rho0) pulls the
@@ -48,7 +48,8 @@ Performance notes (measured, benchmarks/bench_fluid.py): positions and velocitie
 ``range(uint64(a), uint64(b))`` (unsigned indices drop Numba's negative-index
 wraparound) and are branch-free (``max(h - r, 0)`` instead of ``if r < h``), which
 lets LLVM vectorise them. The i == j term is harmless without a branch: its distance
-vector and velocity difference are exactly zero.
+vector and velocity difference are exactly zero. Wendland's gradient factor
+-(dW/dr)/r = 210/(pi h^5) (1 - r/h)^3 needs no division by r.
 """
 
 import math
@@ -62,7 +63,8 @@ from .neighbours import cell_coords, row_range
 
 @njit(cache=True, parallel=True, fastmath=True)
 def density(x, cells, mass, cell_start, bx, bcell_start, wall_near, dims, h, rho, delta):
-    """Number density and density of every particle, boundary particles included.
+    """Number density and density of every particle, boundary particles included
+    (Wendland C2 kernel, :func:`sphpipe.sim.kernels.wendland`).
 
     Parameters
     ----------
@@ -76,8 +78,8 @@ def density(x, cells, mass, cell_start, bx, bcell_start, wall_near, dims, h, rho
     h : float, support radius (m).
     rho, delta : (N,) float64 outputs, kg/m^3 and 1/m^3.
     """
-    h2 = h * h
-    c6 = 315.0 / (64.0 * PI * h**9)
+    c6 = 21.0 / (2.0 * PI * h**3)
+    ih = 1.0 / h
     px, py, pz = x[0], x[1], x[2]
     bpx, bpy, bpz = bx[0], bx[1], bx[2]
     for i in prange(px.shape[0]):
@@ -95,8 +97,9 @@ def density(x, cells, mass, cell_start, bx, bcell_start, wall_near, dims, h, rho
                     d0 = xi - px[j]
                     d1 = yi - py[j]
                     d2 = zi - pz[j]
-                    q = max(h2 - (d0 * d0 + d1 * d1 + d2 * d2), 0.0)
-                    s += q * q * q
+                    q = min(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 1.0)
+                    a = 1.0 - q
+                    s += a * a * a * a * (1.0 + 4.0 * q)
                 if not near:
                     continue
                 a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
@@ -104,8 +107,9 @@ def density(x, cells, mass, cell_start, bx, bcell_start, wall_near, dims, h, rho
                     d0 = xi - bpx[j]
                     d1 = yi - bpy[j]
                     d2 = zi - bpz[j]
-                    q = max(h2 - (d0 * d0 + d1 * d1 + d2 * d2), 0.0)
-                    s += q * q * q
+                    q = min(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 1.0)
+                    a = 1.0 - q
+                    s += a * a * a * a * (1.0 + 4.0 * q)
         delta[i] = c6 * s
         rho[i] = mass[i] * delta[i]
 
@@ -142,8 +146,8 @@ def forces(x, v, cells, mass, vol, pd, mu, cell_start, bx, bcell_start, bvol, bp
     gravity : (3,) float64, m/s^2.
     acc : (3, N) float64 output, m/s^2.
     """
-    h2 = h * h
-    c6 = 6.0 * 315.0 / (64.0 * PI * h**9)   # poly6: -(dW/dr)/r = c6 (h^2 - r^2)^2
+    cw = 210.0 / (PI * h**5)   # Wendland: -(dW/dr)/r = cw (1 - r/h)^3
+    ih = 1.0 / h
     clap = 45.0 / (PI * h**6)               # viscosity: lap W = clap (h - r)
     px, py, pz = x[0], x[1], x[2]
     vx, vy, vz = v[0], v[1], v[2]
@@ -171,11 +175,12 @@ def forces(x, v, cells, mass, vol, pd, mu, cell_start, bx, bcell_start, bvol, bp
                     d0 = xi - px[j]
                     d1 = yi - py[j]
                     d2 = zi - pz[j]
-                    r2 = d0 * d0 + d1 * d1 + d2 * d2
-                    q = max(h2 - r2, 0.0)
-                    hr = max(h - math.sqrt(r2), 0.0)
+                    r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                    hr = max(h - r, 0.0)
+                    q = hr * ih
                     # pressure: -(p_i/delta_i^2 + p_j/delta_j^2) grad W, repulsive along d
-                    fp = (pdi + pd[j]) * c6 * q * q
+                    # (q = 1 - r/h here)
+                    fp = (pdi + pd[j]) * cw * q * q * q
                     # viscosity: mu_ij V_i V_j (v_j - v_i) lap W_visc
                     fv = 0.5 * (mui + mu[j]) * idi * vol[j] * clap * hr
                     f0 += fp * d0 + fv * (vx[j] - vxi)
@@ -188,11 +193,11 @@ def forces(x, v, cells, mass, vol, pd, mu, cell_start, bx, bcell_start, bvol, bp
                     d0 = xi - bpx[j]
                     d1 = yi - bpy[j]
                     d2 = zi - bpz[j]
-                    r2 = d0 * d0 + d1 * d1 + d2 * d2
-                    q = max(h2 - r2, 0.0)
-                    hr = max(h - math.sqrt(r2), 0.0)
+                    r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                    hr = max(h - r, 0.0)
+                    q = hr * ih
                     # wall particles carry their own pressure; walls rest, so v_b = 0
-                    fp = (pdi + bpd[j]) * c6 * q * q
+                    fp = (pdi + bpd[j]) * cw * q * q * q
                     fv = wall_friction * mui * v0 * idi * clap * hr
                     f0 += fp * d0 - fv * vxi
                     f1 += fp * d1 - fv * vyi

@@ -1,8 +1,9 @@
 """SPH smoothing kernels with compact support radius ``h`` (m).
 
 Müller, Charypar, Gross 2003, *Particle-Based Fluid Simulation for Interactive
-Applications* (poly6, spiky, viscosity), and the cosine elasticity kernel of
-Solenthaler et al. 2007, §Elastic Bodies. Every kernel is normalised so that its
+Applications* (poly6, spiky, viscosity), the cosine elasticity kernel of
+Solenthaler et al. 2007, §Elastic Bodies, and Wendland's C2 kernel, the solver's
+density and pressure kernel (why: :mod:`sphpipe.sim.fluid`). Every kernel is normalised so that its
 3-D integral over the ball of radius ``h`` is 1; the normalisation constant sits
 beside each kernel and ``tests/test_kernels.py`` checks it by quadrature.
 
@@ -104,3 +105,25 @@ def elastic_dr(r, h):
     if r >= h:
         return 0.0
     return -elastic_c(h) * math.sin((r + h) * PI / (2.0 * h))
+
+
+# --- Wendland C2 (Wendland 1995; Dehnen & Aly 2012 for its use in SPH) ----------
+# W(r) = 21 / (2 pi h^3) (1 - q)^4 (1 + 4 q), q = r / h. Its Fourier transform is
+# positive, so particles under pressure do not pair up (Dehnen & Aly 2012), and
+# -(dW/dr)/r = 210 / (pi h^5) (1 - q)^3 needs no division by r.
+@njit(cache=True, inline="always")
+def wendland(r, h):
+    if r >= h:
+        return 0.0
+    q = r / h
+    a = 1.0 - q
+    return 21.0 / (2.0 * PI * h**3) * a * a * a * a * (1.0 + 4.0 * q)
+
+
+@njit(cache=True, inline="always")
+def wendland_dr(r, h):
+    if r >= h:
+        return 0.0
+    q = r / h
+    a = 1.0 - q
+    return -210.0 / (PI * h**5) * r * a * a * a

@@ -11,7 +11,7 @@ import numpy as np
 from ..scene.load import SceneError
 from ..scene.sampling import lattice_in_box, sample_object, wall_particles
 from .boundary import wall_layers
-from .kernels import poly6
+from .kernels import wendland
 
 PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = 0, 1, 2, 3
 
@@ -44,7 +44,7 @@ class Model:
     ----------
     spacing : float, initial lattice spacing s (m).
     h : float, kernel support radius (m).
-    v0 : float, lattice volume 1 / sum_j W_poly6 over a full lattice (m^3); a
+    v0 : float, lattice volume 1 / sum_j W over a full lattice (m^3); a
         particle of rest density rho0 has mass rho0 v0, so the initial lattice is
         exactly at rest density.
     gravity : (3,) float64, m/s^2.
@@ -75,9 +75,9 @@ class Model:
 
     @property
     def wall_modulus(self):
-        """Pressure modulus of the wall particles, max(k rho0) (Pa); see boundary.py."""
+        """Pressure modulus of the wall particles, 2 max(k rho0) (Pa); see boundary.py."""
         m = self.materials
-        return float(1.0 * np.max(m.gas_constant * m.rest_density))
+        return float(2.0 * np.max(m.gas_constant * m.rest_density))
 
     @property
     def nu_max(self):
@@ -150,12 +150,13 @@ class State:
 
 
 def lattice_volume(s, h):
-    """1 / sum_j W_poly6(|x_j|, h) over an infinite cubic lattice of spacing s (m^3)."""
+    """1 / sum_j W(|x_j|, h) over an infinite cubic lattice of spacing s (m^3), with the
+    density kernel W (Wendland C2, see fluid.py)."""
     m = int(math.ceil(h / s)) + 1
     r = np.arange(-m, m + 1) * s
     X, Y, Z = np.meshgrid(r, r, r, indexing="ij")
     d = np.sqrt(X**2 + Y**2 + Z**2).ravel()
-    return 1.0 / sum(poly6(float(di), h) for di in d)
+    return 1.0 / sum(wendland(float(di), h) for di in d)
 
 
 def build(loaded):

@@ -119,7 +119,7 @@ class Solver:
         dt = integrate.stable_dt(math.sqrt(vmax2), math.sqrt(amax2), m.sound_speed, m.nu_max,
                                  m.spacing, m.cfl, m.dt_min, m.dt_max)
         if dt < m.dt_min:
-            raise BlowUp(f"time step {dt:.3g} s fell below dt_min = {m.dt_min:g} s "
+            raise BlowUp(f"time step {dt:.6g} s fell below dt_min = {m.dt_min:.6g} s "
                          f"(max |v| = {math.sqrt(vmax2):.3g} m/s, max |a| = {math.sqrt(amax2):.3g} m/s^2)")
         return dt
 

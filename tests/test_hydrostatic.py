@@ -1,0 +1,98 @@
+"""Hydrostatic tank (scenes/hydrostatic.toml): the settled column carries its weight.
+
+Reference: hydrostatics, p(z) = rho0 g (H - z) for a column of free-surface height H.
+Run at --scale 0.5 (1,500 particles, 15 layers) to keep the suite fast; the pressure
+is averaged over 0.2 s of frames, as a gauge would, because the column keeps a small
+acoustic oscillation (period 4H/c ~ 0.05 s) excited by its start from rest density.
+"""
+
+import numpy as np
+import pytest
+
+from sphpipe.scene import load_scene
+from sphpipe.sim.model import build
+from sphpipe.sim.solver import Solver
+
+G = 9.81
+RHO0 = 1000.0
+
+
+@pytest.fixture(scope="module")
+def settled():
+    loaded = load_scene("scenes/hydrostatic.toml", scale=0.5)
+    model, state, walls = build(loaded)
+    solver = Solver(model, state, walls)
+    solver.advance_to(1.5)
+    p_sum = np.zeros(state.n)
+    rho_sum = np.zeros(state.n)
+    samples = 20
+    for k in range(samples):
+        solver.advance_to(1.5 + 0.01 * (k + 1))
+        p_sum += state.in_output_order("p")
+        rho_sum += state.in_output_order("rho")
+    x = state.in_output_order("x")
+    v = state.in_output_order("v")
+    return model, x, v, p_sum / samples, rho_sum / samples
+
+
+def _depth_fit(model, x, field):
+    """Line through the layer means of ``field`` (layers one spacing thick) below the
+    two top layers, whose support reaches out of the fluid.
+
+    Returns (slope, value at the floor, R^2 of the layer means, free-surface height).
+    Layer means, because single WCSPH particles carry pressure noise of ~20% (measured
+    standard deviation within a layer) that is not the hydrostatic profile.
+    """
+    s = model.spacing
+    z = x[:, 2]
+    layer = np.floor((z - model.lo[2]) / s).astype(int)
+    top = z.max() + 0.5 * s  # free surface: half a spacing above the top layer
+    zs, fs = [], []
+    for k in np.unique(layer):
+        sel = layer == k
+        if z[sel].mean() < z.max() - 2 * s:
+            zs.append(z[sel].mean())
+            fs.append(field[sel].mean())
+    zs, fs = np.array(zs), np.array(fs)
+    slope, at_floor = np.polyfit(zs, fs, 1)
+    resid = fs - (slope * zs + at_floor)
+    r2 = 1.0 - resid.var() / fs.var()
+    return slope, at_floor, r2, top - model.lo[2]
+
+
+def test_pressure_rises_linearly_with_depth(settled):
+    model, x, v, p, rho = settled
+    slope, at_floor, r2, H = _depth_fit(model, x, p)
+    # tolerance: 10% (issue), on both the gradient and the floor pressure
+    assert -slope == pytest.approx(RHO0 * G, rel=0.10)
+    assert at_floor == pytest.approx(RHO0 * G * H, rel=0.10)
+    assert r2 > 0.97  # linear in depth, not just right on average
+
+
+def test_density_rises_linearly_with_depth(settled):
+    # p = k (rho - rho0) below the surface, so rho grows by rho0 g / k per metre of depth
+    model, x, v, p, rho = settled
+    k = model.materials.gas_constant[0]
+    slope, at_floor, r2, H = _depth_fit(model, x, rho)
+    assert -slope == pytest.approx(RHO0 * G / k, rel=0.10)
+    assert r2 > 0.97
+
+
+def test_velocities_decay(settled):
+    # "near zero" against the column's free-fall speed sqrt(2 g H) ~ 2.4 m/s: the mean
+    # speed is below 1% of it and no particle moves faster than 10% of it.
+    model, x, v, p, rho = settled
+    speed = np.linalg.norm(v, axis=1)
+    u = np.sqrt(2 * G * 0.3)
+    assert speed.mean() < 0.01 * u
+    assert speed.max() < 0.10 * u
+
+
+def test_no_particle_leaks(settled):
+    # every particle stays inside the tank (walls from x = 0 to 0.2, floor z = 0); a
+    # quarter spacing of give is allowed at the wall faces and corners
+    model, x, v, p, rho = settled
+    tol = 0.25 * model.spacing
+    assert np.all(x[:, :2] > model.lo[:2] - tol)
+    assert np.all(x[:, :2] < model.hi[:2] + tol)
+    assert np.all(x[:, 2] > model.lo[2] - tol)
