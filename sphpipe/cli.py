@@ -94,6 +94,58 @@ def info(frames):
     click.echo(f"complete:   {'yes' if d['complete'] else 'no (run stopped early)'}")
 
 
+@main.command()
+@click.argument("frames", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
+              help="Folder for the meshes (created if missing).")
+@click.option("--format", "fmt", default="ply", show_default=True,
+              type=click.Choice(["ply", "vtu", "vtk", "obj", "stl"]),
+              help="Mesh format; ply, vtu and vtk keep temperature, phase and object_id.")
+@click.option("--frames", "frame_spec", default=None, metavar="START:STOP:STEP",
+              help="Frames to reconstruct (Python slice of frame numbers; default all).")
+@click.option("--force", is_flag=True, help="Rewrite meshes that exist with the same settings.")
+@click.option("--no-correction", is_flag=True,
+              help="Plain Zhu & Bridson 2005 (f = 1) instead of the paper's correction.")
+@click.option("--influence-radius", type=float, default=None,
+              help="i_r of Eq. 24 in metres (default 2 particle spacings).")
+@click.option("--radius", type=float, default=None,
+              help="R of Eq. 23 in metres (default 0.6 particle spacings).")
+@click.option("--grid-spacing", type=float, default=None,
+              help="Marching-cubes node spacing in metres (default half a particle spacing).")
+def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence_radius,
+                radius, grid_spacing):
+    """Reconstruct one surface mesh per frame of FRAMES into OUTPUT."""
+    from .io.frames import FormatError
+    from .surface.run import reconstruct_file
+
+    for name, val in (("--influence-radius", influence_radius), ("--radius", radius),
+                      ("--grid-spacing", grid_spacing)):
+        if val is not None and not val > 0:
+            _fail(f"{name}: expected a length greater than 0, got {val}")
+    bar = None
+
+    def report(done, total):
+        nonlocal bar
+        if not sys.stderr.isatty():
+            return
+        if bar is None:
+            from tqdm import tqdm
+            bar = tqdm(total=total, unit="frame", desc="reconstruct", file=sys.stderr)
+        bar.update(done - bar.n)
+
+    try:
+        r = reconstruct_file(frames, output, fmt=fmt, frames=frame_spec, force=force,
+                             correction=not no_correction, influence_radius=influence_radius,
+                             radius=radius, grid_spacing=grid_spacing, progress=report)
+    except FormatError as e:
+        _fail(str(e))
+    finally:
+        if bar is not None:
+            bar.close()
+    click.echo(f"wrote {r['written']} meshes, skipped {r['skipped']} up to date, in {output} "
+               f"(open surface.{fmt}.series in ParaView)")
+
+
 def run():
     """Console entry point: click's own usage errors become one line and exit code 2."""
     try:

@@ -1,0 +1,1 @@
+"""Surface reconstruction: the corrected centre-of-mass implicit surface and meshing."""

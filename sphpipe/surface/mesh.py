@@ -1,0 +1,135 @@
+"""Meshing one frame: phi on a node grid around the particles, then marching cubes.
+
+phi is evaluated only where particles are near (nodes with no particle within the
+influence radius are "outside" without any pair work), on a grid padded by one
+influence radius plus a node, so that the border is outside and every mesh closes.
+Marching cubes is scikit-image's (Lewiner et al. 2003).
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..sim.neighbours import Grid, SortedGrid
+from .implicit import evaluate_nodes
+
+
+@dataclasses.dataclass(frozen=True)
+class SurfaceParams:
+    """Parameters of the implicit surface, all in metres except the thresholds.
+
+    influence_radius : i_r of Eq. 24; default 2 particle spacings.
+    radius : R of Eq. 23; default 0.6 spacings, which puts the surface of a flat
+        lattice half a spacing above its top layer (the lattice cells' face) once
+        f ~ 0.94 of a flat surface (EV_max ~ 1, tangential motion) is applied.
+    grid_spacing : marching-cubes node spacing; default half a particle spacing.
+    t_low, t_high : thresholds of Eq. 25 (paper: 0.4 and 2.0).
+    correction : False gives plain Zhu & Bridson 2005 (f = 1).
+    """
+
+    influence_radius: float
+    radius: float
+    grid_spacing: float
+    t_low: float = 0.4
+    t_high: float = 2.0
+    correction: bool = True
+
+    @classmethod
+    def from_spacing(cls, spacing, **overrides):
+        d = dict(influence_radius=2.0 * spacing, radius=0.6 * spacing,
+                 grid_spacing=0.5 * spacing)
+        d.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**d)
+
+    def as_dict(self):
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass
+class SurfaceMesh:
+    """A triangle mesh: vertices (V, 3) m, faces (F, 3) int, point_data name -> (V,)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    point_data: dict
+
+
+def _particle_grid(positions, lo, hi, ir):
+    g = Grid(lo, hi, ir)
+    sg = SortedGrid(g, len(positions))
+    pt = np.ascontiguousarray(positions.T, dtype=np.float64)
+    sg.sort(pt)
+    return g, sg, np.ascontiguousarray(pt[:, sg.order])
+
+
+def implicit_field(positions, params):
+    """phi on a node grid around ``positions`` (N, 3): returns (phi, origin, dx)."""
+    ir, dx = params.influence_radius, params.grid_spacing
+    pad = ir + 2 * dx
+    lo = positions.min(axis=0) - pad
+    hi = positions.max(axis=0) + pad
+    shape = np.ceil((hi - lo) / dx).astype(np.int64) + 1
+    g, sg, ps = _particle_grid(positions, lo, hi, ir)
+    phi = np.empty(tuple(shape), dtype=np.float64)
+    evaluate_nodes(lo, dx, shape, ps[0], ps[1], ps[2], sg.cell_start, g.origin, g.cell,
+                   g.dims, ir, params.radius, params.t_low, params.t_high, params.correction,
+                   ir, phi)
+    return phi, lo, dx
+
+
+def reconstruct(positions, params, attributes=None):
+    """The surface mesh of one frame.
+
+    Parameters
+    ----------
+    positions : (N, 3) float, particle positions (m).
+    params : SurfaceParams.
+    attributes : dict name -> (N,) array, carried onto the vertices: float arrays as
+        kernel-weighted means, integer arrays from the nearest particle.
+
+    Returns
+    -------
+    SurfaceMesh (empty arrays when there are no particles).
+    """
+    from skimage.measure import marching_cubes
+
+    positions = np.asarray(positions, dtype=np.float64)
+    attributes = attributes or {}
+    if len(positions) == 0:
+        return SurfaceMesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64),
+                           {k: np.zeros(0, dtype=np.asarray(v).dtype) for k, v in attributes.items()})
+    phi, origin, dx = implicit_field(positions, params)
+    # phi < 0 inside; with "descent" the triangles wind counter-clockwise seen from
+    # outside (outward normals, positive signed volume; tested)
+    verts, faces, _, _ = marching_cubes(phi, level=0.0, spacing=(dx, dx, dx),
+                                        gradient_direction="descent", allow_degenerate=False)
+    verts = verts + origin
+    data = interpolate(verts, positions, attributes, params.influence_radius)
+    return SurfaceMesh(verts, faces.astype(np.int64), data)
+
+
+def interpolate(points, positions, attributes, ir):
+    """Carry particle attributes onto ``points`` (weighted mean or nearest particle)."""
+    from .implicit import _nearest_and_weights
+
+    if not attributes:
+        return {}
+    lo = np.minimum(positions.min(axis=0), points.min(axis=0)) - ir
+    hi = np.maximum(positions.max(axis=0), points.max(axis=0)) + ir
+    g, sg, ps = _particle_grid(positions, lo, hi, ir)
+    order = sg.order
+    names = list(attributes)
+    floats = [n for n in names if np.asarray(attributes[n]).dtype.kind == "f"]
+    fvals = (np.stack([np.asarray(attributes[n], dtype=np.float64)[order] for n in floats])
+             if floats else np.zeros((0, len(positions))))
+    nearest, fout = _nearest_and_weights(np.ascontiguousarray(points), ps[0], ps[1], ps[2],
+                                         sg.cell_start, g.origin, g.cell, g.dims, ir, fvals)
+    out = {}
+    for n in names:
+        a = np.asarray(attributes[n])
+        if a.dtype.kind == "f":
+            out[n] = fout[floats.index(n)].astype(a.dtype)
+        else:
+            out[n] = a[order][nearest]
+    return out
