@@ -19,7 +19,8 @@ demo: $(STAMP)
 	@mkdir -p $(OUT)
 	$(BIN)/sphpipe simulate scenes/dam_break.toml -o $(OUT)/dam_break.h5
 	@$(BIN)/sphpipe info $(OUT)/dam_break.h5
-	@echo "demo output: $(OUT)/dam_break.h5 (open $(OUT)/dam_break.h5 with h5py, or 'sphpipe info')"
+	$(BIN)/sphpipe reconstruct $(OUT)/dam_break.h5 -o $(OUT)/dam_break_mesh
+	@echo "demo output: frames in $(OUT)/dam_break.h5, surface meshes in $(OUT)/dam_break_mesh/ (PLY; surface.ply.series for ParaView)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
