@@ -37,32 +37,11 @@ def wall_layers(s, h):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def static_density(bx, bcells, bcell_start, dims, h, out):
-    """Wall-wall part of each wall particle's number density (1/m^3), self included,
-    with the Wendland C2 density kernel of fluid.density."""
-    c6 = 21.0 / (2.0 * PI * h**3)
-    ih = 1.0 / h
-    px, py, pz = bx[0], bx[1], bx[2]
-    for i in prange(px.shape[0]):
-        s = 0.0
-        cx, cy, cz = cell_coords(bcells[i], dims)
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = px[i] - px[j]
-                    d1 = py[i] - py[j]
-                    d2 = pz[i] - pz[j]
-                    q = min(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 1.0)
-                    a = 1.0 - q
-                    s += a * a * a * a * (1.0 + 4.0 * q)
-        out[i] = c6 * s
-
-
-@njit(cache=True, parallel=True, fastmath=True)
 def wall_density(bx, bcells, bstatic, active, x, cell_start, dims, h, bdelta):
-    """Number density of the wall particles ``active`` (indices): static part plus
-    the fluid's (1/m^3). The others cannot meet fluid and keep their static density."""
+    """Number density of the wall particles ``active`` (indices): ``bstatic`` plus the
+    contribution of the particles ``x`` (1/m^3), with the Wendland C2 density kernel of
+    fluid.density. The others cannot meet fluid and keep their static density; the
+    static wall-wall part itself is this sum with the walls as ``x`` and zero static."""
     c6 = 21.0 / (2.0 * PI * h**3)
     ih = 1.0 / h
     bpx, bpy, bpz = bx[0], bx[1], bx[2]

@@ -132,44 +132,25 @@ class SortedGrid:
 
 
 @njit(cache=True)
-def _count_pairs(x, cell_start, cells_sorted, dims, h):
+def _pairs(x, cell_start, cells_sorted, dims, h, out, fill):
+    """Count the pairs i < j closer than h and, if ``fill``, write them into ``out``."""
     h2 = h * h
-    n = x.shape[0]
-    count = 0
-    for i in range(n):
-        cx, cy, cz = cell_coords(cells_sorted[i], dims)
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(a, b):
-                    if j > i:
-                        d0 = x[i, 0] - x[j, 0]
-                        d1 = x[i, 1] - x[j, 1]
-                        d2 = x[i, 2] - x[j, 2]
-                        if d0 * d0 + d1 * d1 + d2 * d2 < h2:
-                            count += 1
-    return count
-
-
-@njit(cache=True)
-def _fill_pairs(x, cell_start, cells_sorted, dims, h, out):
-    h2 = h * h
-    n = x.shape[0]
     k = 0
-    for i in range(n):
+    for i in range(x.shape[0]):
         cx, cy, cz = cell_coords(cells_sorted[i], dims)
         for dz in range(-1, 2):
             for dy in range(-1, 2):
                 a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(a, b):
-                    if j > i:
-                        d0 = x[i, 0] - x[j, 0]
-                        d1 = x[i, 1] - x[j, 1]
-                        d2 = x[i, 2] - x[j, 2]
-                        if d0 * d0 + d1 * d1 + d2 * d2 < h2:
+                for j in range(max(a, i + 1), b):
+                    d0 = x[i, 0] - x[j, 0]
+                    d1 = x[i, 1] - x[j, 1]
+                    d2 = x[i, 2] - x[j, 2]
+                    if d0 * d0 + d1 * d1 + d2 * d2 < h2:
+                        if fill:
                             out[k, 0] = i
                             out[k, 1] = j
-                            k += 1
+                        k += 1
+    return k
 
 
 def neighbour_pairs(x, h, lo=None, hi=None):
@@ -185,75 +166,10 @@ def neighbour_pairs(x, h, lo=None, hi=None):
     sg.sort(np.ascontiguousarray(x.T))
     xs = x[sg.order]
     cs = sg.cells[sg.order]
-    m = _count_pairs(xs, sg.cell_start, cs, sg.grid.dims, h)
+    m = _pairs(xs, sg.cell_start, cs, sg.grid.dims, h, np.empty((0, 2), dtype=np.int64), False)
     out = np.empty((m, 2), dtype=np.int64)
-    _fill_pairs(xs, sg.cell_start, cs, sg.grid.dims, h, out)
+    _pairs(xs, sg.cell_start, cs, sg.grid.dims, h, out, True)
     pairs = sg.order[out]
     pairs.sort(axis=1)
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
-
-@njit(cache=True, parallel=True, fastmath=True)
-def _fill_lists(x, cells, cell_start, other, other_start, dims, h, same, nbr, count):
-    """For each particle of ``x`` (3, N): the indices of points of ``other`` (3, M)
-    within h (strict), in ``nbr[i, :count[i]]``. ``same`` skips j == i.
-
-    Branch-free compaction: every candidate is written to the next free slot and the
-    slot only advances on a hit, so mispredicted branches (85% of candidates miss)
-    cost nothing. Counts beyond the width are still counted (writes clamp to the last
-    slot) so the caller can detect an overflow and widen the lists.
-    """
-    h2 = h * h
-    last = nbr.shape[1] - 1
-    px, py, pz = x[0], x[1], x[2]
-    ox, oy, oz = other[0], other[1], other[2]
-    for i in prange(px.shape[0]):
-        xi = px[i]
-        yi = py[i]
-        zi = pz[i]
-        c = 0
-        cx, cy, cz = cell_coords(cells[i], dims)
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(other_start, cx, cy, cz, dims, dy, dz)
-                for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi - ox[j]
-                    d1 = yi - oy[j]
-                    d2 = zi - oz[j]
-                    hit = (d0 * d0 + d1 * d1 + d2 * d2 < h2) and not (same and j == i)
-                    nbr[i, min(c, last)] = j
-                    c += 1 if hit else 0
-        count[i] = c
-
-
-class NeighbourLists:
-    """Fixed-width neighbour lists, rebuilt every step from the sorted grid.
-
-    ``nbr[i, :count[i]]`` are the particles within h of particle i (i itself
-    excluded), ``bnbr[i, :bcount[i]]`` the boundary particles. The width grows
-    (a rare reallocation) when a list overflows; otherwise nothing is allocated.
-    One search serves every effect: density, forces and, in later issues, heat and
-    phase change. Measured cheaper overall than walking all 27 cells in every pass,
-    because a cell walk tests ~6.5x more candidates than there are neighbours.
-    """
-
-    def __init__(self, n, width=64, bwidth=48):
-        self.count = np.zeros(n, dtype=np.int32)
-        self.bcount = np.zeros(n, dtype=np.int32)
-        self.nbr = np.zeros((n, width), dtype=np.int32)
-        self.bnbr = np.zeros((n, bwidth), dtype=np.int32)
-
-    def build(self, x, cells, cell_start, bx, bcell_start, dims, h):
-        while True:
-            _fill_lists(x, cells, cell_start, x, cell_start, dims, h, True, self.nbr, self.count)
-            m = int(self.count.max()) if self.count.size else 0
-            if m <= self.nbr.shape[1]:
-                break
-            self.nbr = np.zeros((self.count.size, int(m * 1.25) + 1), dtype=np.int32)
-        while True:
-            _fill_lists(x, cells, cell_start, bx, bcell_start, dims, h, False, self.bnbr,
-                        self.bcount)
-            m = int(self.bcount.max()) if self.bcount.size else 0
-            if m <= self.bnbr.shape[1]:
-                break
-            self.bnbr = np.zeros((self.bcount.size, int(m * 1.25) + 1), dtype=np.int32)

@@ -44,10 +44,10 @@ class Solver:
         self.bcells = np.empty(boundary_x.shape[0], dtype=np.int64)
         bsort.sorted_cells(self.bcells)
         self.bstatic = np.empty(boundary_x.shape[0])
-        boundary.static_density(self.bx, self.bcells, self.bcell_start, self.grid.dims, h,
-                                self.bstatic)
-        self.bdelta = self.bstatic.copy()
         nb = boundary_x.shape[0]
+        boundary.wall_density(self.bx, self.bcells, np.zeros(nb), np.arange(nb), self.bx,
+                              self.bcell_start, self.grid.dims, h, self.bstatic)
+        self.bdelta = self.bstatic.copy()
         self.bp = np.zeros(nb)
         self.bpd = np.zeros(nb)
         self.bvol = 1.0 / self.bdelta
