@@ -147,6 +147,7 @@ def evaluate_nodes(origin, dx, shape, px, py, pz, cell_start, gorigin, gcell, gd
     """
     nx, ny, nz = shape[0], shape[1], shape[2]
     inv = 1.0 / gcell
+    tiny = 1e-9 * ir
     for k in prange(nz):
         buf = np.empty(13)
         z = origin[2] + dx * k
@@ -170,7 +171,11 @@ def evaluate_nodes(origin, dx, shape, px, py, pz, cell_start, gorigin, gcell, gd
                 d0 = x - buf[1]
                 d1 = y - buf[2]
                 d2 = z - buf[3]
-                phi[i, j, k] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radius * f
+                val = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radius * f
+                # Where f = 0 (between near bodies) phi = |x - rbar| only touches zero;
+                # nodes at 0 or -1e-16 would make zero-volume slivers and false joins,
+                # so values within a hair of zero count as outside.
+                phi[i, j, k] = val if val <= -tiny else max(val, tiny)
     return phi
 
 

@@ -1,0 +1,278 @@
+"""`sphpipe reconstruct` through the real command line, on a tiny frame file.
+
+The frame file comes from ``sphpipe simulate`` on a 0.1 m cube of water (125 particles,
+spacing 0.02 m) in a 0.2 m open tank, 0.05 s at 40 fps: frames 0, 1, 2 at t = 0, 0.025,
+0.05 s. Every command runs as ``python -m sphpipe.cli ...`` in a child process (stderr is
+a pipe, so no progress bar); each takes about a second once Numba's cache is warm. The
+error cases call the same console entry point (``sphpipe.cli:run``) in this process,
+which saves an interpreter start each.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from sphpipe.surface.mesh import SurfaceParams
+
+SCENE = """\
+name = "tiny"
+
+[simulation]
+duration = 0.05
+fps = 40
+particle_spacing = 0.02
+
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.2, 0.2]
+open_top = true
+
+[materials.water]
+rest_density = 1000.0
+gas_constant = 100.0
+
+[[objects]]
+name = "cube"
+shape = "box"
+material = "water"
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.1]
+"""
+N_FRAMES = 3
+TIMES = [0.0, 0.025, 0.05]
+
+
+def _cli(args, cwd):
+    return subprocess.run([sys.executable, "-m", "sphpipe.cli", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=300, env=dict(os.environ))
+
+
+def _cli_here(args, capsys, monkeypatch, cwd):
+    """The console entry point ``sphpipe.cli:run`` in this process (no interpreter start,
+    for the error cases): (exit code, stdout, stderr). An exception other than SystemExit
+    is what a child process would print as a traceback, so it is put into stderr as one."""
+    import traceback
+
+    from sphpipe import cli
+
+    monkeypatch.chdir(cwd)
+    monkeypatch.setattr(sys, "argv", ["sphpipe", *map(str, args)])
+    capsys.readouterr()
+    try:
+        cli.run()
+        code = 0
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 1
+    except Exception:  # noqa: BLE001  (the point is to catch anything)
+        sys.stderr.write(traceback.format_exc())
+        code = 1
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(args, code, out, err)
+
+
+def _ok(r):
+    """Exit 0, nothing on stderr, one summary line; (written, skipped)."""
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == ""
+    lines = r.stdout.splitlines()
+    assert len(lines) == 1, lines
+    words = lines[0].split()
+    assert words[0] == "wrote" and words[2] == "meshes," and words[3] == "skipped", lines[0]
+    assert "up to date" in lines[0]
+    return int(words[1]), int(words[4])
+
+
+def _run(frames, out, cwd, *extra):
+    """(written, skipped) of a successful ``sphpipe reconstruct FRAMES -o OUT EXTRA...``."""
+    return _ok(_cli(["reconstruct", frames, "-o", out, *extra], cwd))
+
+
+def _one_line_error(r):
+    assert "Traceback" not in r.stderr and "Traceback" not in r.stdout, r.stderr
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), lines
+    assert r.stdout == ""
+    return lines[0]
+
+
+def _meshes(folder, ext=".ply"):
+    return sorted(p for p in os.listdir(folder) if p.startswith("frame_") and p.endswith(ext))
+
+
+def _series(folder, fmt="ply"):
+    with open(os.path.join(folder, f"surface.{fmt}.series")) as fh:
+        doc = json.load(fh)
+    assert doc["file-series-version"] == "1.0"
+    return [(e["name"], e["time"]) for e in doc["files"]]
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory):
+    d = tmp_path_factory.mktemp("reconstruct_cli")
+    (d / "tiny.toml").write_text(SCENE, encoding="utf-8")
+    out = d / "tiny.h5"
+    r = _cli(["simulate", "tiny.toml", "-o", out], d)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        assert sorted(f["frames"]) == [f"{k:06d}" for k in range(N_FRAMES)]
+        times = [float(f["frames"][f"{k:06d}"].attrs["time"]) for k in range(N_FRAMES)]
+    assert np.allclose(times, TIMES)
+    return out
+
+
+def _content(path):
+    """Points, triangles and point data of a mesh file (the PLY header carries meshio's
+    write time, so bytes differ between two writes of the same mesh)."""
+    import meshio
+
+    m = meshio.read(path)
+    return m.points, m.cells_dict["triangle"], m.point_data
+
+
+def _same_content(a, b):
+    return (np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+            and a[2].keys() == b[2].keys() and all(np.array_equal(a[2][k], b[2][k]) for k in a[2]))
+
+
+def _check_mesh_and_sidecar(folder, name, frames_path, frame, params=None):
+    import meshio
+
+    path = os.path.join(folder, name)
+    m = meshio.read(path)
+    assert len(m.points) > 100 and len(m.cells_dict["triangle"]) > 100
+    assert {"temperature", "phase", "object_id"} <= set(m.point_data)
+    with open(path + ".json") as fh:
+        side = json.load(fh)
+    want = params or SurfaceParams.from_spacing(0.02).as_dict()
+    assert side["params"] == pytest.approx(want)
+    assert side["source"] == os.path.abspath(frames_path)
+    assert side["frame"] == frame
+    assert side["time"] == pytest.approx(TIMES[frame])
+    return side
+
+
+def test_one_mesh_per_frame_and_a_series(frames, tmp_path):
+    out = tmp_path / "mesh"
+    written, skipped = _run(frames, out, tmp_path)
+    assert (written, skipped) == (N_FRAMES, 0)
+    names = _meshes(out)
+    assert names == [f"frame_{k:06d}.ply" for k in range(N_FRAMES)]
+    assert sorted(os.listdir(out)) == sorted(names + [n + ".json" for n in names]
+                                             + ["surface.ply.series"]), "no stray files"
+    series = _series(out)
+    assert sorted(n for n, _ in series) == names, "the series lists every mesh file"
+    assert all((out / n).is_file() for n, _ in series)
+    times = [t for _, t in series]
+    assert all(a < b for a, b in zip(times, times[1:])), times
+    assert times == pytest.approx(TIMES)
+    for k, name in enumerate(names):
+        _check_mesh_and_sidecar(out, name, frames, k)
+
+
+def test_frames_slice_selects_frames_0_and_2(frames, tmp_path):
+    out = tmp_path / "mesh"
+    assert _run(frames, out, tmp_path, "--frames", "0:3:2") == (2, 0)
+    assert _meshes(out) == ["frame_000000.ply", "frame_000002.ply"]
+    assert _series(out) == [("frame_000000.ply", pytest.approx(0.0)),
+                            ("frame_000002.ply", pytest.approx(0.05))]
+    _check_mesh_and_sidecar(out, "frame_000002.ply", frames, 2)
+
+
+def test_rerun_skips_force_and_new_parameters_rewrite(frames, tmp_path):
+    out = tmp_path / "mesh"
+    assert _run(frames, out, tmp_path) == (N_FRAMES, 0)
+    paths = [out / n for n in _meshes(out)]
+    first = {p: (p.read_bytes(), os.stat(p).st_mtime_ns) for p in paths}
+    content = {p: _content(p) for p in paths}
+
+    # an identical run touches nothing
+    r = _cli(["reconstruct", frames, "-o", out], tmp_path)
+    assert _ok(r) == (0, N_FRAMES)
+    assert f"skipped {N_FRAMES} up to date" in r.stdout
+    assert {p: (p.read_bytes(), os.stat(p).st_mtime_ns) for p in paths} == first
+
+    # --force rewrites: mark the files, and the marks must be gone, the meshes as before
+    for p in paths:
+        p.write_bytes(b"marker")
+    assert _run(frames, out, tmp_path, "--force") == (N_FRAMES, 0)
+    for p in paths:
+        assert p.read_bytes() != b"marker"
+        assert _same_content(_content(p), content[p]), "same mesh again (deterministic)"
+
+    # a new --radius rewrites and is recorded; the same radius again skips
+    assert _run(frames, out, tmp_path, "--radius", "0.013") == (N_FRAMES, 0)
+    want = dict(SurfaceParams.from_spacing(0.02).as_dict(), radius=0.013)
+    for k, p in enumerate(paths):
+        _check_mesh_and_sidecar(out, p.name, frames, k, params=want)
+        assert not _same_content(_content(p), content[p])
+    assert _run(frames, out, tmp_path, "--radius", "0.013") == (0, N_FRAMES)
+    # back to the default radius: rewritten again
+    assert _run(frames, out, tmp_path) == (N_FRAMES, 0)
+    # --no-correction is a parameter too
+    assert _run(frames, out, tmp_path, "--no-correction") == (N_FRAMES, 0)
+
+
+def test_other_format_has_its_own_series(frames, tmp_path):
+    import meshio
+
+    out = tmp_path / "mesh"
+    assert _ok(_cli(["reconstruct", frames, "-o", out, "--format", "vtu", "--frames", "1"],
+                    tmp_path)) == (1, 0)
+    assert _meshes(out, ".vtu") == ["frame_000001.vtu"]
+    assert _series(out, "vtu") == [("frame_000001.vtu", pytest.approx(0.025))]
+    m = meshio.read(out / "frame_000001.vtu")
+    assert {"temperature", "phase", "object_id"} <= set(m.point_data)
+    assert (out / "frame_000001.vtu.json").is_file()
+
+
+BAD_SPECS = ["x", "1.5", "7", "-1", "0:3:0", "1:2:3:4", "5:10"]
+
+
+@pytest.mark.parametrize("spec", BAD_SPECS)
+def test_bad_frames_spec_is_one_line_exit_2(frames, tmp_path, spec, capsys, monkeypatch):
+    out = tmp_path / "mesh"
+    line = _one_line_error(_cli_here(["reconstruct", frames, "-o", out, "--frames", spec],
+                                     capsys, monkeypatch, tmp_path))
+    assert "--frames" in line and spec in line, line
+    assert not out.exists() or not os.listdir(out), "nothing written for a bad --frames"
+
+
+@pytest.mark.parametrize("kind", ["text", "hdf5", "missing"])
+def test_input_that_is_not_a_frame_file_is_one_line_exit_2(tmp_path, kind, capsys, monkeypatch):
+    bad = tmp_path / "input.h5"
+    if kind == "text":
+        bad.write_text("not a frame file\n", encoding="utf-8")
+    elif kind == "hdf5":
+        with h5py.File(bad, "w") as f:
+            f.attrs["format"] = "something-else"
+    out = tmp_path / "mesh"
+    line = _one_line_error(_cli_here(["reconstruct", bad, "-o", out], capsys, monkeypatch,
+                                     tmp_path))
+    assert str(bad) in line, line
+    assert not out.exists() or not os.listdir(out)
+
+
+def test_series_times_increase_for_a_reversed_slice(frames, tmp_path):
+    out = tmp_path / "mesh"
+    assert _run(frames, out, tmp_path, "--frames", "::-1") == (N_FRAMES, 0)
+    times = [t for _, t in _series(out)]
+    assert all(a < b for a, b in zip(times, times[1:])), times
+
+
+def test_meshes_of_a_resimulated_frame_file_are_rewritten(frames, tmp_path):
+    d = tmp_path
+    (d / "b.toml").write_text(SCENE.replace("max = [0.1, 0.1, 0.1]", "max = [0.06, 0.06, 0.06]"),
+                              encoding="utf-8")
+    h5 = d / "run.h5"
+    shutil.copyfile(frames, h5)
+    out = d / "mesh"
+    assert _run(h5, out, d, "--frames", "0") == (1, 0)
+    assert _cli(["simulate", "b.toml", "-o", h5], d).returncode == 0
+    assert _run(h5, out, d, "--frames", "0") == (1, 0)
