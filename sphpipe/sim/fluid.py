@@ -206,14 +206,3 @@ def forces(x, v, cells, mass, vol, pd, mu, cell_start, bx, bcell_start, bvol, bp
         acc[0, i] = f0 * im + gravity[0]
         acc[1, i] = f1 * im + gravity[1]
         acc[2, i] = f2 * im + gravity[2]
-
-
-@njit(cache=True, parallel=True)
-def particle_viscosity(material, viscosity, mu):
-    """Per-particle dynamic viscosity from the material table (Pa s).
-
-    A per-particle array rather than a table lookup in the pair loop: the heat issue
-    interpolates mu in temperature per particle (Solenthaler 2007, Fig. 5).
-    """
-    for i in prange(material.shape[0]):
-        mu[i] = viscosity[material[i]]
