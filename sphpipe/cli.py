@@ -73,6 +73,9 @@ def simulate(scene, output, scale, overrides, progress):
     click.echo(f"wrote {result.frames} frames of {result.particles} particles "
                f"({result.steps} steps, {result.time:.3f} s simulated, "
                f"{result.wall_seconds:.1f} s wall) to {output}")
+    if result.escaped:
+        click.echo(f"note: {result.escaped} particles splashed over the walls of the open "
+                   f"container and were fixed on the ground outside it (phase 3)")
 
 
 @main.command()

@@ -86,3 +86,33 @@ def cells_near_walls(bcell_start, dims, out):
                 if b > a:
                     near = True
         out[c] = near
+
+
+@njit(cache=True)
+def retire_escaped(x, v, a, movable, phase, escaped, lo, hi, margin, spacing, open_top):
+    """Splashes that leave an open-top container over its walls.
+
+    A particle that is outside the walls in x or y while above their top edge has
+    gone over a wall (not through it): it is marked ``escaped``, keeps falling
+    ballistically, and once it reaches the floor's level it is fixed there (phase 3,
+    "boundary or fixed", no longer moved). The leak check skips escaped particles, so
+    a splash does not stop a long run; a particle outside the walls that did not go
+    over them is still a leak. Returns the number of particles fixed by this call.
+    """
+    fixed = 0
+    for i in range(x.shape[1]):
+        if not movable[i]:
+            continue
+        out_xy = (x[0, i] < lo[0] - margin or x[0, i] > hi[0] + margin
+                  or x[1, i] < lo[1] - margin or x[1, i] > hi[1] + margin)
+        if open_top and out_xy and x[2, i] > hi[2]:
+            escaped[i] = True
+        if escaped[i] and x[2, i] <= lo[2] + 0.5 * spacing:
+            x[2, i] = lo[2] + 0.5 * spacing
+            for k in range(3):
+                v[k, i] = 0.0
+                a[k, i] = 0.0
+            movable[i] = False
+            phase[i] = 3
+            fixed += 1
+    return fixed

@@ -105,12 +105,14 @@ class State:
     body_id : (N,) int32, connected solid body, -1 for liquid.
     pid : (N,) int64, index of the particle in output order (stable over the run).
     movable : (N,) bool, False for particles the integrator must not move.
+    escaped : (N,) bool, True for splashes that went over the walls of an open tank
+        (boundary.retire_escaped).
     cells : (N,) int64, grid cell of each particle after the last sort.
     """
 
     VEC = ("x", "v", "a")
     SCALAR = ("mass", "rho", "delta", "p", "pd", "vol", "mu", "temperature", "material", "phase", "object_id",
-              "body_id", "pid", "movable")
+              "body_id", "pid", "movable", "escaped")
 
     def __init__(self, n):
         self.x = np.zeros((3, n))
@@ -130,6 +132,7 @@ class State:
         self.body_id = np.full(n, -1, dtype=np.int32)
         self.pid = np.arange(n, dtype=np.int64)
         self.movable = np.ones(n, dtype=np.bool_)
+        self.escaped = np.zeros(n, dtype=np.bool_)
         self.cells = np.zeros(n, dtype=np.int64)
 
     @property

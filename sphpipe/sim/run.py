@@ -20,6 +20,7 @@ class RunResult:
     particles: int
     wall_seconds: float
     error: str | None = None
+    escaped: int = 0
 
 
 def frame_data(st):
@@ -76,4 +77,5 @@ def simulate(loaded, out_path, progress=None):
             writer.finish()
     return RunResult(path=str(out_path), frames=writer.count, steps=solver.steps,
                      time=solver.time, particles=state.n,
-                     wall_seconds=_time.perf_counter() - t0, error=error)
+                     wall_seconds=_time.perf_counter() - t0, error=error,
+                     escaped=solver.fixed)

@@ -62,6 +62,7 @@ class Solver:
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
         self.steps = 0
+        self.fixed = 0  # splashes fixed on the ground outside an open tank
         self.dt = 0.0
         self._primed = False
 
@@ -110,7 +111,7 @@ class Solver:
         """Adaptive dt from the current velocities and accelerations; checks for blow-up."""
         m, st = self.model, self.state
         vmax2, amax2, bad, idx = integrate.motion_extremes(
-            st.x, st.v, st.a, m.lo, m.hi, m.h, m.open_top)
+            st.x, st.v, st.a, m.lo, m.hi, m.h, m.open_top, st.escaped)
         if bad:
             raise BlowUp(f"non-finite position, velocity or acceleration (particle {st.pid[idx]})")
         if idx >= 0:
@@ -125,7 +126,7 @@ class Solver:
 
     def step(self, dt):
         """Advance by ``dt`` seconds with kick-drift-kick Leap-Frog."""
-        st = self.state
+        m, st = self.model, self.state
         if not self._primed:
             self.prime()
         # integrate (first half): v += a dt/2, x += v dt
@@ -136,7 +137,11 @@ class Solver:
         self.compute_forces()
         # integrate (second half): v += a dt/2
         integrate.kick(st.v, st.a, dt, st.movable)
-        # (rigid bodies and boundary conditions of later issues go here)
+        # (rigid bodies of later issues go here)
+        # boundaries: splashes over the walls of an open tank settle outside it
+        self.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,
+                                              st.escaped, m.lo, m.hi, m.h, m.spacing,
+                                              m.open_top)
         self.time += dt
         self.steps += 1
         self.dt = dt
