@@ -22,8 +22,10 @@ demo: $(STAMP)
 	$(BIN)/sphpipe reconstruct $(OUT)/dam_break.h5 -o $(OUT)/dam_break_mesh
 	@echo "demo output: frames in $(OUT)/dam_break.h5, surface meshes in $(OUT)/dam_break_mesh/ (PLY; surface.ply.series for ParaView)"
 
+# Two pytest workers, one Numba thread each: two workers with two OpenMP threads each
+# on a 2-core machine made single tests 20-60x slower (measured, spinning threads).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	NUMBA_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
