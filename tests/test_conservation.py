@@ -59,7 +59,7 @@ def _total_energy(solver):
     mats = m.materials
     kin = 0.5 * float(np.sum(st.mass * np.sum(st.v**2, axis=0)))
     fl = _internal_energy(mats.gas_constant[0], mats.rest_density[0], st.mass, st.delta)
-    wl = _wall_energy(m.wall_modulus, m.v0, solver.bdelta)
+    wl = _wall_energy(m.wall_modulus, m.v0, solver.walls.delta)
     return kin, fl + wl
 
 

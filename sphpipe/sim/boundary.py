@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import PI
-from .neighbours import cell_coords, row_range
+from .neighbours import SortedGrid, cell_coords, row_range
 
 
 def wall_layers(s, h):
@@ -116,3 +116,48 @@ def retire_escaped(x, v, a, movable, phase, escaped, lo, hi, margin, spacing, op
             phase[i] = 3
             fixed += 1
     return fixed
+
+
+class Walls:
+    """The container's wall particles on the solver's grid, with their per-step state.
+
+    Attributes (Nb wall particles, sorted by cell once: they never move)
+    ----------
+    x : (3, Nb) float64, positions (m).
+    cell_start : (ncell+1,) int64; cells : (Nb,) int64.
+    static : (Nb,) float64, wall-wall part of the number density (1/m^3).
+    active : indices of the walls within h of the inside, the only ones fluid can reach.
+    near : (ncell,) bool, grid cells with wall particles within reach.
+    delta, p, pd, vol : (Nb,) float64, number density (1/m^3), pressure (Pa),
+        p/delta^2 (Pa m^6) and 1/delta (m^3).
+    """
+
+    def __init__(self, positions, grid, model):
+        nb = positions.shape[0]
+        sg = SortedGrid(grid, nb)
+        xt = np.ascontiguousarray(np.asarray(positions, dtype=np.float64).T)
+        sg.sort(xt)
+        self.x = np.ascontiguousarray(xt[:, sg.order])
+        self.cell_start = sg.cell_start
+        self.cells = np.empty(nb, dtype=np.int64)
+        sg.sorted_cells(self.cells)
+        self.static = np.empty(nb)
+        wall_density(self.x, self.cells, np.zeros(nb), np.arange(nb), self.x, self.cell_start,
+                     grid.dims, model.h, self.static)
+        self.delta = self.static.copy()
+        self.p = np.zeros(nb)
+        self.pd = np.zeros(nb)
+        self.vol = 1.0 / self.delta
+        gap = np.maximum(np.maximum(model.lo[:, None] - self.x, self.x - model.hi[:, None]), 0.0)
+        if model.open_top:
+            gap[2] = np.maximum(model.lo[2] - self.x[2], 0.0)
+        self.active = np.flatnonzero(np.sqrt((gap**2).sum(axis=0)) < model.h).astype(np.int64)
+        self.near = np.zeros(grid.ncell, dtype=np.bool_)
+        cells_near_walls(self.cell_start, grid.dims, self.near)
+
+    def update(self, x, cell_start, dims, model):
+        """Density and pressure of the reachable walls from the fluid positions ``x``."""
+        wall_density(self.x, self.cells, self.static, self.active, x, cell_start, dims,
+                     model.h, self.delta)
+        wall_pressure(self.delta, self.active, model.v0, model.wall_modulus, self.p, self.pd,
+                      self.vol)

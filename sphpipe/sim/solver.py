@@ -35,29 +35,7 @@ class Solver:
             hi[2] += model.hi[2] - model.lo[2]  # room above an open tank; beyond, cells clamp
         self.grid = Grid(lo, hi, h)
         self.sorter = SortedGrid(self.grid, state.n)
-        # Boundary particles never move: sort them once.
-        bsort = SortedGrid(self.grid, boundary_x.shape[0])
-        bxt = np.ascontiguousarray(boundary_x.T)
-        bsort.sort(bxt)
-        self.bx = np.ascontiguousarray(bxt[:, bsort.order])
-        self.bcell_start = bsort.cell_start
-        self.bcells = np.empty(boundary_x.shape[0], dtype=np.int64)
-        bsort.sorted_cells(self.bcells)
-        self.bstatic = np.empty(boundary_x.shape[0])
-        nb = boundary_x.shape[0]
-        boundary.wall_density(self.bx, self.bcells, np.zeros(nb), np.arange(nb), self.bx,
-                              self.bcell_start, self.grid.dims, h, self.bstatic)
-        self.bdelta = self.bstatic.copy()
-        self.bp = np.zeros(nb)
-        self.bpd = np.zeros(nb)
-        self.bvol = 1.0 / self.bdelta
-        # walls that fluid can reach: within h of the inside of the container
-        gap = np.maximum(np.maximum(model.lo[:, None] - self.bx, self.bx - model.hi[:, None]), 0.0)
-        if model.open_top:
-            gap[2] = np.maximum(model.lo[2] - self.bx[2], 0.0)
-        self.bactive = np.flatnonzero(np.sqrt((gap**2).sum(axis=0)) < h).astype(np.int64)
-        self.wall_near = np.zeros(self.grid.ncell, dtype=np.bool_)
-        boundary.cells_near_walls(self.bcell_start, self.grid.dims, self.wall_near)
+        self.walls = boundary.Walls(boundary_x, self.grid, model)
         self._scratch = {name: np.empty_like(getattr(state, name))
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
@@ -85,20 +63,18 @@ class Solver:
         m, st = self.model, self.state
         mats = m.materials
         cs, dims = self.sorter.cell_start, self.grid.dims
+        w = self.walls
         # density: fluid and wall particles (Mueller 2005 number density)
-        fluid.density(st.x, st.cells, st.mass, cs, self.bx, self.bcell_start, self.wall_near,
-                      dims, m.h, st.rho, st.delta)
-        boundary.wall_density(self.bx, self.bcells, self.bstatic, self.bactive, st.x, cs, dims,
-                              m.h, self.bdelta)
+        fluid.density(st.x, st.cells, st.mass, cs, w.x, w.cell_start, w.near, dims, m.h,
+                      st.rho, st.delta)
         # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
         fluid.pressure(st.rho, st.delta, st.material, mats.rest_density, mats.gas_constant,
                        st.p, st.pd, st.vol)
-        boundary.wall_pressure(self.bdelta, self.bactive, m.v0, m.wall_modulus, self.bp,
-                               self.bpd, self.bvol)
+        w.update(st.x, cs, dims, m)
         # forces: pressure, viscosity, gravity (Eqs. 7-8)
-        fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, cs, self.bx,
-                     self.bcell_start, self.bvol, self.bpd, self.wall_near, dims, m.h, m.v0,
-                     m.wall_friction, m.gravity, st.a)
+        fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, cs, w.x,
+                     w.cell_start, w.vol, w.pd, w.near, dims, m.h, m.v0, m.wall_friction,
+                     m.gravity, st.a)
         # (elastic forces, heat and phase change join here in later issues)
 
     def prime(self):
