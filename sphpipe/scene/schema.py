@@ -24,7 +24,10 @@ class _Strict(BaseModel):
 class Simulation(_Strict):
     """Time, resolution and numerical settings."""
 
-    duration: Float = Field(gt=0, le=1e4, description="Simulated time (s).")
+    duration: Float = Field(
+        gt=0, le=1e4,
+        description="Simulated time (s). Frames are written at t = k / fps; the run ends at "
+                    "the last frame time not after the duration.")
     fps: Float = Field(30.0, gt=0, le=10000, description="Output frames per simulated second (1/s).")
     particle_spacing: Float = Field(
         gt=0, le=10,
