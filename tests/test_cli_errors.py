@@ -13,30 +13,9 @@ import sys
 import pytest
 
 from sphpipe.scene import load_scene
+from tiny_scene import TINY
 
-BASE = """\
-name = "tiny"
-
-[simulation]
-duration = 0.01
-fps = 100
-particle_spacing = 0.05
-
-[container]
-min = [0.0, 0.0, 0.0]
-max = [0.3, 0.3, 0.3]
-
-[materials.water]
-rest_density = 1000.0
-gas_constant = 100.0
-
-[[objects]]
-name = "column"
-shape = "box"
-material = "water"
-min = [0.0, 0.0, 0.0]
-max = [0.15, 0.15, 0.15]
-"""
+BASE = TINY
 
 OBJECT = BASE[BASE.index("[[objects]]"):]
 

@@ -94,14 +94,6 @@ def test_elastic_constant_matches_solenthaler(h):
     assert K.elastic(0.0, h) == pytest.approx(c * 2.0 * h / math.pi, rel=1e-14)
 
 
-@pytest.mark.parametrize("h", H_VALUES)
-def test_poly6_r2_matches_poly6(h):
-    # The hoisted form used in the density pass: poly6_r2(r^2, h^2, 315/(64 pi h^9)).
-    c6 = 315.0 / (64.0 * math.pi * h**9)
-    for r in np.linspace(0.0, 1.2 * h, 25):
-        assert K.poly6_r2(r * r, h * h, c6) == pytest.approx(K.poly6(r, h), rel=1e-12, abs=0.0)
-
-
 # --- support and sign ----------------------------------------------------------------
 
 

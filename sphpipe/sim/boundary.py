@@ -18,8 +18,8 @@ Wall stiffness: a wall particle next to compressed fluid sees compressed fluid o
 side of its support only, so its density deviation is about half the fluid's. Its
 pressure modulus is therefore twice the stiffest material's k rho0, so that it pushes
 back like the fluid itself. Measured on the hydrostatic tank: with 2x the bottom
-layer's pressure scatter was 23 Pa against 112 Pa with 1x, and the floor pressure
-within 1% of rho g H.
+layer's pressure scatter was 23 Pa against 112 Pa with 1x, and its mean pressure
+0.99 rho g H.
 """
 
 import math

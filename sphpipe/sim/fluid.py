@@ -13,7 +13,7 @@ used by Solenthaler et al. 2007 §Fluids, Eqs. 7-9:
 The pair forces are antisymmetric, so linear momentum is conserved to round-off.
 
 Deliberate deviations from the paper, each measured (tests/test_hydrostatic.py,
-tests/test_energy.py, and the notes of issue 2):
+tests/test_conservation.py, and the notes of issue 2):
 
 1. Eq. 7 as printed (after Müller 2003) averages (p_i + p_j)/2 with one volume V_j.
    Inside the fluid sum_j V_j grad W_ij = 0, so that sum estimates grad(p)/2, not
@@ -30,7 +30,8 @@ tests/test_energy.py, and the notes of issue 2):
    lattice collapse into a noisy glass (pressure scatter 20-40% per layer, the
    bottom layer sinking into the floor): poly6's Fourier transform is not positive,
    the pairing-instability criterion of Dehnen & Aly 2012. Wendland C2 passes it: the
-   resting column keeps its layers, pressure scatter ~2%, floor pressure within 1%.
+   resting column keeps its layers, pressure scatter ~2% within a layer, and the
+   hydrostatic profile's floor pressure is 1.04 rho g H (tests/test_hydrostatic.py).
    The viscosity keeps Müller's viscosity kernel (Eq. 8), whose Laplacian is positive.
 
 Walls are layers of static particles on the fluid lattice with their own number

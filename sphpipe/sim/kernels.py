@@ -30,15 +30,6 @@ def poly6(r, h):
 
 
 @njit(cache=True, inline="always")
-def poly6_r2(r2, h2, c_poly6):
-    """poly6 from squared distance with the constant ``c_poly6 = 315/(64 pi h^9)`` hoisted."""
-    if r2 >= h2:
-        return 0.0
-    d = h2 - r2
-    return c_poly6 * d * d * d
-
-
-@njit(cache=True, inline="always")
 def poly6_dr(r, h):
     if r >= h:
         return 0.0

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from ..scene.load import SceneError
-from ..scene.sampling import lattice_in_box, sample_object, wall_particles
+from ..scene.sampling import sample_object, wall_particles
 from .boundary import wall_layers
 from .kernels import wendland
 
@@ -111,7 +111,9 @@ class State:
     """
 
     VEC = ("x", "v", "a")
-    SCALAR = ("mass", "rho", "delta", "p", "pd", "vol", "mu", "temperature", "material", "phase", "object_id",
+    # carried through the cell sort; DERIVED arrays are recomputed after every sort
+    DERIVED = ("rho", "delta", "p", "pd", "vol")
+    SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
               "body_id", "pid", "movable", "escaped")
 
     def __init__(self, n):
@@ -234,5 +236,5 @@ def build(loaded):
     return model, st, bx
 
 
-__all__ = ["Model", "Materials", "State", "build", "lattice_in_box", "PHASE_LIQUID",
+__all__ = ["Model", "Materials", "State", "build", "PHASE_LIQUID",
            "PHASE_ELASTIC", "PHASE_RIGID", "PHASE_BOUNDARY"]

@@ -46,7 +46,8 @@ class Solver:
 
     # -- pieces of the step ---------------------------------------------------------
     def sort_particles(self):
-        """Neighbours: bin particles into grid cells and reorder every array by cell."""
+        """Neighbours: bin particles into grid cells and reorder the carried arrays by cell
+        (State.DERIVED ones are recomputed by compute_forces, which always follows)."""
         st = self.state
         self.sorter.sort(st.x)
         order = self.sorter.order
