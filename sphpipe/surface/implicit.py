@@ -137,17 +137,54 @@ def centre_of_mass(x0, x1, x2, px, py, pz, cell_start, cx, cy, cz, dims, ir, out
     return sw
 
 
+# |phi| below NODE_GAP node spacings counts as +NODE_GAP dx: moves the surface by at
+# most 0.001 particle spacings and keeps every marching-cubes vertex at least
+# ~NODE_GAP / 4 of an edge away from its nodes
+NODE_GAP = 2e-3
+
+
+@njit(cache=True, inline="always")
+def node_phi(x, y, z, px, py, pz, cell_start, gorigin, inv, gdims, ir, radius, t_low, t_high,
+             correct, outside, tiny, buf):
+    """phi (Eq. 26) at one point; ``outside`` where no particle lies within ir.
+
+    ``inv`` is 1 / (the particle grid's cell), ``buf`` (13,) scratch; values in
+    (-tiny, tiny) become +tiny (see below; ``NODE_GAP`` node spacings in practice).
+    """
+    cx = min(max(int(math.floor((x - gorigin[0]) * inv)), 0), gdims[0] - 1)
+    cy = min(max(int(math.floor((y - gorigin[1]) * inv)), 0), gdims[1] - 1)
+    cz = min(max(int(math.floor((z - gorigin[2]) * inv)), 0), gdims[2] - 1)
+    sw = centre_of_mass(x, y, z, px, py, pz, cell_start, cx, cy, cz, gdims, ir, buf)
+    if sw <= 0.0:
+        return outside
+    f = 1.0
+    if correct:
+        ev = sym_max_eigenvalue(buf[4], 0.5 * (buf[5] + buf[7]), 0.5 * (buf[6] + buf[10]),
+                                buf[8], 0.5 * (buf[9] + buf[11]), buf[12])
+        f = smooth_factor(ev, t_low, t_high)
+    d0 = x - buf[1]
+    d1 = y - buf[2]
+    d2 = z - buf[3]
+    val = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radius * f
+    # Where f = 0 (between near bodies) phi = |x - rbar| only touches zero; nodes at 0
+    # or -1e-16 would make zero-volume slivers and false joins, so values within a hair
+    # of zero count as outside. It also keeps marching-cubes vertices a little off the
+    # nodes, so that blocks.py can tell from skimage's float32 vertices which edge each
+    # lies on.
+    return val if val <= -tiny else max(val, tiny)
+
+
 @njit(cache=True, parallel=True)
 def evaluate_nodes(origin, dx, shape, px, py, pz, cell_start, gorigin, gcell, gdims, ir,
-                   radius, t_low, t_high, correct, outside, phi):
-    """phi on the nodes origin + dx (i, j, k) of a block of ``shape`` nodes.
+                   radius, t_low, t_high, correct, outside, tiny, phi):
+    """phi on the nodes origin + dx (i, j, k) of a dense grid of ``shape`` nodes.
 
     Nodes with no particle within ir get ``outside``. ``correct`` False gives plain
-    Zhu-Bridson (f = 1). ``phi`` is (nx, ny, nz) float64.
+    Zhu-Bridson (f = 1). ``phi`` is (nx, ny, nz) float64. The reference for the sparse
+    blocks of blocks.py, which are what ``reconstruct`` uses.
     """
     nx, ny, nz = shape[0], shape[1], shape[2]
     inv = 1.0 / gcell
-    tiny = 1e-9 * ir
     for k in prange(nz):
         buf = np.empty(13)
         z = origin[2] + dx * k
@@ -155,27 +192,9 @@ def evaluate_nodes(origin, dx, shape, px, py, pz, cell_start, gorigin, gcell, gd
             y = origin[1] + dx * j
             for i in range(nx):
                 x = origin[0] + dx * i
-                cx = min(max(int(math.floor((x - gorigin[0]) * inv)), 0), gdims[0] - 1)
-                cy = min(max(int(math.floor((y - gorigin[1]) * inv)), 0), gdims[1] - 1)
-                cz = min(max(int(math.floor((z - gorigin[2]) * inv)), 0), gdims[2] - 1)
-                sw = centre_of_mass(x, y, z, px, py, pz, cell_start, cx, cy, cz, gdims, ir, buf)
-                if sw <= 0.0:
-                    phi[i, j, k] = outside
-                    continue
-                f = 1.0
-                if correct:
-                    ev = sym_max_eigenvalue(buf[4], 0.5 * (buf[5] + buf[7]),
-                                            0.5 * (buf[6] + buf[10]), buf[8],
-                                            0.5 * (buf[9] + buf[11]), buf[12])
-                    f = smooth_factor(ev, t_low, t_high)
-                d0 = x - buf[1]
-                d1 = y - buf[2]
-                d2 = z - buf[3]
-                val = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radius * f
-                # Where f = 0 (between near bodies) phi = |x - rbar| only touches zero;
-                # nodes at 0 or -1e-16 would make zero-volume slivers and false joins,
-                # so values within a hair of zero count as outside.
-                phi[i, j, k] = val if val <= -tiny else max(val, tiny)
+                phi[i, j, k] = node_phi(x, y, z, px, py, pz, cell_start, gorigin, inv, gdims,
+                                        ir, radius, t_low, t_high, correct, outside, tiny,
+                                        buf)
     return phi
 
 

@@ -1,9 +1,9 @@
-"""Meshing one frame: phi on a node grid around the particles, then marching cubes.
+"""Meshing one frame: phi on sparse blocks of nodes near the particles, marching cubes.
 
-phi is evaluated only where particles are near (nodes with no particle within the
-influence radius are "outside" without any pair work), on a grid padded by one
-influence radius plus a node, so that the border is outside and every mesh closes.
-Marching cubes is scikit-image's (Lewiner et al. 2003).
+The node lattice starts one influence radius plus two nodes below the particles, so
+its border is outside and every mesh closes; blocks.py evaluates it only in blocks that
+particles reach and meshes only the blocks the surface crosses. ``implicit_field`` is the
+same field on one dense grid, kept as the reference the tests compare the blocks with.
 """
 
 import dataclasses
@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from ..sim.neighbours import Grid, SortedGrid
-from .implicit import evaluate_nodes
+from .blocks import BLOCK, active_blocks, block_mesh, evaluate_blocks
+from .implicit import NODE_GAP, evaluate_nodes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,7 +65,7 @@ def _particle_grid(positions, lo, hi, ir):
 
 
 def implicit_field(positions, params):
-    """phi on a node grid around ``positions`` (N, 3): returns (phi, origin, dx)."""
+    """phi on a dense node grid around ``positions`` (N, 3): returns (phi, origin, dx)."""
     ir, dx = params.influence_radius, params.grid_spacing
     pad = ir + 2 * dx
     lo = positions.min(axis=0) - pad
@@ -74,8 +75,33 @@ def implicit_field(positions, params):
     phi = np.empty(tuple(shape), dtype=np.float64)
     evaluate_nodes(lo, dx, shape, ps[0], ps[1], ps[2], sg.cell_start, g.origin, g.cell,
                    g.dims, ir, params.radius, params.t_low, params.t_high, params.correction,
-                   ir, phi)
+                   ir, NODE_GAP * dx, phi)
     return phi, lo, dx
+
+
+def origin_of(positions, params):
+    """The node lattice's origin (3,) m: one i_r plus two nodes below the particles."""
+    return positions.min(axis=0) - (params.influence_radius + 2 * params.grid_spacing)
+
+
+def surface_nodes(positions, params, block=BLOCK):
+    """Marching-cubes mesh of phi = 0 in node units of the lattice at ``origin_of``.
+
+    Returns vertices (V, 3) float and faces (F, 3) int64, outward winding.
+    """
+    ir, dx = params.influence_radius, params.grid_spacing
+    lo = origin_of(positions, params)
+    hi = positions.max(axis=0) + ir + 2 * dx
+    nb = np.maximum(np.ceil((hi - lo) / (dx * block)).astype(np.int64), 1)
+    g, sg, ps = _particle_grid(positions, lo, lo + dx * block * nb, ir)
+    blocks = active_blocks(ps, lo, dx, ir, nb, block)
+    phi = np.empty((len(blocks), block + 1, block + 1, block + 1))
+    evaluate_blocks(blocks, lo, dx, block, ps[0], ps[1], ps[2], sg.cell_start, g.origin,
+                    g.cell, g.dims, ir, params.radius, params.t_low, params.t_high,
+                    params.correction, ir, NODE_GAP * dx, phi)
+    # phi < 0 inside; with "descent" the triangles wind counter-clockwise seen from
+    # outside (outward normals, positive signed volume; tested)
+    return block_mesh(phi, blocks, 0.0, block)
 
 
 def reconstruct(positions, params, attributes=None):
@@ -92,19 +118,13 @@ def reconstruct(positions, params, attributes=None):
     -------
     SurfaceMesh (empty arrays when there are no particles).
     """
-    from skimage.measure import marching_cubes
-
     positions = np.asarray(positions, dtype=np.float64)
     attributes = attributes or {}
     if len(positions) == 0:
         return SurfaceMesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64),
                            {k: np.zeros(0, dtype=np.asarray(v).dtype) for k, v in attributes.items()})
-    phi, origin, dx = implicit_field(positions, params)
-    # phi < 0 inside; with "descent" the triangles wind counter-clockwise seen from
-    # outside (outward normals, positive signed volume; tested)
-    verts, faces, _, _ = marching_cubes(phi, level=0.0, spacing=(dx, dx, dx),
-                                        gradient_direction="descent", allow_degenerate=False)
-    verts = verts + origin
+    verts, faces = surface_nodes(positions, params)
+    verts = origin_of(positions, params) + params.grid_spacing * verts
     data = interpolate(verts, positions, attributes, params.influence_radius)
     return SurfaceMesh(verts, faces.astype(np.int64), data)
 

@@ -1,0 +1,93 @@
+"""Helpers shared by the surface tests: lattice samples, exact distances, mesh checks."""
+
+import math
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from sphpipe.surface.implicit import jacobian_at
+
+S = 0.02  # particle spacing (m)
+
+
+def f_of_ev(ev, t_low, t_high):
+    """Eqs. 25-26, written out here rather than imported (the test's own reference)."""
+    ev = np.asarray(ev, dtype=float)
+    g = np.clip((t_high - ev) / (t_high - t_low), 0.0, 1.0)
+    return g ** 3 - 3.0 * g ** 2 + 3.0 * g
+
+
+def phi_reference(points, particles, params):
+    """phi of Eq. 26 at ``points`` from jacobian_at and the formula (not from the node loop)."""
+    rbar, _, ev = jacobian_at(points, particles, params.influence_radius)
+    f = f_of_ev(ev, params.t_low, params.t_high) if params.correction else 1.0
+    return np.linalg.norm(np.asarray(points) - rbar, axis=1) - params.radius * f
+
+
+def box_sites(lo, hi):
+    """Integer lattice indices (M, 3) of the sites lo <= i < hi."""
+    axes = [np.arange(lo[a], hi[a]) for a in range(3)]
+    return np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
+
+
+def ball_sites(radius, centre):
+    """Indices of every lattice site within ``radius`` (in spacings) of ``centre`` (in spacings)."""
+    n = int(math.ceil(radius + np.abs(centre).max())) + 1
+    idx = box_sites((-n, -n, -n), (n + 1, n + 1, n + 1))
+    return idx[np.linalg.norm(idx - np.asarray(centre), axis=1) <= radius]
+
+
+def signed_distance_to_cells(points, sites):
+    """Signed distance (in spacings, > 0 outside) from ``points`` (in spacings) to the
+    surface of the union of the unit cells centred on the integer ``sites``. Exact: the
+    minimum distance to the boundary faces (unit squares between an occupied and an empty
+    cell), the sign from the occupancy of the cell holding the point."""
+    lo = sites.min(axis=0) - 1
+    occ = np.zeros(tuple(sites.max(axis=0) - lo + 2), dtype=bool)
+    occ[tuple((sites - lo).T)] = True
+    flo, fhi = [], []
+    for ax in range(3):
+        for sign in (-1, 1):
+            nb = np.roll(occ, -sign, axis=ax)  # the neighbour cell in direction sign along ax
+            cells = np.argwhere(occ & ~nb) + lo
+            a = cells - 0.5
+            b = cells + 0.5
+            a[:, ax] = b[:, ax] = cells[:, ax] + 0.5 * sign
+            flo.append(a)
+            fhi.append(b)
+    flo, fhi = np.concatenate(flo), np.concatenate(fhi)
+    dist = np.empty(len(points))
+    for k in range(0, len(points), 1000):
+        p = points[k:k + 1000, None, :]
+        e = np.maximum(np.maximum(flo[None] - p, 0.0), p - fhi[None])
+        dist[k:k + 1000] = np.sqrt((e * e).sum(-1)).min(axis=1)
+    cell = np.floor(points + 0.5).astype(np.int64) - lo
+    ok = np.all((cell >= 0) & (cell < np.array(occ.shape)), axis=1)
+    inside = np.zeros(len(points), dtype=bool)
+    inside[ok] = occ[tuple(cell[ok].T)]
+    return np.where(inside, -dist, dist)
+
+
+def components(mesh):
+    """(number of connected components, label per vertex) of the mesh's vertex graph."""
+    f = mesh.faces
+    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    n = len(mesh.vertices)
+    g = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+    return connected_components(g, directed=False)
+
+
+def edge_report(faces):
+    """Undirected edge counts and whether every directed edge occurs once (consistent winding)."""
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    undirected = np.sort(directed, axis=1)
+    _, counts = np.unique(undirected, axis=0, return_counts=True)
+    n_directed_unique = len(np.unique(directed, axis=0))
+    return counts, n_directed_unique == len(directed)
+
+
+def signed_volume(vertices, faces):
+    v = vertices[faces]
+    return float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0)
