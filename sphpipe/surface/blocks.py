@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .implicit import node_phi
+from .implicit import node_row
 
 BLOCK = 16  # cells per block edge; 17^3 nodes, 20% of them shared with a neighbour
 MAX_NODES = 2 ** 20  # per axis of the node lattice
@@ -59,19 +59,14 @@ def evaluate_blocks(blocks, lo, dx, block, px, py, pz, cell_start, gorigin, gcel
     m = blocks.shape[0]
     n = block + 1
     inv = 1.0 / gcell
-    for task in prange(m * n):
-        b = task // n
+    for task in prange(m * n * n):
+        b = task // (n * n)
+        j = (task // n) % n
         k = task % n
-        buf = np.empty(13)
-        gk = blocks[b, 2] * block + k
-        z = lo[2] + dx * gk
-        for j in range(n):
-            y = lo[1] + dx * (blocks[b, 1] * block + j)
-            for i in range(n):
-                x = lo[0] + dx * (blocks[b, 0] * block + i)
-                phi[b, i, j, k] = node_phi(x, y, z, px, py, pz, cell_start, gorigin, inv,
-                                           gdims, ir, radius, t_low, t_high, correct,
-                                           outside, tiny, buf)
+        y = lo[1] + dx * (blocks[b, 1] * block + j)
+        z = lo[2] + dx * (blocks[b, 2] * block + k)
+        node_row(blocks[b, 0] * block, n, lo[0], dx, y, z, px, py, pz, cell_start, gorigin,
+                 inv, gdims, ir, radius, t_low, t_high, correct, outside, tiny, phi[b, :, j, k])
     return phi
 
 

@@ -61,12 +61,67 @@ def sym_max_eigenvalue(a00, a01, a02, a11, a12, a22):
 
 
 @njit(cache=True, inline="always")
-def centre_of_mass(x0, x1, x2, px, py, pz, cell_start, cx, cy, cz, dims, ir, out):
-    """Sum of weights, rbar (3) and J (3x3, row-major) at the point (x0, x1, x2).
+def row_cells(y, z, x_first, x_last, gorigin, inv, gdims):
+    """Particle-grid cells a row of nodes y, z, x in [x_first, x_last] can reach.
+
+    Returns (cy, cz, c0, c1): the row's cell in y and z, and the x-cells c0..c1 that
+    hold every particle within one cell (>= ir) of some node of the row.
+    """
+    cy = min(max(int(math.floor((y - gorigin[1]) * inv)), 0), gdims[1] - 1)
+    cz = min(max(int(math.floor((z - gorigin[2]) * inv)), 0), gdims[2] - 1)
+    c0 = min(max(int(math.floor((x_first - gorigin[0]) * inv)), 0), gdims[0] - 1)
+    c1 = min(max(int(math.floor((x_last - gorigin[0]) * inv)), 0), gdims[0] - 1)
+    return cy, cz, max(c0 - 1, 0), min(c1 + 1, gdims[0] - 1)
+
+
+@njit(cache=True, inline="always")
+def row_count(cy, cz, c0, c1, cell_start, gdims):
+    """Number of particles in x-cells c0..c1 of the 3 x 3 cell rows around (cy, cz)."""
+    nx, ny, nz = gdims[0], gdims[1], gdims[2]
+    n = 0
+    for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
+        for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            base = nx * (yy + ny * zz)
+            n += cell_start[base + c1 + 1] - cell_start[base + c0]
+    return n
+
+
+@njit(cache=True, inline="always")
+def gather_row(y, z, cy, cz, c0, c1, px, py, pz, cell_start, gdims, ir2, qx, qy, qz, qyz,
+               gstart):
+    """The candidates of a row of nodes at (y, z): particles of the 3 x 3 cell rows whose
+    distance from the row's line is below ir, grouped by x-cell (group c - c0 is
+    qx[gstart[c - c0]:gstart[c - c0 + 1]]). ``qyz`` gets their squared distance from the
+    line. The order inside a group depends only on the particles, never on the row's
+    extent, so a node shared by two blocks sums its particles in the same order in both.
+    """
+    nx, ny, nz = gdims[0], gdims[1], gdims[2]
+    n = 0
+    for c in range(c0, c1 + 1):
+        gstart[c - c0] = n
+        for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
+            for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                cell = c + nx * (yy + ny * zz)
+                for j in range(cell_start[cell], cell_start[cell + 1]):
+                    d1 = y - py[j]
+                    d2 = z - pz[j]
+                    dd = d1 * d1 + d2 * d2
+                    if dd < ir2:
+                        qx[n] = px[j]
+                        qy[n] = py[j]
+                        qz[n] = pz[j]
+                        qyz[n] = dd
+                        n += 1
+    gstart[c1 - c0 + 1] = n
+    return n
+
+
+@njit(cache=True, inline="always")
+def moments(x0, x1, x2, qx, qy, qz, qyz, a, e, ir2, out):
+    """Sum of weights, rbar (3) and J (3x3, row-major) at (x0, x1, x2) from candidates a..e.
 
     ``out`` (13,) receives [sum w, rbar_0..2, J_00, J_01, ..., J_22]. Returns sum w.
     """
-    ir2 = ir * ir
     sw = 0.0
     s0 = 0.0
     s1 = 0.0
@@ -84,37 +139,35 @@ def centre_of_mass(x0, x1, x2, px, py, pz, cell_start, cx, cy, cz, dims, ir, out
     m20 = 0.0
     m21 = 0.0
     m22 = 0.0
-    for dz in range(-1, 2):
-        for dy in range(-1, 2):
-            a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-            for j in range(a, b):
-                d0 = x0 - px[j]
-                d1 = x1 - py[j]
-                d2 = x2 - pz[j]
-                q = (d0 * d0 + d1 * d1 + d2 * d2) / ir2
-                if q < 1.0:
-                    t = 1.0 - q
-                    w = t * t * t
-                    c = -6.0 * t * t / ir2
-                    e0 = c * d0
-                    e1 = c * d1
-                    e2 = c * d2
-                    sw += w
-                    s0 += w * px[j]
-                    s1 += w * py[j]
-                    s2 += w * pz[j]
-                    g0 += e0
-                    g1 += e1
-                    g2 += e2
-                    m00 += px[j] * e0
-                    m01 += px[j] * e1
-                    m02 += px[j] * e2
-                    m10 += py[j] * e0
-                    m11 += py[j] * e1
-                    m12 += py[j] * e2
-                    m20 += pz[j] * e0
-                    m21 += pz[j] * e1
-                    m22 += pz[j] * e2
+    inv_ir2 = 1.0 / ir2
+    for j in range(a, e):
+        d0 = x0 - qx[j]
+        q = (d0 * d0 + qyz[j]) * inv_ir2
+        if q < 1.0:
+            d1 = x1 - qy[j]
+            d2 = x2 - qz[j]
+            t = 1.0 - q
+            w = t * t * t
+            c = -6.0 * t * t * inv_ir2
+            e0 = c * d0
+            e1 = c * d1
+            e2 = c * d2
+            sw += w
+            s0 += w * qx[j]
+            s1 += w * qy[j]
+            s2 += w * qz[j]
+            g0 += e0
+            g1 += e1
+            g2 += e2
+            m00 += qx[j] * e0
+            m01 += qx[j] * e1
+            m02 += qx[j] * e2
+            m10 += qy[j] * e0
+            m11 += qy[j] * e1
+            m12 += qy[j] * e2
+            m20 += qz[j] * e0
+            m21 += qz[j] * e1
+            m22 += qz[j] * e2
     out[0] = sw
     if sw <= 0.0:
         return 0.0
@@ -144,19 +197,8 @@ NODE_GAP = 2e-3
 
 
 @njit(cache=True, inline="always")
-def node_phi(x, y, z, px, py, pz, cell_start, gorigin, inv, gdims, ir, radius, t_low, t_high,
-             correct, outside, tiny, buf):
-    """phi (Eq. 26) at one point; ``outside`` where no particle lies within ir.
-
-    ``inv`` is 1 / (the particle grid's cell), ``buf`` (13,) scratch; values in
-    (-tiny, tiny) become +tiny (see below; ``NODE_GAP`` node spacings in practice).
-    """
-    cx = min(max(int(math.floor((x - gorigin[0]) * inv)), 0), gdims[0] - 1)
-    cy = min(max(int(math.floor((y - gorigin[1]) * inv)), 0), gdims[1] - 1)
-    cz = min(max(int(math.floor((z - gorigin[2]) * inv)), 0), gdims[2] - 1)
-    sw = centre_of_mass(x, y, z, px, py, pz, cell_start, cx, cy, cz, gdims, ir, buf)
-    if sw <= 0.0:
-        return outside
+def phi_from_moments(x, y, z, buf, radius, t_low, t_high, correct, tiny):
+    """phi (Eq. 26) from the moments in ``buf``; values in (-tiny, tiny) become +tiny."""
     f = 1.0
     if correct:
         ev = sym_max_eigenvalue(buf[4], 0.5 * (buf[5] + buf[7]), 0.5 * (buf[6] + buf[10]),
@@ -174,27 +216,58 @@ def node_phi(x, y, z, px, py, pz, cell_start, gorigin, inv, gdims, ir, radius, t
     return val if val <= -tiny else max(val, tiny)
 
 
+@njit(cache=True, inline="always")
+def node_row(i0, count, lo0, dx, y, z, px, py, pz, cell_start, gorigin, inv, gdims, ir,
+             radius, t_low, t_high, correct, outside, tiny, out):
+    """phi at the nodes x = lo0 + dx (i0 + i), i < count, of the row (y, z) -> out[i].
+
+    The row's candidates are gathered once (gather_row), then each node sums the three
+    x-cells around it: about 75 candidates per node instead of 216 for a 27-cell search.
+    """
+    x_first = lo0 + dx * i0
+    x_last = lo0 + dx * (i0 + count - 1)
+    cy, cz, c0, c1 = row_cells(y, z, x_first, x_last, gorigin, inv, gdims)
+    m = row_count(cy, cz, c0, c1, cell_start, gdims)
+    if m == 0:
+        for i in range(count):
+            out[i] = outside
+        return
+    qx = np.empty(m)
+    qy = np.empty(m)
+    qz = np.empty(m)
+    qyz = np.empty(m)
+    gstart = np.empty(c1 - c0 + 2, dtype=np.int64)
+    gather_row(y, z, cy, cz, c0, c1, px, py, pz, cell_start, gdims, ir * ir, qx, qy, qz, qyz,
+               gstart)
+    buf = np.empty(13)
+    for i in range(count):
+        x = lo0 + dx * (i0 + i)
+        cx = min(max(int(math.floor((x - gorigin[0]) * inv)), 0), gdims[0] - 1)
+        a = gstart[max(cx - 1, c0) - c0]
+        e = gstart[min(cx + 1, c1) - c0 + 1]
+        if moments(x, y, z, qx, qy, qz, qyz, a, e, ir * ir, buf) <= 0.0:
+            out[i] = outside
+        else:
+            out[i] = phi_from_moments(x, y, z, buf, radius, t_low, t_high, correct, tiny)
+
+
 @njit(cache=True, parallel=True)
 def evaluate_nodes(origin, dx, shape, px, py, pz, cell_start, gorigin, gcell, gdims, ir,
                    radius, t_low, t_high, correct, outside, tiny, phi):
     """phi on the nodes origin + dx (i, j, k) of a dense grid of ``shape`` nodes.
 
-    Nodes with no particle within ir get ``outside``. ``correct`` False gives plain
-    Zhu-Bridson (f = 1). ``phi`` is (nx, ny, nz) float64. The reference for the sparse
-    blocks of blocks.py, which are what ``reconstruct`` uses.
+    Nodes with no particle within ir get ``outside``; ``tiny`` see phi_from_moments.
+    ``correct`` False gives plain Zhu-Bridson (f = 1). ``phi`` is (nx, ny, nz) float64.
+    The reference for the sparse blocks of blocks.py, which are what ``reconstruct`` uses.
     """
     nx, ny, nz = shape[0], shape[1], shape[2]
     inv = 1.0 / gcell
-    for k in prange(nz):
-        buf = np.empty(13)
-        z = origin[2] + dx * k
-        for j in range(ny):
-            y = origin[1] + dx * j
-            for i in range(nx):
-                x = origin[0] + dx * i
-                phi[i, j, k] = node_phi(x, y, z, px, py, pz, cell_start, gorigin, inv, gdims,
-                                        ir, radius, t_low, t_high, correct, outside, tiny,
-                                        buf)
+    for task in prange(ny * nz):
+        j = task % ny
+        k = task // ny
+        node_row(0, nx, origin[0], dx, origin[1] + dx * j, origin[2] + dx * k, px, py, pz,
+                 cell_start, gorigin, inv, gdims, ir, radius, t_low, t_high, correct,
+                 outside, tiny, phi[:, j, k])
     return phi
 
 
@@ -221,14 +294,16 @@ def _jacobian_at(pts, px, py, pz, cell_start, gorigin, gcell, gdims, ir):
     jac = np.zeros((m, 3, 3))
     ev = np.zeros(m)
     buf = np.empty(13)
+    gstart = np.empty(4, dtype=np.int64)
     inv = 1.0 / gcell
     for n in range(m):
         x, y, z = pts[n, 0], pts[n, 1], pts[n, 2]
-        cx = min(max(int(math.floor((x - gorigin[0]) * inv)), 0), gdims[0] - 1)
-        cy = min(max(int(math.floor((y - gorigin[1]) * inv)), 0), gdims[1] - 1)
-        cz = min(max(int(math.floor((z - gorigin[2]) * inv)), 0), gdims[2] - 1)
-        sw = centre_of_mass(x, y, z, px, py, pz, cell_start, cx, cy, cz, gdims, ir, buf)
-        if sw > 0.0:
+        cy, cz, c0, c1 = row_cells(y, z, x, x, gorigin, inv, gdims)
+        k = row_count(cy, cz, c0, c1, cell_start, gdims)
+        qx, qy, qz, qyz = np.empty(k), np.empty(k), np.empty(k), np.empty(k)
+        k = gather_row(y, z, cy, cz, c0, c1, px, py, pz, cell_start, gdims, ir * ir, qx, qy,
+                       qz, qyz, gstart)
+        if moments(x, y, z, qx, qy, qz, qyz, 0, k, ir * ir, buf) > 0.0:
             rbar[n, 0], rbar[n, 1], rbar[n, 2] = buf[1], buf[2], buf[3]
             for a in range(3):
                 for b in range(3):
