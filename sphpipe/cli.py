@@ -115,8 +115,19 @@ def info(frames):
               help="R of Eq. 23 in metres (default 0.6 particle spacings).")
 @click.option("--grid-spacing", type=float, default=None,
               help="Marching-cubes node spacing in metres (default half a particle spacing).")
+@click.option("--by", "by", default=None, type=click.Choice(["phase"]),
+              help="Separate surfaces: 'phase' writes frame_N_liquid and frame_N_solid meshes.")
+@click.option("--smooth", "smooth_iterations", default=0, show_default=True,
+              type=click.IntRange(min=0),
+              help="Taubin smoothing iterations after marching cubes (trimesh); 0 = off.")
+@click.option("--decimate", default=0.0, show_default=True, type=click.FloatRange(0.0, 0.99),
+              help="Fraction of triangles to remove by quadric decimation "
+                   "(fast-simplification); 0 = off.")
+@click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1),
+              help="Frames reconstructed at once, one process each (Numba threads are shared "
+                   "out among them).")
 def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence_radius,
-                radius, grid_spacing):
+                radius, grid_spacing, by, smooth_iterations, decimate, workers):
     """Reconstruct one surface mesh per frame of FRAMES into OUTPUT."""
     from .io.frames import FormatError
     from .surface.run import reconstruct_file
@@ -139,14 +150,17 @@ def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence
     try:
         r = reconstruct_file(frames, output, fmt=fmt, frames=frame_spec, force=force,
                              correction=not no_correction, influence_radius=influence_radius,
-                             radius=radius, grid_spacing=grid_spacing, progress=report)
+                             radius=radius, grid_spacing=grid_spacing, by=by,
+                             smooth_iterations=smooth_iterations, decimate=decimate,
+                             workers=workers, progress=report)
     except FormatError as e:
         _fail(str(e))
     finally:
         if bar is not None:
             bar.close()
+    series = "surface.{fmt}.series" if by is None else "surface_liquid/_solid.{fmt}.series"
     click.echo(f"wrote {r['written']} meshes, skipped {r['skipped']} up to date, in {output} "
-               f"(open surface.{fmt}.series in ParaView)")
+               f"(open {series.format(fmt=fmt)} in ParaView)")
 
 
 def run():

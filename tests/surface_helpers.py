@@ -91,3 +91,34 @@ def edge_report(faces):
 def signed_volume(vertices, faces):
     v = vertices[faces]
     return float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0)
+
+
+# ----------------------------------------------------------------------------- shapes
+
+def l_shape():
+    """12 x 12 x 6 block less a 6 x 6 quadrant: one concave vertical edge at x = y = 5.5."""
+    b = box_sites((0, 0, 0), (12, 12, 6))
+    sites = b[~((b[:, 0] >= 6) & (b[:, 1] >= 6))]
+    return sites, lambda p: np.hypot(p[:, 0] - 5.5, p[:, 1] - 5.5) < 2.0
+
+
+def notch():
+    """14 x 8 x 8 block with a notch 4 wide and 4 deep across its top (two concave edges)."""
+    b = box_sites((0, 0, 0), (14, 8, 8))
+    sites = b[~((b[:, 0] >= 5) & (b[:, 0] < 9) & (b[:, 2] >= 4))]
+    return sites, lambda p: (p[:, 0] > 3.5) & (p[:, 0] < 9.5) & (p[:, 2] > 2.5)
+
+
+TWO_R = 5.0
+TWO_C = np.array([0.3, 0.1, 0.2])
+
+
+def two_spheres(gap):
+    """Two lattice spheres (radius 5 S) side by side along x; ``gap`` is the distance in
+    spacings between their facing outermost sites (gap 2 = one empty lattice row, cell
+    faces 1 S apart, expected offset surfaces 1 - 2 delta ~ 0.95 S apart)."""
+    a = ball_sites(TWO_R, TWO_C)
+    shift = a[:, 0].max() - a[:, 0].min() + gap
+    sites = np.r_[a, a + [shift, 0, 0]]
+    x0 = a[:, 0].max()
+    return sites, lambda p: (p[:, 0] > x0 - 1.0) & (p[:, 0] < x0 + gap + 1.0)

@@ -276,3 +276,65 @@ def test_meshes_of_a_resimulated_frame_file_are_rewritten(frames, tmp_path):
     assert _run(h5, out, d, "--frames", "0") == (1, 0)
     assert _cli(["simulate", "b.toml", "-o", h5], d).returncode == 0
     assert _run(h5, out, d, "--frames", "0") == (1, 0)
+
+
+@pytest.fixture(scope="module")
+def mixed_frames(frames, tmp_path_factory):
+    """The tiny frame file with the particles of x < 0.05 m relabelled elastic (phase 1),
+    and temperature 300 K on the liquid, 250 K on the solid."""
+    d = tmp_path_factory.mktemp("mixed")
+    h5 = d / "mixed.h5"
+    shutil.copyfile(frames, h5)
+    with h5py.File(h5, "r+") as f:
+        for name in f["frames"]:
+            g = f["frames"][name]
+            solid = g["position"][:, 0] < 0.05
+            g["phase"][...] = np.where(solid, 1, 0).astype(np.int8)
+            g["temperature"][...] = np.where(solid, 250.0, 300.0).astype(np.float32)
+    return h5
+
+
+def test_by_phase_writes_a_liquid_and_a_solid_surface(mixed_frames, tmp_path):
+    import meshio
+
+    out = tmp_path / "mesh"
+    assert _run(mixed_frames, out, tmp_path, "--by", "phase") == (2 * N_FRAMES, 0)
+    for tag, phase, temp in (("liquid", 0, 300.0), ("solid", 1, 250.0)):
+        with open(out / f"surface_{tag}.ply.series") as fh:
+            names = [e["name"] for e in json.load(fh)["files"]]
+        assert names == [f"frame_{k:06d}_{tag}.ply" for k in range(N_FRAMES)]
+        for n in names:
+            m = meshio.read(out / n)
+            assert len(m.cells_dict["triangle"]) > 50
+            # every vertex of a part's mesh comes from that part's particles only
+            assert np.all(m.point_data["phase"] == phase)
+            np.testing.assert_allclose(m.point_data["temperature"], temp, rtol=1e-6)
+            side = json.load(open(out / f"{n}.json"))
+            assert side["part"] == tag and side["by"] == "phase"
+    # the two halves of the cube: the solid mesh lies on the low-x side
+    liq = meshio.read(out / "frame_000000_liquid.ply").points
+    sol = meshio.read(out / "frame_000000_solid.ply").points
+    assert sol[:, 0].mean() < liq[:, 0].mean() - 0.03
+    assert _run(mixed_frames, out, tmp_path, "--by", "phase") == (0, 2 * N_FRAMES)
+    # one surface again is a different setting: rewritten
+    assert _run(mixed_frames, out, tmp_path) == (N_FRAMES, 0)
+
+
+def test_workers_give_the_same_meshes_as_one_process(frames, tmp_path):
+    a, b = tmp_path / "one", tmp_path / "two"
+    assert _run(frames, a, tmp_path) == (N_FRAMES, 0)
+    assert _run(frames, b, tmp_path, "--workers", "2") == (N_FRAMES, 0)
+    assert _meshes(a) == _meshes(b)
+    for n in _meshes(a):
+        assert _same_content(_content(a / n), _content(b / n)), n
+    assert _series(a) == _series(b)
+
+
+@pytest.mark.parametrize("args", [["--workers", "0"], ["--smooth", "-1"], ["--decimate", "1"],
+                                  ["--by", "object"]])
+def test_bad_post_options_are_one_line_exit_2(frames, tmp_path, args, capsys, monkeypatch):
+    out = tmp_path / "mesh"
+    line = _one_line_error(_cli_here(["reconstruct", frames, "-o", out, *args], capsys,
+                                     monkeypatch, tmp_path))
+    assert args[0] in line, line
+    assert not out.exists()

@@ -30,7 +30,8 @@ from sphpipe.surface.implicit import jacobian_at, sym_max_eigenvalue
 from sphpipe.surface.mesh import SurfaceMesh, SurfaceParams, implicit_field, reconstruct
 
 from surface_helpers import (S, ball_sites, box_sites, components, edge_report, f_of_ev,
-                             phi_reference, signed_distance_to_cells, signed_volume)
+                             l_shape, notch, phi_reference, signed_distance_to_cells,
+                             signed_volume, two_spheres)
 
 
 # ----------------------------------------------------------------------------- the flat offset
@@ -179,37 +180,8 @@ def test_shell_sampled_sphere_within_a_quarter_spacing(dstar):
 
 # ----------------------------------------------------------------------------- the paper's claim
 
-def _l_shape():
-    """12 x 12 x 6 block less a 6 x 6 quadrant: one concave vertical edge at x = y = 5.5."""
-    b = box_sites((0, 0, 0), (12, 12, 6))
-    sites = b[~((b[:, 0] >= 6) & (b[:, 1] >= 6))]
-    return sites, lambda p: np.hypot(p[:, 0] - 5.5, p[:, 1] - 5.5) < 2.0
-
-
-def _notch():
-    """14 x 8 x 8 block with a notch 4 wide and 4 deep across its top (two concave edges)."""
-    b = box_sites((0, 0, 0), (14, 8, 8))
-    sites = b[~((b[:, 0] >= 5) & (b[:, 0] < 9) & (b[:, 2] >= 4))]
-    return sites, lambda p: (p[:, 0] > 3.5) & (p[:, 0] < 9.5) & (p[:, 2] > 2.5)
-
-
-TWO_R = 5.0
-TWO_C = np.array([0.3, 0.1, 0.2])
-
-
-def _two_spheres(gap):
-    """Two lattice spheres (radius 5 S) side by side along x; ``gap`` is the distance in
-    spacings between their facing outermost sites (gap 2 = one empty lattice row, cell
-    faces 1 S apart, expected offset surfaces 1 - 2 delta ~ 0.95 S apart)."""
-    a = ball_sites(TWO_R, TWO_C)
-    shift = a[:, 0].max() - a[:, 0].min() + gap
-    sites = np.r_[a, a + [shift, 0, 0]]
-    x0 = a[:, 0].max()
-    return sites, lambda p: (p[:, 0] > x0 - 1.0) & (p[:, 0] < x0 + gap + 1.0)
-
-
-SHAPES = {"L-block": _l_shape, "notched-block": _notch,
-          "two-spheres-gap-2": lambda: _two_spheres(2)}
+SHAPES = {"L-block": l_shape, "notched-block": notch,
+          "two-spheres-gap-2": lambda: two_spheres(2)}
 
 
 @pytest.mark.parametrize("shape", list(SHAPES))
@@ -259,9 +231,9 @@ def _two_blocks(gap):
     return np.r_[a, a + [5 + gap, 0, 0]]
 
 
-NEAR = {"spheres-gap-2": lambda: _two_spheres(2)[0],
-        "spheres-gap-3": lambda: _two_spheres(3)[0],   # measured: 3 components
-        "spheres-gap-4": lambda: _two_spheres(4)[0],
+NEAR = {"spheres-gap-2": lambda: two_spheres(2)[0],
+        "spheres-gap-3": lambda: two_spheres(3)[0],   # measured: 3 components
+        "spheres-gap-4": lambda: two_spheres(4)[0],
         "blocks-gap-2": lambda: _two_blocks(2)}        # measured: 1 component
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from ..sim.neighbours import Grid, SortedGrid
 from .blocks import BLOCK, active_blocks, block_mesh, evaluate_blocks
 from .implicit import NODE_GAP, evaluate_nodes
+from .post import decimate, smooth
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,6 +28,8 @@ class SurfaceParams:
     grid_spacing : marching-cubes node spacing; default half a particle spacing.
     t_low, t_high : thresholds of Eq. 25 (paper: 0.4 and 2.0).
     correction : False gives plain Zhu & Bridson 2005 (f = 1).
+    smooth_iterations : Taubin smoothing steps after marching cubes (post.py); 0 = off.
+    decimate : fraction of the triangles removed by quadric decimation, in [0, 1); 0 = off.
     """
 
     influence_radius: float
@@ -35,6 +38,19 @@ class SurfaceParams:
     t_low: float = 0.4
     t_high: float = 2.0
     correction: bool = True
+    smooth_iterations: int = 0
+    decimate: float = 0.0
+
+    def __post_init__(self):
+        for name in ("influence_radius", "radius", "grid_spacing"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not 0 <= self.t_low < self.t_high:
+            raise ValueError(f"need 0 <= t_low < t_high, got {self.t_low}, {self.t_high}")
+        if self.smooth_iterations < 0:
+            raise ValueError(f"smooth_iterations must be >= 0, got {self.smooth_iterations}")
+        if not 0.0 <= self.decimate < 1.0:
+            raise ValueError(f"decimate must be in [0, 1), got {self.decimate}")
 
     @classmethod
     def from_spacing(cls, spacing, **overrides):
@@ -125,6 +141,11 @@ def reconstruct(positions, params, attributes=None):
                            {k: np.zeros(0, dtype=np.asarray(v).dtype) for k, v in attributes.items()})
     verts, faces = surface_nodes(positions, params)
     verts = origin_of(positions, params) + params.grid_spacing * verts
+    verts = smooth(verts, faces, params.smooth_iterations)
+    verts, faces = decimate(verts, faces, params.decimate)
+    if len(verts) == 0:
+        return SurfaceMesh(verts, faces, {k: np.zeros(0, dtype=np.asarray(v).dtype)
+                                          for k, v in attributes.items()})
     data = interpolate(verts, positions, attributes, params.influence_radius)
     return SurfaceMesh(verts, faces.astype(np.int64), data)
 

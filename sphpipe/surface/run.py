@@ -33,58 +33,140 @@ def parse_frames(spec, count):
     return [k]
 
 
+# --by phase: which particle phases (frames.py codes) form each surface. Phase 3 in a
+# frame is fluid that left an open tank and lies fixed on the ground: it is liquid.
+PARTS = {None: (("", None),),
+         "phase": (("_liquid", (0, 3)), ("_solid", (1, 2)))}
+
+
 def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
                      correction=True, influence_radius=None, radius=None,
-                     grid_spacing=None, progress=None):
+                     grid_spacing=None, by=None, smooth_iterations=0, decimate=0.0,
+                     workers=1, progress=None):
     """Write one mesh per selected frame of ``frames_path`` into ``out_dir``.
 
-    Frames whose mesh exists with the same parameters are skipped unless ``force``.
-    Returns a dict: written, skipped, files, params.
+    Parameters
+    ----------
+    frames_path : path of a sphpipe frame file (HDF5).
+    out_dir : folder for the meshes, created if missing.
+    fmt : one of io.meshes.FORMATS.
+    frames : slice text ('10:50:2'), a frame number, or None for all.
+    force : rewrite meshes that exist with the same parameters and frame content.
+    correction, influence_radius, radius, grid_spacing, smooth_iterations, decimate :
+        SurfaceParams (None: the default from the file's particle spacing).
+    by : None (one surface) or 'phase' (a liquid and a solid surface per frame, files
+        ``frame_NNNNNN_liquid`` / ``_solid`` with a ``.series`` each).
+    workers : frames reconstructed at once, each in its own process (>= 1).
+    progress : callable(done, total) or None.
+
+    Returns a dict: written, skipped (mesh files), files, params.
     """
     if fmt not in FORMATS:
         raise FormatError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
+    if by not in PARTS:
+        raise FormatError(f"--by {by}: expected 'phase' or nothing")
+    if workers < 1:
+        raise FormatError(f"--workers {workers}: expected 1 or more")
     with open_frames(frames_path) as f:
         names = frame_names(f)
         spacing = float(f.attrs["particle_spacing"])
-        params = SurfaceParams.from_spacing(spacing, correction=correction,
-                                            influence_radius=influence_radius, radius=radius,
-                                            grid_spacing=grid_spacing)
-        meta = {"source": os.path.abspath(str(frames_path)), "params": params.as_dict()}
+        try:
+            params = SurfaceParams.from_spacing(
+                spacing, correction=correction, influence_radius=influence_radius,
+                radius=radius, grid_spacing=grid_spacing, smooth_iterations=smooth_iterations,
+                decimate=decimate)
+        except ValueError as e:
+            raise FormatError(f"{frames_path}: surface parameters: {e}") from None
+        meta = {"source": os.path.abspath(str(frames_path)), "params": params.as_dict(),
+                "by": by}
         chosen = parse_frames(frames, len(names))
         os.makedirs(out_dir, exist_ok=True)
-        written, skipped = 0, 0
-        series_path = os.path.join(out_dir, f"surface.{fmt}.series")
-        entries = dict(_read_series(series_path))
-        for n, k in enumerate(chosen):
-            name = mesh_name(k, fmt)
-            path = os.path.join(out_dir, name)
-            data = read_frame(f, k)
-            entries[name] = data["time"]
+        series = {tag: os.path.join(out_dir, f"surface{tag}.{fmt}.series") for tag, _ in PARTS[by]}
+        entries = {tag: dict(_read_series(path)) for tag, path in series.items()}
+        todo, skipped = [], 0
+        for k in chosen:
+            g = f["frames"][f"{k:06d}"]
+            t = float(g.attrs["time"])
             # the frame's content, so that a re-simulated file is not taken as up to date
-            digest = hashlib.blake2b(data["position"].tobytes(), digest_size=16).hexdigest()
-            side = f"{path}.json"
-            if not force and os.path.exists(path) and os.path.exists(side):
-                with open(side) as fh:
-                    old = json.load(fh)
-                if old.get("params") == meta["params"] and old.get("positions") == digest:
-                    skipped += 1
-                    if progress:
-                        progress(n + 1, len(chosen))
-                    continue
-            mesh = reconstruct(data["position"].astype(np.float64), params,
-                               {"temperature": data["temperature"], "phase": data["phase"],
-                                "object_id": data["object_id"]})
-            write_mesh(path, mesh, fmt, metadata=dict(meta, frame=k, time=float(data["time"]),
-                                                      positions=digest))
-            written += 1
+            digest = hashlib.blake2b(g["position"][()].tobytes(), digest_size=16).hexdigest()
+            for tag, _ in PARTS[by]:
+                entries[tag][mesh_name(k, fmt, tag)] = t
+            if not force and all(_up_to_date(os.path.join(out_dir, mesh_name(k, fmt, tag)),
+                                             meta, digest) for tag, _ in PARTS[by]):
+                skipped += 1
+            else:
+                todo.append((k, digest))
+    done = skipped
+    if progress:
+        progress(done, len(chosen))
+    job = dict(frames_path=str(frames_path), out_dir=str(out_dir), fmt=fmt, params=params,
+               by=by, meta=meta)
+    if workers == 1 or len(todo) <= 1:
+        for k, digest in todo:
+            _one_frame(job, k, digest)
+            done += 1
             if progress:
-                progress(n + 1, len(chosen))
-    # keep meshes of earlier runs that still exist; list them in time order
-    listed = sorted(((n, t) for n, t in entries.items()
-                     if os.path.exists(os.path.join(out_dir, n))), key=lambda e: (e[1], e[0]))
-    write_series(series_path, listed)
-    return {"written": written, "skipped": skipped, "files": [mesh_name(k, fmt) for k in chosen],
+                progress(done, len(chosen))
+    else:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        # spawn: Numba's thread pool does not survive a fork
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                    initializer=_init_worker, initargs=(threads,)) as pool:
+            futures = [pool.submit(_one_frame, job, k, digest) for k, digest in todo]
+            for fut in cf.as_completed(futures):
+                fut.result()
+                done += 1
+                if progress:
+                    progress(done, len(chosen))
+    for tag, path in series.items():
+        # keep meshes of earlier runs that still exist; list them in time order
+        listed = sorted(((n, t) for n, t in entries[tag].items()
+                         if os.path.exists(os.path.join(out_dir, n))),
+                        key=lambda e: (e[1], e[0]))
+        write_series(path, listed)
+    parts = len(PARTS[by])
+    return {"written": len(todo) * parts, "skipped": skipped * parts,
+            "files": [mesh_name(k, fmt, tag) for k in chosen for tag, _ in PARTS[by]],
             "params": params.as_dict()}
+
+
+def _up_to_date(path, meta, digest):
+    side = f"{path}.json"
+    if not (os.path.exists(path) and os.path.exists(side)):
+        return False
+    try:
+        with open(side) as fh:
+            old = json.load(fh)
+    except (OSError, ValueError):
+        return False
+    return (old.get("params") == meta["params"] and old.get("by") == meta["by"]
+            and old.get("positions") == digest)
+
+
+def _init_worker(threads):
+    import numba
+
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+
+
+def _one_frame(job, k, digest):
+    """Reconstruct and write frame ``k`` (every part of it); runs in a worker process."""
+    with open_frames(job["frames_path"]) as f:
+        data = read_frame(f, k)
+    pos = data["position"].astype(np.float64)
+    attrs = {"temperature": data["temperature"], "phase": data["phase"],
+             "object_id": data["object_id"]}
+    for tag, phases in PARTS[job["by"]]:
+        keep = slice(None) if phases is None else np.isin(data["phase"], phases)
+        mesh = reconstruct(pos[keep], job["params"], {n: a[keep] for n, a in attrs.items()})
+        path = os.path.join(job["out_dir"], mesh_name(k, job["fmt"], tag))
+        write_mesh(path, mesh, job["fmt"], metadata=dict(job["meta"], frame=k,
+                                                         time=float(data["time"]),
+                                                         positions=digest, part=tag.strip("_")
+                                                         or "all"))
 
 
 def _read_series(path):
