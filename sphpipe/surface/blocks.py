@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .implicit import node_row
+from .implicit import node_row, row_size
 
 BLOCK = 16  # cells per block edge; 17^3 nodes, 20% of them shared with a neighbour
 MAX_NODES = 2 ** 20  # per axis of the node lattice
@@ -54,19 +54,44 @@ def mark_active(px, py, pz, lo, dx, ir, block, nb, active):
 
 @njit(cache=True, parallel=True)
 def evaluate_blocks(blocks, lo, dx, block, px, py, pz, cell_start, gorigin, gcell, gdims, ir,
-                    radius, t_low, t_high, correct, outside, tiny, phi):
-    """phi on the (B+1)^3 nodes of each block in ``blocks`` (M, 3) -> phi (M, B+1, B+1, B+1)."""
+                    radius, t_low, t_high, correct, outside, tiny, nthreads, phi):
+    """phi on the (B+1)^3 nodes of each block in ``blocks`` (M, 3) -> phi (M, B+1, B+1, B+1).
+
+    Work is dealt out in chunks that take every nch-th block: blocks come sorted by z, and
+    Numba hands each thread one contiguous range, so contiguous chunks would give one
+    thread the dense bottom of a tank and the other the empty air above it. Each chunk
+    allocates its scratch once. ``nthreads``: numba.get_num_threads() of the caller.
+    """
     m = blocks.shape[0]
     n = block + 1
     inv = 1.0 / gcell
-    for task in prange(m * n * n):
-        b = task // (n * n)
-        j = (task // n) % n
-        k = task % n
-        y = lo[1] + dx * (blocks[b, 1] * block + j)
-        z = lo[2] + dx * (blocks[b, 2] * block + k)
-        node_row(blocks[b, 0] * block, n, lo[0], dx, y, z, px, py, pz, cell_start, gorigin,
-                 inv, gdims, ir, radius, t_low, t_high, correct, outside, tiny, phi[b, :, j, k])
+    nch = min(m, 16 * nthreads)
+    for c in prange(nch):
+        big, cells = 1, 2
+        for b in range(c, m, nch):
+            i0 = blocks[b, 0] * block
+            for k in range(n):
+                for j in range(n):
+                    y = lo[1] + dx * (blocks[b, 1] * block + j)
+                    z = lo[2] + dx * (blocks[b, 2] * block + k)
+                    q, g = row_size(i0, n, lo[0], dx, y, z, cell_start, gorigin, inv, gdims)
+                    big = max(big, q)
+                    cells = max(cells, g)
+        qx = np.empty(big)
+        qy = np.empty(big)
+        qz = np.empty(big)
+        qyz = np.empty(big)
+        gstart = np.empty(cells, dtype=np.int64)
+        buf = np.empty(13)
+        for b in range(c, m, nch):
+            i0 = blocks[b, 0] * block
+            for k in range(n):
+                for j in range(n):
+                    y = lo[1] + dx * (blocks[b, 1] * block + j)
+                    z = lo[2] + dx * (blocks[b, 2] * block + k)
+                    node_row(i0, n, lo[0], dx, y, z, px, py, pz, cell_start, gorigin, inv,
+                             gdims, ir, radius, t_low, t_high, correct, outside, tiny, qx, qy,
+                             qz, qyz, gstart, buf, phi[b, :, j, k])
     return phi
 
 

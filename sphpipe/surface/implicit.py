@@ -218,28 +218,22 @@ def phi_from_moments(x, y, z, buf, radius, t_low, t_high, correct, tiny):
 
 @njit(cache=True, inline="always")
 def node_row(i0, count, lo0, dx, y, z, px, py, pz, cell_start, gorigin, inv, gdims, ir,
-             radius, t_low, t_high, correct, outside, tiny, out):
+             radius, t_low, t_high, correct, outside, tiny, qx, qy, qz, qyz, gstart, buf, out):
     """phi at the nodes x = lo0 + dx (i0 + i), i < count, of the row (y, z) -> out[i].
 
-    The row's candidates are gathered once (gather_row), then each node sums the three
-    x-cells around it: about 75 candidates per node instead of 216 for a 27-cell search.
+    The row's candidates are gathered once (gather_row) into the scratch arrays qx, qy,
+    qz, qyz (at least row_count long) and gstart; then each node sums the three x-cells
+    around it: about 75 candidates per node instead of 216 for a 27-cell search.
+    ``buf`` (13,) scratch.
     """
     x_first = lo0 + dx * i0
     x_last = lo0 + dx * (i0 + count - 1)
     cy, cz, c0, c1 = row_cells(y, z, x_first, x_last, gorigin, inv, gdims)
-    m = row_count(cy, cz, c0, c1, cell_start, gdims)
-    if m == 0:
+    if gather_row(y, z, cy, cz, c0, c1, px, py, pz, cell_start, gdims, ir * ir, qx, qy, qz,
+                  qyz, gstart) == 0:
         for i in range(count):
             out[i] = outside
         return
-    qx = np.empty(m)
-    qy = np.empty(m)
-    qz = np.empty(m)
-    qyz = np.empty(m)
-    gstart = np.empty(c1 - c0 + 2, dtype=np.int64)
-    gather_row(y, z, cy, cz, c0, c1, px, py, pz, cell_start, gdims, ir * ir, qx, qy, qz, qyz,
-               gstart)
-    buf = np.empty(13)
     for i in range(count):
         x = lo0 + dx * (i0 + i)
         cx = min(max(int(math.floor((x - gorigin[0]) * inv)), 0), gdims[0] - 1)
@@ -249,6 +243,14 @@ def node_row(i0, count, lo0, dx, y, z, px, py, pz, cell_start, gorigin, inv, gdi
             out[i] = outside
         else:
             out[i] = phi_from_moments(x, y, z, buf, radius, t_low, t_high, correct, tiny)
+
+
+@njit(cache=True, inline="always")
+def row_size(i0, count, lo0, dx, y, z, cell_start, gorigin, inv, gdims):
+    """(candidates, x-cells + 1): the scratch sizes node_row needs for this row."""
+    cy, cz, c0, c1 = row_cells(y, z, lo0 + dx * i0, lo0 + dx * (i0 + count - 1), gorigin, inv,
+                               gdims)
+    return row_count(cy, cz, c0, c1, cell_start, gdims), c1 - c0 + 2
 
 
 @njit(cache=True, parallel=True)
@@ -265,9 +267,13 @@ def evaluate_nodes(origin, dx, shape, px, py, pz, cell_start, gorigin, gcell, gd
     for task in prange(ny * nz):
         j = task % ny
         k = task // ny
-        node_row(0, nx, origin[0], dx, origin[1] + dx * j, origin[2] + dx * k, px, py, pz,
-                 cell_start, gorigin, inv, gdims, ir, radius, t_low, t_high, correct,
-                 outside, tiny, phi[:, j, k])
+        y = origin[1] + dx * j
+        z = origin[2] + dx * k
+        m, g = row_size(0, nx, origin[0], dx, y, z, cell_start, gorigin, inv, gdims)
+        node_row(0, nx, origin[0], dx, y, z, px, py, pz, cell_start, gorigin, inv, gdims, ir,
+                 radius, t_low, t_high, correct, outside, tiny, np.empty(m), np.empty(m),
+                 np.empty(m), np.empty(m), np.empty(g, dtype=np.int64), np.empty(13),
+                 phi[:, j, k])
     return phi
 
 

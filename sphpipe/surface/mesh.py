@@ -9,6 +9,7 @@ same field on one dense grid, kept as the reference the tests compare the blocks
 import dataclasses
 import math
 
+import numba
 import numpy as np
 
 from ..sim.neighbours import Grid, SortedGrid
@@ -114,7 +115,7 @@ def surface_nodes(positions, params, block=BLOCK):
     phi = np.empty((len(blocks), block + 1, block + 1, block + 1))
     evaluate_blocks(blocks, lo, dx, block, ps[0], ps[1], ps[2], sg.cell_start, g.origin,
                     g.cell, g.dims, ir, params.radius, params.t_low, params.t_high,
-                    params.correction, ir, NODE_GAP * dx, phi)
+                    params.correction, ir, NODE_GAP * dx, numba.get_num_threads(), phi)
     # phi < 0 inside; with "descent" the triangles wind counter-clockwise seen from
     # outside (outward normals, positive signed volume; tested)
     return block_mesh(phi, blocks, 0.0, block)
