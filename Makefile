@@ -31,7 +31,9 @@ test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 
 bench: $(STAMP)
+	$(BIN)/pip install --quiet -e '.[bench]'
 	$(BIN)/python benchmarks/bench_fluid.py
+	$(BIN)/python benchmarks/bench_reconstruct.py
 
 docs: $(STAMP)
 	$(BIN)/python -m sphpipe.scene.docs > docs/scene.md

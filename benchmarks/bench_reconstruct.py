@@ -105,13 +105,26 @@ def accuracy(method, s, delta):
     expected = (3 * len(sites) / (4 * math.pi)) ** (1 / 3) + delta
     out["sphere max|dev|"] = float(np.abs(r - expected).max())
     out["sphere mean|dev|"] = float(np.abs(r - expected).mean())
-    for name, shape in (("L-block", l_shape), ("notch", notch)):
-        sites, region = shape()
-        v, _ = METHODS[method](np.ascontiguousarray(sites * s), s, s / 2)
-        e = np.abs(signed_distance_to_cells(v / s, sites) - delta)
-        k = region(v / s)
-        out[f"{name} edge mean"] = float(e[k].mean())
-        out[f"{name} edge max"] = float(e[k].max())
+    # the concave edges away from the blocks' ends (where they meet convex corners), and
+    # the notch's convex rims for contrast
+    sites, _ = l_shape()
+    v, _ = METHODS[method](np.ascontiguousarray(sites * s), s, s / 2)
+    v = v / s
+    e = np.abs(signed_distance_to_cells(v, sites) - delta)
+    k = (np.hypot(v[:, 0] - 5.5, v[:, 1] - 5.5) < 1.5) & (v[:, 2] > 0.5) & (v[:, 2] < 4.5)
+    out["L-block concave mean"], out["L-block concave max"] = float(e[k].mean()), float(e[k].max())
+    sites, _ = notch()
+    v, _ = METHODS[method](np.ascontiguousarray(sites * s), s, s / 2)
+    v = v / s
+    e = np.abs(signed_distance_to_cells(v, sites) - delta)
+
+    def near(x, z):
+        return np.hypot(v[:, 0] - x, v[:, 2] - z) < 1.5
+
+    k = (near(4.5, 3.5) | near(8.5, 3.5)) & (v[:, 1] > 1) & (v[:, 1] < 6)
+    out["notch concave mean"], out["notch concave max"] = float(e[k].mean()), float(e[k].max())
+    k = near(4.5, 7.5) | near(8.5, 7.5)
+    out["notch convex rim mean"], out["notch convex rim max"] = float(e[k].mean()), float(e[k].max())
     for gap in (2, 3):
         sites, _ = two_spheres(gap)
         v, f = METHODS[method](np.ascontiguousarray(sites * s), s, s / 2)

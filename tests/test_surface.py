@@ -125,8 +125,9 @@ def _sphere_deviation(sphere):
 
 
 def test_sphere_deviation_numbers(sphere):
-    """Not a tolerance: prints the measured deviations and pins the mean radius, so that the
-    xfail below cannot hide a grossly wrong surface. The deviation against the lattice
+    """Prints the measured deviations, pins the mean radius (so that the xfail below cannot
+    hide a grossly wrong surface) and bounds the distance to the lattice sample itself
+    (measured 0.262 S max, 0.044 S mean). The deviation against the lattice
     sample itself (the union of cells, offset by delta) is printed beside it: the
     staircase of a lattice-sampled sphere is what keeps the ideal-sphere deviation up."""
     sites, mesh, expected = sphere
@@ -138,6 +139,7 @@ def test_sphere_deviation_numbers(sphere):
           f"min {dev.min():+.3f} S, max {dev.max():+.3f} S, mean {dev.mean():+.3f} S; "
           f"vs the offset lattice sample: max {fid.max():.3f} S, mean {fid.mean():.3f} S")
     assert abs(dev.mean()) < 0.05
+    assert fid.max() < 0.3 and fid.mean() < 0.06
 
 
 @pytest.mark.xfail(strict=True, reason=(
