@@ -309,7 +309,7 @@ def test_rbar_matches_brute_force(cloud):
 def test_analytic_jacobian_matches_central_differences(cloud):
     particles, pts = cloud
     ir = 2.0 * S
-    _, jac, _ = jacobian_at(pts, particles, ir)
+    _, jac, ev = jacobian_at(pts, particles, ir)
     h = 1e-6 * S
     fd = np.empty_like(jac)
     for b in range(3):
@@ -322,6 +322,12 @@ def test_analytic_jacobian_matches_central_differences(cloud):
     print(f"\nJacobian vs central differences: max relative error {err.max():.2e}")
     assert np.all(np.linalg.norm(jac, axis=(1, 2)) > 0.1)
     assert err.max() < 1e-5
+    # and the eigenvalue the correction uses: EV_max (closed form, analytic J) against
+    # numpy's eigenvalues of the finite-difference Jacobian's symmetric part
+    ev_fd = np.linalg.eigvalsh(0.5 * (fd + fd.transpose(0, 2, 1)))[:, -1]
+    print(f"EV_max vs finite differences: max error {np.abs(ev - ev_fd).max():.2e} "
+          f"(EV_max from {ev.min():.2f} to {ev.max():.2f})")
+    assert np.abs(ev - ev_fd).max() < 1e-5 * np.abs(ev_fd).max()
 
 
 def test_ev_max_is_the_largest_eigenvalue_of_the_symmetric_part(cloud):
