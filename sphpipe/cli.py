@@ -163,6 +163,68 @@ def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence
                f"(open {series.format(fmt=fmt)} in ParaView)")
 
 
+def _bar(desc, unit="frame"):
+    """A progress callback (done, total) drawing a tqdm bar on a terminal only."""
+    state = {}
+
+    def report(done, total):
+        if not sys.stderr.isatty():
+            return
+        if "bar" not in state:
+            from tqdm import tqdm
+            state["bar"] = tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
+        state["bar"].update(done - state["bar"].n)
+
+    report.close = lambda: state["bar"].close() if "bar" in state else None
+    return report
+
+
+def _resolution(text):
+    if text is None:
+        return None
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        _fail(f"--resolution {text}: expected WIDTHxHEIGHT, e.g. 1280x720")
+    return (w, h)
+
+
+@main.command()
+@click.argument("source", type=click.Path())
+@click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
+              help="Folder for the PNGs (and movie.mp4).")
+@click.option("--particles", is_flag=True,
+              help="SOURCE is a frame file: draw its particles as spheres instead of meshes.")
+@click.option("--color-by", type=click.Choice(["temperature", "phase", "object"]), default=None,
+              help="Colour by temperature (fixed range from the scene), phase or object "
+                   "[default: the scene's render.color_by].")
+@click.option("--resolution", default=None, metavar="WxH",
+              help="Image size in pixels [default: the scene's, 1280x720].")
+@click.option("--colormap", default=None, help="Matplotlib colormap for temperature.")
+@click.option("--shadows/--no-shadows", default=None, help="Cast shadows (slower).")
+@click.option("--movie", is_flag=True, help="Also write movie.mp4 (H.264) from the PNGs.")
+@click.option("--force", is_flag=True, help="Redraw images that are up to date.")
+def render(source, output, particles, color_by, resolution, colormap, shadows, movie, force):
+    """Render the meshes in SOURCE (a folder from `sphpipe reconstruct`) to OUTPUT."""
+    from .render.images import render_meshes, render_particles
+    from .render.offscreen import RenderUnavailable
+    from .render.settings import RenderError
+
+    options = dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
+                   shadows=shadows)
+    bar = _bar("render")
+    try:
+        fn = render_particles if particles else render_meshes
+        r = fn(source, output, movie=movie, force=force, progress=bar, **options)
+    except (RenderError, RenderUnavailable) as e:
+        _fail(str(e))
+    finally:
+        bar.close()
+    tail = f"; movie: {r['movie']}" if r["movie"] else ""
+    click.echo(f"rendered {r['written']} images, skipped {r['skipped']} up to date, in "
+               f"{output}{tail}")
+
+
 def run():
     """Console entry point: click's own usage errors become one line and exit code 2."""
     try:

@@ -12,6 +12,7 @@ carries the unit). Only the standard library and pydantic are used.
 import inspect
 import json
 import sys
+import types
 import typing
 from pathlib import Path
 
@@ -139,8 +140,9 @@ def _type_name(ann, loc):
                 f"[`{_tag(m)[1]}`](#{loc[m][0]})" if _tag(m) else f"[{m.__name__}](#{loc[m][0]})"
                 for m in models)
         return f"array of {_type_name(args[0], loc)}"
-    if origin is typing.Union:
-        return " or ".join(_type_name(a, loc) for a in args)
+    if origin in (typing.Union, types.UnionType):
+        named = [_type_name(a, loc) for a in args if a is not type(None)]
+        return " or ".join(named) + (", optional" if type(None) in args else "")
     return getattr(ann, "__name__", str(ann))
 
 
@@ -186,7 +188,12 @@ def field_rows(cls, loc):
     rows = []
     for name in names:
         f = cls.model_fields[name]
-        default = "required" if f.is_required() else f"`{_toml(f.get_default())}`"
+        if f.is_required():
+            default = "required"
+        else:
+            value = f.get_default(call_default_factory=True)
+            default = ("not set" if value is None else "see the table" if isinstance(
+                value, BaseModel) else f"`{_toml(value)}`")
         desc = f.description
         if not desc:  # a nested table: its class docstring says what it is
             models = _models_in(f.annotation)

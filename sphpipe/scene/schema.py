@@ -123,6 +123,36 @@ SceneObject = Annotated[
 ]
 
 
+Int = Annotated[int, Strict()]
+
+
+class Render(_Strict):
+    """`[render]`: how `sphpipe render` and `sphpipe run` draw the frames. Every key is
+    optional; the camera is fitted to the whole sequence unless `camera_position` is set."""
+
+    resolution: tuple[Annotated[Int, Field(ge=16, le=8192, multiple_of=2)],
+                      Annotated[Int, Field(ge=16, le=8192, multiple_of=2)]] = Field(
+        (1280, 720), description="Image width and height (pixels; even, 16 to 8192: the "
+                                 "MP4 encoder needs even sizes).")
+    color_by: Literal["auto", "temperature", "phase", "object"] = Field(
+        "auto", description="What the surface colour shows: temperature (a colormap over "
+                            "`temperature_range`), phase, or object; `auto` is temperature "
+                            "when the objects start at different temperatures, else phase.")
+    colormap: str = Field("coolwarm", min_length=1,
+                          description="Named matplotlib colormap for the temperature.")
+    temperature_range: tuple[Float, Float] | None = Field(
+        None, description="Fixed colour range (K), so colours do not flicker between frames; "
+                          "default: the objects' initial temperatures, widened to 10 K at least.")
+    camera_position: Vec3 | None = Field(
+        None, description="Camera position (m); default: fitted to every frame's bounds.")
+    focal_point: Vec3 | None = Field(
+        None, description="Point the camera looks at (m); default: the centre of the fitted bounds.")
+    view_up: Vec3 = Field((0.0, 0.0, 1.0), description="Up direction of the image (-).")
+    shadows: Annotated[bool, Strict()] = Field(False, description="Cast shadows (slower).")
+    movie_fps: Float | None = Field(
+        None, gt=0, le=240, description="Frames per second of the MP4; default: the scene's `fps`.")
+
+
 class Scene(_Strict):
     """A whole scene file."""
 
@@ -132,7 +162,8 @@ class Scene(_Strict):
     container: Container
     materials: dict[str, Material] = Field(min_length=1, description="Materials by name.")
     objects: list[SceneObject] = Field(min_length=1, description="Objects, sampled in order.")
+    render: Render = Field(default_factory=Render, description="Image settings.")
 
 
 SECTIONS = [Scene, Simulation, Container, Material, BoxObject, SphereObject, CylinderObject,
-            MeshObject]
+            MeshObject, Render]

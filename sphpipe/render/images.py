@@ -1,0 +1,313 @@
+"""Render a mesh folder (or a frame file's particles) to PNGs and an MP4.
+
+One PyVista plotter draws every frame: the container lightly (outline and a pale floor),
+then the frame's surface(s), coloured by temperature over a fixed range, by phase or by
+object, from one camera fitted to the whole sequence (or the scene's). Images are
+written under a temporary name and renamed; ``render.json`` in the output folder records
+the settings and each image's source, so a second run redraws only what changed.
+"""
+
+import json
+import os
+import re
+
+import numpy as np
+
+from ..io.meshes import FORMATS
+from .settings import RenderError, fit_camera, settings_for
+
+PHASE_RGB = {0: (0.22, 0.47, 0.85),   # liquid
+             1: (0.93, 0.62, 0.22),   # elastic
+             2: (0.55, 0.55, 0.58),   # rigid
+             3: (0.22, 0.47, 0.85)}   # fluid fixed on the ground after leaving the tank
+MESH_RE = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.(\w+)$")
+MANIFEST = "render.json"
+MOVIE = "movie.mp4"
+
+
+# ----------------------------------------------------------------------------- inputs
+
+def mesh_sequence(mesh_dir):
+    """{frame: [mesh paths]} of the first format in FORMATS that has meshes in the folder."""
+    if not os.path.isdir(mesh_dir):
+        raise RenderError(f"{mesh_dir}: no such folder")
+    names = os.listdir(mesh_dir)
+    for fmt in FORMATS:
+        frames = {}
+        for n in sorted(names):
+            m = MESH_RE.match(n)
+            if m and m.group(3) == fmt:
+                frames.setdefault(int(m.group(1)), []).append(os.path.join(mesh_dir, n))
+        if frames:
+            return dict(sorted(frames.items()))
+    raise RenderError(f"{mesh_dir}: no frame_NNNNNN meshes in it (run sphpipe reconstruct)")
+
+
+def source_of(mesh_paths):
+    """The frame file named by the meshes' sidecars, or None."""
+    for p in mesh_paths:
+        try:
+            with open(f"{p}.json") as fh:
+                return json.load(fh).get("source")
+        except (OSError, ValueError):
+            continue
+    return None
+
+
+def read_mesh(path):
+    """(points (V,3), faces (F,3), point_data) through meshio, which keeps PLY attributes
+    (VTK's PLY reader drops them: DESIGN.md, Platform facts)."""
+    import meshio
+
+    try:
+        m = meshio.read(path)
+    except Exception as e:  # noqa: BLE001  meshio raises many kinds
+        raise RenderError(f"{path}: cannot read mesh ({e})") from None
+    faces = m.cells_dict.get("triangle", np.zeros((0, 3), dtype=np.int64))
+    return np.asarray(m.points, dtype=float), np.asarray(faces), m.point_data
+
+
+def _signature(paths):
+    return [[os.path.basename(p), os.path.getsize(p), os.stat(p).st_mtime_ns] for p in paths]
+
+
+# ----------------------------------------------------------------------------- drawing
+
+def vertex_colors(point_data, n, settings):
+    """(scalars, kwargs) for add_mesh: temperature through the colormap, or RGB by phase
+    or object."""
+    if settings.color_by == "temperature":
+        t = np.asarray(point_data.get("temperature", np.full(n, np.nan)), dtype=float)
+        return t, dict(cmap=settings.colormap, clim=settings.temperature_range,
+                       scalar_bar_args=dict(title="temperature (K)", n_labels=3, fmt="%.0f"))
+    if settings.color_by == "phase":
+        ph = np.asarray(point_data.get("phase", np.zeros(n)), dtype=int)
+        rgb = np.array([PHASE_RGB.get(int(k), (0.5, 0.5, 0.5)) for k in range(4)])
+        return (rgb[np.clip(ph, 0, 3)] * 255).astype(np.uint8), dict(rgb=True)
+    import matplotlib
+
+    ids = np.asarray(point_data.get("object_id", np.zeros(n)), dtype=int)
+    tab = np.asarray(matplotlib.colormaps["tab10"].colors)
+    return (tab[np.mod(ids, 10)] * 255).astype(np.uint8), dict(rgb=True)
+
+
+class Canvas:
+    """One off-screen plotter reused for every frame of a sequence."""
+
+    def __init__(self, settings, camera):
+        import pyvista as pv
+
+        self.pv = pv
+        self.s = settings
+        w, h = settings.resolution
+        # three lights (key, fill, back) keep the faces turned from the key light readable
+        self.p = pv.Plotter(off_screen=True, window_size=(w, h), lighting="three lights")
+        self.p.set_background("white")
+        self.p.enable_anti_aliasing("ssaa") if hasattr(self.p, "enable_anti_aliasing") else None
+        if settings.container is not None:
+            lo, hi, _ = settings.container
+            box = pv.Box(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))
+            self.p.add_mesh(box.outline(), color=(0.55, 0.55, 0.6), line_width=1.5,
+                            reset_camera=False)
+            floor = pv.Plane(center=(0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]),
+                             i_size=hi[0] - lo[0], j_size=hi[1] - lo[1])
+            self.p.add_mesh(floor, color=(0.85, 0.85, 0.87), opacity=0.6, reset_camera=False)
+        if settings.shadows:
+            self.p.enable_shadows()
+        self.p.camera_position = [camera[0], camera[1], camera[2]]
+        self.p.camera.view_angle = 30.0
+        self.names = []
+
+    def draw(self, parts):
+        """Replace the frame content by ``parts``: [(points, faces, point_data, kind)],
+        kind 'mesh' or 'points' (with point_data['size'] the sphere diameter in pixels)."""
+        for n in self.names:
+            self.p.remove_actor(n)
+        for title in list(self.p.scalar_bars.keys()):
+            self.p.remove_scalar_bar(title)
+        self.names = []
+        for k, (pts, faces, data, kind) in enumerate(parts):
+            if len(pts) == 0:
+                continue
+            name = f"part{k}"
+            scalars, kw = vertex_colors(data, len(pts), self.s)
+            if kind == "mesh":
+                cells = np.hstack([np.full((len(faces), 1), 3), faces]).astype(np.int64).ravel()
+                obj = self.pv.PolyData(pts, cells)
+                style = dict(smooth_shading=True, specular=0.3, specular_power=20)
+            else:
+                obj = self.pv.PolyData(pts)
+                style = dict(render_points_as_spheres=True, point_size=float(data["size"]))
+            show_bar = self.s.color_by == "temperature" and not self.names
+            kw = dict(kw)
+            if not show_bar:
+                kw.pop("scalar_bar_args", None)
+            self.p.add_mesh(obj, scalars=scalars, name=name, reset_camera=False,
+                            show_scalar_bar=show_bar, nan_color=(0.6, 0.6, 0.6), **style, **kw)
+            self.names.append(name)
+
+    def image(self):
+        self.p.render()
+        return self.p.screenshot(return_img=True)
+
+    def close(self):
+        self.p.close()
+
+
+def write_png(path, img):
+    import imageio.v3 as iio
+
+    tmp = f"{path}.partial.png"
+    iio.imwrite(tmp, img)
+    os.replace(tmp, path)
+
+
+def write_movie(path, pngs, fps):
+    """MP4 (H.264, yuv420p) of the PNGs in order, through imageio-ffmpeg's own ffmpeg."""
+    import imageio.v2 as iio2
+    import imageio.v3 as iio
+
+    tmp = f"{path}.partial.mp4"
+    w = iio2.get_writer(tmp, fps=fps, codec="libx264", pixelformat="yuv420p", quality=8,
+                        macro_block_size=2, ffmpeg_log_level="error")
+    try:
+        for p in pngs:
+            w.append_data(iio.imread(p))
+    finally:
+        w.close()
+    os.replace(tmp, path)
+
+
+# ----------------------------------------------------------------------------- the loops
+
+def _load_manifest(out_dir):
+    try:
+        with open(os.path.join(out_dir, MANIFEST)) as fh:
+            return json.load(fh)
+    except (OSError, ValueError):
+        return {}
+
+
+def _save_manifest(out_dir, doc):
+    path = os.path.join(out_dir, MANIFEST)
+    with open(f"{path}.partial", "w") as fh:
+        json.dump(doc, fh, indent=1, sort_keys=True)
+    os.replace(f"{path}.partial", path)
+
+
+def _bounds(boxes):
+    lo = np.min([b[0] for b in boxes], axis=0)
+    hi = np.max([b[1] for b in boxes], axis=0)
+    return lo, hi
+
+
+def render_sequence(frames, load, out_dir, settings, movie=False, force=False, progress=None,
+                    signature=None, extent=None):
+    """Shared loop: ``frames`` {k: source}, ``load(source)`` -> parts for Canvas.draw,
+    ``signature(source)`` -> JSON-able identity of the input, ``extent`` (lo, hi) of the
+    whole sequence for the camera fit. Returns dict(written, skipped, pngs, movie)."""
+    from .offscreen import configure
+
+    os.makedirs(out_dir, exist_ok=True)
+    camera = settings.camera or fit_camera(extent, settings.resolution)
+    doc = _load_manifest(out_dir)
+    key = dict(settings.as_dict(), camera=[list(c) for c in camera])
+    if doc.get("settings") != key:
+        doc = {"settings": key, "frames": {}}
+    todo, pngs = [], []
+    for k, src in frames.items():
+        png = os.path.join(out_dir, f"frame_{k:06d}.png")
+        pngs.append(png)
+        sig = signature(src)
+        if force or not os.path.exists(png) or doc["frames"].get(os.path.basename(png)) != sig:
+            todo.append((png, src, sig))
+    done = len(frames) - len(todo)
+    if progress:
+        progress(done, len(frames))
+    if todo:
+        configure()
+        canvas = Canvas(settings, camera)
+        try:
+            for png, src, sig in todo:
+                canvas.draw(load(src))
+                write_png(png, canvas.image())
+                doc["frames"][os.path.basename(png)] = sig
+                _save_manifest(out_dir, doc)
+                done += 1
+                if progress:
+                    progress(done, len(frames))
+        finally:
+            canvas.close()
+    movie_path = None
+    if movie:
+        movie_path = os.path.join(out_dir, MOVIE)
+        msig = [doc["frames"].get(os.path.basename(p)) for p in pngs]
+        if force or todo or not os.path.exists(movie_path) or doc.get("movie") != msig:
+            write_movie(movie_path, pngs, settings.movie_fps)
+            doc["movie"] = msig
+            _save_manifest(out_dir, doc)
+    _save_manifest(out_dir, doc)
+    return {"written": len(todo), "skipped": len(frames) - len(todo), "pngs": pngs,
+            "movie": movie_path}
+
+
+def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **options):
+    """PNG per frame of the meshes in ``mesh_dir`` (liquid and solid parts together).
+
+    ``options``: color_by, resolution, shadows, colormap, temperature_range (None: the
+    scene's, from the frame file the meshes came from, else the defaults).
+    """
+    frames = mesh_sequence(mesh_dir)
+    settings = settings_for(source_of(next(iter(frames.values()))), **options)
+    boxes = []
+    for paths in frames.values():
+        for p in paths:
+            pts = read_mesh(p)[0]
+            if len(pts):
+                boxes.append((pts.min(axis=0), pts.max(axis=0)))
+    if settings.container is not None:
+        boxes.append(settings.container[:2])
+    if not boxes:
+        raise RenderError(f"{mesh_dir}: every mesh is empty")
+
+    def load(paths):
+        return [read_mesh(p) + ("mesh",) for p in paths]
+
+    return render_sequence(frames, load, out_dir, settings, movie=movie, force=force,
+                           progress=progress, signature=_signature, extent=_bounds(boxes))
+
+
+def render_particles(frames_path, out_dir, movie=False, force=False, progress=None, **options):
+    """PNG per frame of a frame file's particles drawn as spheres of the particle spacing."""
+    from ..io.frames import FormatError, frame_names, open_frames
+
+    try:
+        f = open_frames(frames_path)
+    except FormatError as e:
+        raise RenderError(str(e)) from None
+    with f:
+        names = frame_names(f)
+        boxes = [(f["frames"][n]["position"][()].min(axis=0),
+                  f["frames"][n]["position"][()].max(axis=0)) for n in names
+                 if len(f["frames"][n]["position"])]
+        stamp = [os.path.getsize(frames_path), os.stat(frames_path).st_mtime_ns]
+    settings = settings_for(frames_path, **options)
+    if settings.container is not None:
+        boxes.append(settings.container[:2])
+    camera = settings.camera or fit_camera(_bounds(boxes), settings.resolution)
+    dist = float(np.linalg.norm(np.subtract(camera[0], camera[1])))
+    # sphere diameter in pixels: one spacing seen at the focal distance, 30 degree view
+    size = settings.particle_spacing * settings.resolution[1] / (
+        2.0 * dist * np.tan(np.radians(15.0)))
+
+    def load(k):
+        with open_frames(frames_path) as f:
+            g = f["frames"][f"{k:06d}"]
+            data = {n: g[n][()] for n in ("temperature", "phase", "object_id")}
+            pts = g["position"][()].astype(float)
+        data["size"] = max(size, 1.0)
+        return [(pts, None, data, "points")]
+
+    return render_sequence({int(n): int(n) for n in names}, load, out_dir,
+                           settings, movie=movie, force=force, progress=progress,
+                           signature=lambda k: stamp + [k], extent=_bounds(boxes))
