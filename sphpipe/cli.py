@@ -225,6 +225,57 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, m
                f"{output}{tail}")
 
 
+@main.command("run")
+@click.argument("scene", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
+              help="Folder for SCENE.h5, meshes/ and png/ (with png/movie.mp4).")
+@click.option("--scale", type=float, default=1.0, show_default=True,
+              help="Resolution factor: the particle spacing is divided by it.")
+@click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
+              help="Override a scene value (repeatable).")
+@click.option("--by", "by", default=None, type=click.Choice(["phase"]),
+              help="Separate liquid and solid surfaces.")
+@click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1),
+              help="Frames reconstructed at once.")
+@click.option("--force", is_flag=True, help="Redo every stage.")
+def run_command(scene, output, scale, overrides, by, workers, force):
+    """Simulate, reconstruct and render SCENE into OUTPUT, skipping stages that are up to date."""
+    from .io.frames import FormatError
+    from .pipeline import SimulationFailed, run_pipeline
+    from .render.offscreen import RenderUnavailable
+    from .render.settings import RenderError
+    from .scene import SceneError
+
+    state = {}
+
+    def progress(stage, done, total):
+        if not sys.stderr.isatty():
+            return
+        from tqdm import tqdm
+        if state.get("stage") != stage:
+            if "bar" in state:
+                state["bar"].close()
+            state["bar"] = tqdm(total=total, unit="frame", desc=f"{stage:11s}", file=sys.stderr)
+            state["stage"] = stage
+        state["bar"].update(done - state["bar"].n)
+
+    try:
+        report, movie = run_pipeline(scene, output, scale=scale, overrides=overrides, by=by,
+                                     workers=workers, force=force, progress=progress)
+    except (SceneError, FormatError, RenderError, RenderUnavailable) as e:
+        _fail(str(e))
+    except SimulationFailed as e:
+        _fail(str(e), 3)
+    finally:
+        if "bar" in state:
+            state["bar"].close()
+    for name, msg, _ in report:
+        click.echo(f"{name:11s} {msg}")
+    if not any(did for _, _, did in report):
+        click.echo("nothing to do: every stage is up to date")
+    click.echo(f"movie: {movie}")
+
+
 def run():
     """Console entry point: click's own usage errors become one line and exit code 2."""
     try:

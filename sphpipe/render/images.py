@@ -79,7 +79,9 @@ def vertex_colors(point_data, n, settings):
     if settings.color_by == "temperature":
         t = np.asarray(point_data.get("temperature", np.full(n, np.nan)), dtype=float)
         return t, dict(cmap=settings.colormap, clim=settings.temperature_range,
-                       scalar_bar_args=dict(title="temperature (K)", n_labels=3, fmt="%.0f"))
+                       scalar_bar_args=dict(title="T (K)", n_labels=3, fmt="%.0f", vertical=True,
+                                            position_x=0.9, position_y=0.2, height=0.6,
+                                            width=0.04))
     if settings.color_by == "phase":
         ph = np.asarray(point_data.get("phase", np.zeros(n)), dtype=int)
         rgb = np.array([PHASE_RGB.get(int(k), (0.5, 0.5, 0.5)) for k in range(4)])
@@ -238,17 +240,18 @@ def render_sequence(frames, load, out_dir, settings, movie=False, force=False, p
                     progress(done, len(frames))
         finally:
             canvas.close()
-    movie_path = None
+    movie_path, movie_written = None, False
     if movie:
         movie_path = os.path.join(out_dir, MOVIE)
         msig = [doc["frames"].get(os.path.basename(p)) for p in pngs]
         if force or todo or not os.path.exists(movie_path) or doc.get("movie") != msig:
             write_movie(movie_path, pngs, settings.movie_fps)
+            movie_written = True
             doc["movie"] = msig
             _save_manifest(out_dir, doc)
     _save_manifest(out_dir, doc)
     return {"written": len(todo), "skipped": len(frames) - len(todo), "pngs": pngs,
-            "movie": movie_path}
+            "movie": movie_path, "movie_written": movie_written}
 
 
 def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **options):

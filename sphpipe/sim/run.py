@@ -5,6 +5,7 @@ import math
 import time as _time
 
 from ..io.frames import FrameWriter
+from ..io.xdmf import write_xdmf
 from .model import build
 from .solver import BlowUp, Solver
 
@@ -75,6 +76,9 @@ def simulate(loaded, out_path, progress=None):
                 progress(k + 1, n_frames, solver.time, solver.steps / el if el > 0 else 0.0)
         if error is None:
             writer.finish()
+    # ParaView's index of the particle time series (also after a blow-up: it lists the
+    # frames that were written)
+    write_xdmf(out_path)
     return RunResult(path=str(out_path), frames=writer.count, steps=solver.steps,
                      time=solver.time, particles=state.n,
                      wall_seconds=_time.perf_counter() - t0, error=error,

@@ -1,0 +1,80 @@
+"""`sphpipe run`: simulate -> reconstruct -> render, resuming at the first stale stage.
+
+Each stage knows when its output is up to date, so a second run does nothing:
+
+- simulate: the frame file exists, is complete, and was made from the same scene text,
+  scale, overrides and sphpipe version (all stored in its root attributes);
+- reconstruct: each mesh's sidecar records the parameters and the frame's content;
+- render: ``render.json`` records the settings and each image's source meshes, and the
+  movie's source images.
+
+Output layout in DIR: ``<scene>.h5`` (+ ``.xdmf``), ``meshes/``, ``png/`` with
+``png/movie.mp4``. No click and no PyVista at import time.
+"""
+
+import os
+
+import h5py
+
+from . import __version__
+from .io.xdmf import write_xdmf
+from .scene import load_scene
+
+
+def _simulation_up_to_date(h5, loaded):
+    try:
+        with h5py.File(h5, "r") as f:
+            a = f.attrs
+            return (bool(a.get("complete", False)) and str(a.get("scene")) == loaded.text
+                    and float(a.get("scale")) == float(loaded.scale)
+                    and str(a.get("overrides")) == "\n".join(loaded.overrides)
+                    and str(a.get("sphpipe_version")) == __version__)
+    except (OSError, KeyError, TypeError, ValueError):
+        return False
+
+
+def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=1,
+                 force=False, progress=None):
+    """Run every stage that is out of date; returns a list of (stage, message, did_work).
+
+    ``progress(stage, done, total)`` is called as each stage advances. Raises SceneError,
+    FormatError, RenderError or RenderUnavailable with one-line messages; a blow-up in the
+    simulation raises SimulationFailed and leaves the later stages alone.
+    """
+    from .render.images import render_meshes
+    from .sim.run import simulate
+    from .surface.run import reconstruct_file
+
+    loaded = load_scene(scene_path, scale=scale, overrides=overrides)
+    os.makedirs(out_dir, exist_ok=True)
+    stem = os.path.splitext(os.path.basename(str(scene_path)))[0]
+    h5 = os.path.join(out_dir, f"{stem}.h5")
+    mesh_dir = os.path.join(out_dir, "meshes")
+    png_dir = os.path.join(out_dir, "png")
+    report = []
+
+    def stage(name):
+        return (lambda done, total, *rest: progress(name, done, total)) if progress else None
+
+    if not force and _simulation_up_to_date(h5, loaded):
+        report.append(("simulate", f"up to date ({h5})", False))
+        if not os.path.exists(h5[:-3] + ".xdmf"):
+            write_xdmf(h5)
+    else:
+        r = simulate(loaded, h5, progress=stage("simulate"))
+        if r.error:
+            raise SimulationFailed(r.error)
+        report.append(("simulate", f"{r.frames} frames of {r.particles} particles, "
+                                   f"{r.wall_seconds:.1f} s -> {h5}", True))
+    r = reconstruct_file(h5, mesh_dir, by=by, workers=workers, force=force,
+                         progress=stage("reconstruct"))
+    report.append(("reconstruct", f"{r['written']} meshes written, {r['skipped']} up to date "
+                                  f"-> {mesh_dir}", r["written"] > 0))
+    r = render_meshes(mesh_dir, png_dir, movie=True, force=force, progress=stage("render"))
+    report.append(("render", f"{r['written']} images written, {r['skipped']} up to date; "
+                             f"movie {r['movie']}", r["written"] > 0 or r.get("movie_written")))
+    return report, r["movie"]
+
+
+class SimulationFailed(RuntimeError):
+    """The simulation blew up (str: the solver's one-line message)."""
