@@ -47,6 +47,13 @@ def write_series(path, entries):
     """ParaView's JSON ``.series`` index: entries is [(file name, time in s), ...]."""
     doc = {"file-series-version": "1.0",
            "files": [{"name": name, "time": float(t)} for name, t in entries]}
+    text = json.dumps(doc, indent=1)
+    try:
+        with open(path) as fh:
+            if fh.read() == text:
+                return  # unchanged: an up-to-date run touches no file
+    except OSError:
+        pass
     with open(f"{path}.partial", "w") as fh:
-        json.dump(doc, fh, indent=1)
+        fh.write(text)
     os.replace(f"{path}.partial", path)

@@ -9,6 +9,7 @@ fault, not an exception, so we probe in a child process before rendering in ours
 """
 
 import os
+import re
 import subprocess
 import sys
 
@@ -23,6 +24,15 @@ p.close()
 assert img.shape == (48, 64, 3) and img.min() < 200, "blank probe image"
 print("ok")
 """
+
+
+def _last_line(text):
+    """The last line of a child's stderr without colour codes and VTK's log prefix."""
+    lines = [re.sub(r"\x1b\[[0-9;]*m", "", ln).strip() for ln in text.splitlines()]
+    lines = [ln for ln in lines if ln]
+    if not lines:
+        return ""
+    return re.split(r"(?:WARN|ERR|INFO)\| ", lines[-1])[-1][:160]
 
 
 class RenderUnavailable(RuntimeError):
@@ -53,8 +63,7 @@ def configure(probe=True):
         if r.returncode == 0 and r.stdout.strip().endswith("ok"):
             os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = name
             return name
-        last = (r.stderr.strip().splitlines() or [f"exit code {r.returncode}"])[-1]
-        errors.append(f"{name}: {last[:160]}")
+        errors.append(f"{name}: {_last_line(r.stderr) or f'exit code {r.returncode}'}")
     raise RenderUnavailable(
         "no off-screen OpenGL window works here (" + "; ".join(errors) + "); on Debian/Ubuntu "
         "install libegl1 libgl1-mesa-dri (or libosmesa6), or set VTK_DEFAULT_OPENGL_WINDOW")

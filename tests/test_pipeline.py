@@ -1,0 +1,123 @@
+"""`sphpipe run` end to end on a coarse scene, its resumption, and the XDMF index.
+
+The scene (tests/golden_cases.py SCENE) is two small blocks of water at 300 K and 270 K,
+0.1 s at 40 fps (5 frames, 152 particles), rendered at 320 x 240; the last image is
+compared with tests/golden/scene_warm_cold.png (threshold and its source: test_render.py).
+"""
+
+import os
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+import pytest
+
+import golden_cases as g
+
+pv = pytest.importorskip("pyvista")
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    d = str(tmp_path_factory.mktemp("pipeline"))
+    r = g.run_scene(d)
+    assert r.returncode == 0, r.stderr
+    return d, r
+
+
+def _files(d):
+    out = {}
+    for root, _, names in os.walk(os.path.join(d, "out")):
+        for n in names:
+            p = os.path.join(root, n)
+            out[os.path.relpath(p, d)] = os.stat(p).st_mtime_ns
+    return out
+
+
+def test_one_command_gives_frames_meshes_images_and_a_movie(run_dir):
+    import imageio.v3 as iio
+
+    d, r = run_dir
+    out = os.path.join(d, "out")
+    with h5py.File(os.path.join(out, "warm_cold.h5"), "r") as f:
+        assert len(f["frames"]) == g.SCENE_FRAMES and bool(f.attrs["complete"])
+    meshes = sorted(n for n in os.listdir(os.path.join(out, "meshes")) if n.endswith(".ply"))
+    assert meshes == [f"frame_{k:06d}.ply" for k in range(g.SCENE_FRAMES)]
+    pngs = sorted(n for n in os.listdir(os.path.join(out, "png")) if n.endswith(".png"))
+    assert pngs == [f"frame_{k:06d}.png" for k in range(g.SCENE_FRAMES)]
+    movie = list(iio.imiter(os.path.join(out, "png", "movie.mp4")))
+    assert len(movie) == g.SCENE_FRAMES and movie[0].shape[:2] == (240, 320)
+    assert r.stdout.strip().splitlines()[-1] == "movie: out/png/movie.mp4"
+
+
+def test_second_run_does_nothing_and_says_so(run_dir):
+    d, _ = run_dir
+    before = _files(d)
+    r = g.run_scene(d)
+    assert r.returncode == 0, r.stderr
+    assert "nothing to do: every stage is up to date" in r.stdout
+    assert "simulate    up to date" in r.stdout
+    assert _files(d) == before, "an up-to-date run must not touch any file"
+
+
+def test_last_image_matches_the_golden_scene(run_dir):
+    d, _ = run_dir
+    err = pv.compare_images(os.path.join(g.GOLDEN, "scene_warm_cold.png"), g.scene_png(d))
+    print(f"\nscene_warm_cold: compare_images = {err:.2f}")
+    assert err <= 5.0
+
+
+def test_changed_scene_resimulates(run_dir, tmp_path):
+    """A different scene text makes the frame file stale: simulate runs again."""
+    import shutil
+
+    d, _ = run_dir
+    copy = str(tmp_path / "copy")
+    shutil.copytree(d, copy)
+    path = os.path.join(copy, "warm_cold.toml")
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text.replace("temperature = 270.0", "temperature = 275.0"))
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "sphpipe.cli", "run", "warm_cold.toml", "-o",
+                        "out"], cwd=copy, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "simulate    5 frames" in r.stdout and "nothing to do" not in r.stdout
+
+
+def test_xdmf_references_only_datasets_that_exist(run_dir):
+    """ParaView's XDMF: the index parses as XML, every DataItem names a dataset of the HDF5
+    file with the stated dimensions, there is one timed grid per frame, and VTK's XDMF
+    reader (the one ParaView uses) returns frame 3's positions exactly."""
+    d, _ = run_dir
+    out = os.path.join(d, "out")
+    tree = ET.parse(os.path.join(out, "warm_cold.xdmf"))
+    items = tree.getroot().iter("DataItem")
+    n = 0
+    with h5py.File(os.path.join(out, "warm_cold.h5"), "r") as f:
+        for it in items:
+            fname, _, path = it.text.strip().partition(":")
+            assert fname == "warm_cold.h5"
+            assert path in f, path
+            assert tuple(int(v) for v in it.get("Dimensions").split()) == f[path].shape
+            n += 1
+        times = [float(t.get("Value")) for t in tree.getroot().iter("Time")]
+        assert times == pytest.approx([f["frames"][k].attrs["time"] for k in sorted(f["frames"])])
+        want = f["frames/000003/position"][()]
+    assert n > 8 * g.SCENE_FRAMES
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as S
+    from vtkmodules.vtkIOXdmf2 import vtkXdmfReader
+
+    rd = vtkXdmfReader()
+    rd.SetFileName(os.path.join(out, "warm_cold.xdmf"))
+    rd.UpdateInformation()
+    steps = rd.GetOutputInformation(0).Get(S.TIME_STEPS())
+    assert len(steps) == g.SCENE_FRAMES
+    rd.UpdateTimeStep(steps[3])
+    block = rd.GetOutputDataObject(0).GetBlock(0)
+    got = vtk_to_numpy(block.GetPoints().GetData())
+    np.testing.assert_array_equal(got, want)
