@@ -7,20 +7,42 @@ OUT ?= out
 # Numba's JIT cache lives beside the sources (cache=True); one thread pool per run.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
-.PHONY: demo test test-slow bench docs clean
+.PHONY: demo test test-slow bench docs clean scenes golden system-deps
 
-$(STAMP): pyproject.toml
+# Off-screen rendering needs EGL and Mesa's software OpenGL (DESIGN.md, Platform facts).
+# Installed with apt when missing and we may (root, or sudo without a password).
+system-deps:
+	@if ldconfig -p | grep -q 'libEGL.so.1' && ls /usr/lib/*/dri/swrast_dri.so >/dev/null 2>&1; then :; \
+	elif command -v apt-get >/dev/null; then \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] && echo "" || echo "sudo -n" ); \
+	  echo "installing libegl1 libgl1-mesa-dri for off-screen rendering"; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq libegl1 libgl1-mesa-dri >/dev/null; \
+	else echo "warning: no libEGL found and no apt-get: install EGL + Mesa (or OSMesa) to render"; fi
+
+$(STAMP): pyproject.toml | system-deps
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The whole pipeline on the default scene: frames, meshes, PNGs and a movie.
 demo: $(STAMP)
-	@mkdir -p $(OUT)
-	$(BIN)/sphpipe simulate scenes/dam_break.toml -o $(OUT)/dam_break.h5
-	@$(BIN)/sphpipe info $(OUT)/dam_break.h5
-	$(BIN)/sphpipe reconstruct $(OUT)/dam_break.h5 -o $(OUT)/dam_break_mesh
-	@echo "demo output: frames in $(OUT)/dam_break.h5, surface meshes in $(OUT)/dam_break_mesh/ (PLY; surface.ply.series for ParaView)"
+	$(BIN)/sphpipe run scenes/dam_break.toml -o $(OUT)/dam_break
+	@echo "demo: particles $(OUT)/dam_break/dam_break.h5 (ParaView: dam_break.xdmf),"
+	@echo "      meshes $(OUT)/dam_break/meshes/ (surface.ply.series), images $(OUT)/dam_break/png/"
+	@echo "      movie: $(OUT)/dam_break/png/movie.mp4"
+
+# Every scene end to end, one folder each; parallel with make -j (give each run its
+# share of the cores, e.g. make -j2 scenes NUMBA_NUM_THREADS=1).
+SCENES := $(basename $(notdir $(wildcard scenes/*.toml)))
+scenes: $(foreach s,$(SCENES),$(OUT)/scenes/$(s)/png/movie.mp4)
+
+$(OUT)/scenes/%/png/movie.mp4: scenes/%.toml $(STAMP)
+	$(BIN)/sphpipe run $< -o $(OUT)/scenes/$*
+
+# Golden images are regenerated on purpose only (then review and commit tests/golden/).
+golden: $(STAMP)
+	$(BIN)/python tests/golden_cases.py
 
 # Two pytest workers, one Numba thread each: two workers with two OpenMP threads each
 # on a 2-core machine made single tests 20-60x slower (measured, spinning threads).

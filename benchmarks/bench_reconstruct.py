@@ -5,7 +5,7 @@ instead. Both run on the same particles at the same marching-cubes cube size, in
 process, each warmed up once, and the median of ``--repeats`` runs is reported:
 
 1. time per frame on the 40k-particle dam break (the last frame of ``--frames``, default
-   ``out/dam_break.h5`` from ``make demo``; without it a jittered 40k lattice block) at
+   ``out/dam_break/dam_break.h5`` from ``make demo``; without it a jittered 40k lattice block) at
    grid spacing s/2, and on a 33k-particle lattice sphere (s = 0.025 m) at s/4;
 2. accuracy in particle spacings s against the true shape of lattice samples (the union
    of the particles' cells), each method measured against its own flat-surface offset
@@ -135,7 +135,7 @@ def accuracy(method, s, delta):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--frames", default=str(ROOT / "out" / "dam_break.h5"))
+    ap.add_argument("--frames", default=str(ROOT / "out" / "dam_break" / "dam_break.h5"))
     args = ap.parse_args()
     try:
         import pysplashsurf  # noqa: F401
