@@ -167,3 +167,48 @@ def test_a_window_that_cannot_be_created_is_one_clear_error(monkeypatch):
     msg = str(e.value)
     assert "\n" not in msg and "\x1b" not in msg
     assert "vtkNoSuchRenderWindow" in msg and "libegl1" in msg
+
+
+def test_liquid_and_solid_parts_of_a_frame_make_one_image(tmp_path):
+    """`reconstruct --by phase` writes frame_N_liquid and frame_N_solid: both are drawn
+    into frame_N.png (phase colours: blue liquid below, orange solid above)."""
+    from sphpipe.io.meshes import write_mesh
+    from sphpipe.render.images import mesh_sequence, render_meshes
+    from sphpipe.surface.mesh import SurfaceMesh
+
+    block = g.hot_cold_block()
+    d = tmp_path / "m"
+    d.mkdir()
+    low = block.vertices[:, 2] < block.vertices[:, 2].mean()
+    for tag, ph, dz in (("liquid", 0, 0.0), ("solid", 1, 0.12)):
+        m = SurfaceMesh(block.vertices + [0, 0, dz], block.faces,
+                        dict(block.point_data, phase=np.full(len(low), ph, dtype=np.int8)))
+        write_mesh(str(d / f"frame_000000_{tag}.ply"), m, "ply")
+    assert len(mesh_sequence(str(d))[0]) == 2
+    r = render_meshes(str(d), str(tmp_path / "png"), color_by="phase", resolution=(320, 240))
+    img = _image(r["pngs"][0])
+    mask = _object_mask(img)
+    rows = np.flatnonzero(mask.any(axis=1))
+    top = img[rows.min() + 3][mask[rows.min() + 3]].mean(axis=0)
+    bottom = img[rows.max() - 3][mask[rows.max() - 3]].mean(axis=0)
+    assert top[0] > top[2] + 40 and bottom[2] > bottom[0] + 40, (top, bottom)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["render", "no_such_folder", "-o", "png"], ["no_such_folder", "no such folder"]),
+    (["render", "{meshes}", "-o", "png", "--resolution", "641x480"], ["--resolution", "even"]),
+    (["render", "{meshes}", "-o", "png", "--resolution", "big"], ["--resolution", "WIDTHxHEIGHT"]),
+    (["render", "{meshes}", "-o", "png", "--colormap", "nonsense"], ["nonsense", "colormap"]),
+    (["render", "{meshes}", "-o", "png", "--particles"], ["{meshes}"]),
+])
+def test_bad_render_input_is_one_line_exit_2(args, words, meshes, tmp_path):
+    args = [a.format(meshes=meshes) for a in args]
+    r = subprocess.run([sys.executable, "-m", "sphpipe.cli", *args], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in r.stderr
+    for w in words:
+        assert w.format(meshes=meshes) in lines[0], lines[0]
+    assert not (tmp_path / "png").exists() or not any(
+        p.suffix == ".png" for p in (tmp_path / "png").iterdir())

@@ -106,12 +106,18 @@ class FrameWriter:
 
 def open_frames(path):
     """Open a frame file for reading; raises FormatError with one line if it is not one."""
+    import os
+
+    if os.path.isdir(path):
+        raise FormatError(f"{path}: is a folder, not a frame file (HDF5)")
     try:
         f = h5py.File(path, "r")
     except FileNotFoundError:
         raise FormatError(f"{path}: no such file") from None
     except OSError as e:
-        raise FormatError(f"{path}: not an HDF5 file ({e})") from None
+        # h5py's messages run over several lines; the first clause says enough
+        why = " ".join(str(e).split()).split(" (")[0][:120]
+        raise FormatError(f"{path}: not an HDF5 file ({why})") from None
     if f.attrs.get("format") != FORMAT:
         f.close()
         raise FormatError(f"{path}: not a sphpipe frame file (root attribute format != '{FORMAT}')")
