@@ -212,3 +212,32 @@ def test_bad_render_input_is_one_line_exit_2(args, words, meshes, tmp_path):
         assert w.format(meshes=meshes) in lines[0], lines[0]
     assert not (tmp_path / "png").exists() or not any(
         p.suffix == ".png" for p in (tmp_path / "png").iterdir())
+
+
+def test_shadows_render_without_shader_errors(meshes, tmp_path, capfd):
+    """VTK's shadow pass cannot shade line actors (measured: a shader error, drawn as a red
+    box); the container edges are tubes with shadows on. No VTK error, and the image
+    differs from the one without shadows."""
+    import dataclasses
+
+    from sphpipe.render import images
+    from sphpipe.render.settings import RenderSettings
+
+    container = ((0.0, 0.0, 0.0), (0.3, 0.2, 0.15), True)
+
+    frames = images.mesh_sequence(meshes)
+    pngs = []
+    for shadows in (False, True):
+        s = dataclasses.replace(RenderSettings(resolution=(320, 240), color_by="phase"),
+                                container=container, shadows=shadows)
+        r = images.render_sequence(frames, lambda ps: [images.read_mesh(p) + ("mesh",)
+                                                       for p in ps],
+                                   str(tmp_path / str(shadows)), s,
+                                   signature=images._signature, extent=container[:2])
+        pngs.append(r["pngs"][0])
+    err = capfd.readouterr().err
+    assert "ERR|" not in err, err[-500:]
+    a, b = _image(pngs[0]), _image(pngs[1])
+    red = (b[..., 0] > 200) & (b[..., 1] < 60) & (b[..., 2] < 60)
+    assert red.mean() < 1e-3
+    assert np.abs(a - b).mean() > 2

@@ -102,15 +102,20 @@ class Canvas:
         self.pv = pv
         self.s = settings
         w, h = settings.resolution
-        # three lights (key, fill, back) keep the faces turned from the key light readable
-        self.p = pv.Plotter(off_screen=True, window_size=(w, h), lighting="three lights")
+        # three lights (key, fill, back) keep the faces turned from the key light readable;
+        # with shadows one scene light from above casts them (VTK's shadow pass draws the
+        # light kit's lights as red frusta) and a dim headlight fills
+        self.p = pv.Plotter(off_screen=True, window_size=(w, h),
+                            lighting=None if settings.shadows else "three lights")
         self.p.set_background("white")
         self.p.enable_anti_aliasing("ssaa") if hasattr(self.p, "enable_anti_aliasing") else None
         if settings.container is not None:
             lo, hi, _ = settings.container
             box = pv.Box(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))
-            self.p.add_mesh(box.outline(), color=(0.55, 0.55, 0.6), line_width=1.5,
-                            reset_camera=False)
+            edges = box.outline()
+            if settings.shadows:  # VTK's shadow pass cannot shade lines: thin tubes instead
+                edges = edges.tube(radius=0.002 * float(np.linalg.norm(np.subtract(hi, lo))))
+            self.p.add_mesh(edges, color=(0.55, 0.55, 0.6), line_width=1.5, reset_camera=False)
             floor = pv.Plane(center=(0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]),
                              i_size=hi[0] - lo[0], j_size=hi[1] - lo[1])
             self.p.add_mesh(floor, color=(0.85, 0.85, 0.87), opacity=0.6, reset_camera=False)
@@ -123,9 +128,15 @@ class Canvas:
             actor = self.p.add_mesh(dot, scalars="T", reset_camera=False, show_scalar_bar=True,
                                     **kw)
             actor.SetVisibility(False)
-        if settings.shadows:
-            self.p.enable_shadows()
         self.p.camera_position = [camera[0], camera[1], camera[2]]
+        if settings.shadows:
+            pos, focal = np.asarray(camera[0]), np.asarray(camera[1])
+            up = np.asarray(camera[2], dtype=float) / np.linalg.norm(camera[2])
+            above = focal + 0.5 * (pos - focal) + up * np.linalg.norm(pos - focal)
+            self.p.add_light(pv.Light(position=tuple(above), focal_point=tuple(focal),
+                                      intensity=0.9, light_type="scene light"))
+            self.p.add_light(pv.Light(light_type="headlight", intensity=0.6))
+            self.p.enable_shadows()
         self.p.camera.view_angle = 30.0
         self.names = []
 
