@@ -75,7 +75,7 @@ OBJECTS = [
     (1, 1, (0.1, 0.0, 0.0), (0.16, 0.1, 0.04), (0.1, 0.0, 0.0), 293.15),
 ]
 VEC_FIELDS = {"position", "velocity"}
-FLOAT_FIELDS = {"position", "velocity", "density", "pressure", "temperature"}
+FLOAT_FIELDS = {"position", "velocity", "density", "pressure", "temperature", "strain"}
 INT_FIELDS = {"phase": np.int8, "object_id": np.int32, "body_id": np.int32}
 
 

@@ -10,7 +10,8 @@ root attributes
     attributes time (s), step, dt (s);
     datasets position (N,3), velocity (N,3), density (N), pressure (N),
     temperature (N), phase (N, int8: 0 liquid, 1 elastic, 2 rigid, 3 boundary),
-    object_id (N, int32), body_id (N, int32, -1 for liquid).
+    object_id (N, int32), body_id (N, int32, -1 for liquid), strain (N, von Mises
+    equivalent Green strain of elastic particles, 0 elsewhere).
 /boundary
     static wall particles, stored once: position (Nb,3), phase (Nb, int8 = 3).
 /particles
@@ -33,7 +34,7 @@ from .. import __version__
 FORMAT = "sphpipe-frames"
 FORMAT_VERSION = 1
 FRAME_FIELDS = ("position", "velocity", "density", "pressure", "temperature", "phase",
-                "object_id", "body_id")
+                "object_id", "body_id", "strain")
 
 
 class FormatError(ValueError):

@@ -71,6 +71,25 @@ class Material(_Strict):
     viscosity: Float = Field(
         0.0, ge=0, le=1e6,
         description="Dynamic viscosity mu (Pa s) of the SPH viscosity force (Mueller 2003, Eq. 8).")
+    phase: Literal["liquid", "elastic"] = Field(
+        "liquid", description="`liquid` (SPH fluid) or `elastic` (bonded elastic body, "
+                              "Solenthaler 2007 §Elastic Bodies); the keys below apply to elastic.")
+    youngs_modulus: Float = Field(1e5, gt=0, le=1e12, description="Young's modulus E (Pa).")
+    poisson_ratio: Float = Field(0.3, ge=0, lt=0.5, description="Poisson's ratio nu (-).")
+    elastic_limit: Float = Field(
+        float("inf"), gt=0, description="Von Mises yield strain (-): above it the strain "
+                                        "flows into plastic strain; default: never.")
+    plastic_limit: Float = Field(
+        float("inf"), gt=0, description="Largest plastic strain (von Mises norm, -).")
+    creep: Float = Field(
+        100.0, gt=0, le=1e6, description="Rate at which the excess over the elastic limit "
+                                         "becomes plastic (1/s; creep * dt per step, at most 1).")
+    fracture_limit: Float = Field(
+        float("inf"), gt=1, description="Bond stretch ratio |r_ij| / |x_ij| at which a bond "
+                                        "breaks (-); default: never.")
+    gradient_correction: Annotated[bool, Strict()] = Field(
+        True, description="Bonet-Lok kernel-gradient correction of grad u (beyond the paper: "
+                          "exact for affine deformation at surfaces too; measured in tests).")
 
 
 class _ObjectBase(_Strict):

@@ -130,8 +130,8 @@ def pressure(rho, delta, material, rest_density, gas_constant, p, pd, vol):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def forces(x, v, cells, mass, vol, pd, mu, cell_start, bx, bcell_start, bvol, bpd, wall_near,
-           dims, h, v0, wall_friction, gravity, acc):
+def forces(x, v, cells, mass, vol, pd, mu, body, cell_start, bx, bcell_start, bvol, bpd,
+           wall_near, dims, h, v0, wall_friction, gravity, acc):
     """Pressure, viscosity and gravity acceleration of every particle.
 
     Parameters
@@ -139,6 +139,10 @@ def forces(x, v, cells, mass, vol, pd, mu, cell_start, bx, bcell_start, bvol, bp
     x, v : (3, N) float64, m and m/s, sorted by cell.
     vol, pd : (N,) float64, 1/delta (m^3) and p/delta^2 (Pa m^6), from :func:`pressure`.
     mu : (N,) float64, dynamic viscosity of each particle (Pa s).
+    body : (N,) int32, elastic body of each particle (-1: none). Pairs inside one body
+        exert no pressure or viscosity on each other: the body's internal response is its
+        elasticity alone (sim/elastic.py), so its stiffness is E and not E plus the EOS
+        modulus k rho0; pressure still acts between bodies and with fluid and walls.
     bvol, bpd : (Nb,) float64, the same for the wall particles (:mod:`sphpipe.sim.boundary`).
     wall_near : (ncell,) bool, cells with wall particles within reach.
     v0 : float, lattice volume of a wall particle (m^3).
@@ -163,6 +167,7 @@ def forces(x, v, cells, mass, vol, pd, mu, cell_start, bx, bcell_start, bvol, bp
         idi = vol[i]
         pdi = pd[i]
         mui = mu[i]
+        bi = body[i]
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
@@ -181,9 +186,11 @@ def forces(x, v, cells, mass, vol, pd, mu, cell_start, bx, bcell_start, bvol, bp
                     q = hr * ih
                     # pressure: -(p_i/delta_i^2 + p_j/delta_j^2) grad W, repulsive along d
                     # (q = 1 - r/h here)
-                    fp = (pdi + pd[j]) * cw * q * q * q
+                    # 0 inside one elastic body (a select, not a branch)
+                    keep = 1.0 if (bi < 0 or body[j] != bi) else 0.0
+                    fp = (pdi + pd[j]) * cw * q * q * q * keep
                     # viscosity: mu_ij V_i V_j (v_j - v_i) lap W_visc
-                    fv = 0.5 * (mui + mu[j]) * idi * vol[j] * clap * hr
+                    fv = 0.5 * (mui + mu[j]) * idi * vol[j] * clap * hr * keep
                     f0 += fp * d0 + fv * (vx[j] - vxi)
                     f1 += fp * d1 + fv * (vy[j] - vyi)
                     f2 += fp * d2 + fv * (vz[j] - vzi)

@@ -11,6 +11,7 @@ import numpy as np
 from ..scene.load import SceneError
 from ..scene.sampling import sample_object, wall_particles
 from .boundary import wall_layers
+from .elastic import lame
 from .kernels import wendland
 
 PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = 0, 1, 2, 3
@@ -28,12 +29,21 @@ class Materials:
     viscosity : (M,) float64, Pa s: the material's viscosity plus the numerical
         viscosity rho0 alpha h c / 10 (Monaghan 1992's artificial viscosity written as
         a kinematic viscosity, c = sqrt(k) of the material).
+    elastic ... correction : (M,) elastic material tables (sim/elastic.py).
     """
 
     names: tuple
     rest_density: np.ndarray
     gas_constant: np.ndarray
     viscosity: np.ndarray
+    elastic: np.ndarray = None        # (M,) bool: bonded elastic material
+    lame_lambda: np.ndarray = None    # (M,) Pa
+    shear_modulus: np.ndarray = None  # (M,) Pa
+    elastic_limit: np.ndarray = None  # (M,) von Mises yield strain, inf = none
+    plastic_limit: np.ndarray = None  # (M,) -
+    creep: np.ndarray = None          # (M,) 1/s
+    fracture_limit: np.ndarray = None  # (M,) stretch ratio, inf = none
+    correction: np.ndarray = None     # (M,) bool, Bonet-Lok gradient correction
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,8 +80,14 @@ class Model:
 
     @property
     def sound_speed(self):
-        """Largest speed of sound sqrt(k) over the materials (m/s)."""
-        return float(np.sqrt(self.materials.gas_constant.max()))
+        """Largest signal speed over the materials (m/s): sqrt(k) of the fluid EOS, and
+        the elastic P-wave speed sqrt((lambda + 2 G) / rho0) of elastic materials."""
+        m = self.materials
+        c = float(np.sqrt(m.gas_constant.max()))
+        if m.elastic is not None and m.elastic.any():
+            wave = np.sqrt((m.lame_lambda + 2.0 * m.shear_modulus) / m.rest_density)
+            c = max(c, float(wave[m.elastic].max()))
+        return c
 
     @property
     def wall_modulus(self):
@@ -177,6 +193,7 @@ def build(loaded):
     lo = np.array(sc.container.min, dtype=np.float64)
     hi = np.array(sc.container.max, dtype=np.float64)
     names = tuple(sc.materials)
+    lam_g = [lame(sc.materials[k].youngs_modulus, sc.materials[k].poisson_ratio) for k in names]
     mats = Materials(
         names=names,
         rest_density=np.array([sc.materials[k].rest_density for k in names]),
@@ -184,6 +201,14 @@ def build(loaded):
         viscosity=np.array([
             sc.materials[k].viscosity + sc.materials[k].rest_density * sim.artificial_viscosity
             * h * math.sqrt(sc.materials[k].gas_constant) / 10.0 for k in names]),
+        elastic=np.array([sc.materials[k].phase == "elastic" for k in names]),
+        lame_lambda=np.array([lg[0] for lg in lam_g]),
+        shear_modulus=np.array([lg[1] for lg in lam_g]),
+        elastic_limit=np.array([sc.materials[k].elastic_limit for k in names]),
+        plastic_limit=np.array([sc.materials[k].plastic_limit for k in names]),
+        creep=np.array([sc.materials[k].creep for k in names]),
+        fracture_limit=np.array([sc.materials[k].fracture_limit for k in names]),
+        correction=np.array([sc.materials[k].gradient_correction for k in names]),
     )
     v0 = lattice_volume(s, h)
     model = Model(spacing=s, h=h, v0=v0, gravity=np.array(sim.gravity, dtype=np.float64),
@@ -231,7 +256,7 @@ def build(loaded):
         st.mu[sl] = mats.viscosity[m]
         st.object_id[sl] = oid
         k += len(X)
-    st.phase[:] = PHASE_LIQUID
+    st.phase[:] = np.where(mats.elastic[st.material], PHASE_ELASTIC, PHASE_LIQUID)
     bx = wall_particles(lo, hi, s, wall_layers(s, h), sc.container.open_top)
     return model, st, bx
 

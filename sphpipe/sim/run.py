@@ -24,8 +24,9 @@ class RunResult:
     escaped: int = 0
 
 
-def frame_data(st):
+def frame_data(solver):
     """The per-frame datasets of the contract, in output (pid) order."""
+    st = solver.state
     return {
         "position": st.in_output_order("x"),
         "velocity": st.in_output_order("v"),
@@ -35,6 +36,7 @@ def frame_data(st):
         "phase": st.in_output_order("phase"),
         "object_id": st.in_output_order("object_id"),
         "body_id": st.in_output_order("body_id"),
+        "strain": solver.elastic.strain.copy(),
     }
 
 
@@ -60,7 +62,7 @@ def simulate(loaded, out_path, progress=None):
     with FrameWriter(out_path, loaded, model, state.in_output_order("mass"),
                      state.in_output_order("material"), bx) as writer:
         solver.prime()
-        writer.write(0.0, 0, 0.0, frame_data(state))
+        writer.write(0.0, 0, 0.0, frame_data(solver))
         if progress:
             progress(1, n_frames, 0.0, 0.0)
         for k in range(1, n_frames):
@@ -70,7 +72,7 @@ def simulate(loaded, out_path, progress=None):
                 error = (f"blow-up while computing frame {k} at step {solver.steps} "
                          f"(t = {solver.time:.5g} s): {e}; frames 0..{k - 1} are kept in {out_path}")
                 break
-            writer.write(solver.time, solver.steps, solver.dt, frame_data(state))
+            writer.write(solver.time, solver.steps, solver.dt, frame_data(solver))
             if progress:
                 el = _time.perf_counter() - t0
                 progress(k + 1, n_frames, solver.time, solver.steps / el if el > 0 else 0.0)

@@ -1,7 +1,7 @@
 """The time step: a short ordered list of named calls over the particle state.
 
-neighbours -> density -> pressure -> forces (fluid; elastic later) -> heat (later)
--> phase change (later) -> integrate -> rigid bodies (later) -> boundaries.
+neighbours -> density -> pressure -> forces (fluid, elastic) -> heat (later)
+-> phase change (later) -> integrate -> fracture -> rigid bodies (later) -> boundaries.
 """
 
 import math
@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from . import boundary, fluid, integrate
+from .elastic_bodies import ElasticBodies
 from .boundary import wall_layers
 from .neighbours import Grid, SortedGrid, gather, gather_vec
 
@@ -36,11 +37,14 @@ class Solver:
         self.grid = Grid(lo, hi, h)
         self.sorter = SortedGrid(self.grid, state.n)
         self.walls = boundary.Walls(boundary_x, self.grid, model)
+        # bonds from the initial (pid-ordered) state; sets state.body_id
+        self.elastic = ElasticBodies(model, state)
         self._scratch = {name: np.empty_like(getattr(state, name))
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
         self.steps = 0
         self.fixed = 0  # splashes fixed on the ground outside an open tank
+        self.broken_bonds = 0
         self.dt = 0.0
         self._primed = False
 
@@ -59,8 +63,9 @@ class Solver:
             self._scratch[name] = src
         gather(self.sorter.cells, order, st.cells)
 
-    def compute_forces(self):
-        """Density, pressure and forces at the current positions."""
+    def compute_forces(self, dt=0.0):
+        """Density, pressure and forces at the current positions (``dt``: the step being
+        taken, for plastic creep)."""
         m, st = self.model, self.state
         mats = m.materials
         cs, dims = self.sorter.cell_start, self.grid.dims
@@ -73,10 +78,12 @@ class Solver:
                        st.p, st.pd, st.vol)
         w.update(st.x, cs, dims, m)
         # forces: pressure, viscosity, gravity (Eqs. 7-8)
-        fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, cs, w.x,
+        fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id, cs, w.x,
                      w.cell_start, w.vol, w.pd, w.near, dims, m.h, m.v0, m.wall_friction,
                      m.gravity, st.a)
-        # (elastic forces, heat and phase change join here in later issues)
+        # forces: elastic bodies (Solenthaler 2007 §Elastic Bodies)
+        self.elastic.forces(st, dt)
+        # (heat and phase change join here in later issues)
 
     def prime(self):
         """Forces of the initial state, needed by the first half kick."""
@@ -110,10 +117,12 @@ class Solver:
         integrate.kick_drift(st.x, st.v, st.a, dt, st.movable)
         # neighbours: resort by grid cell
         self.sort_particles()
-        # density -> pressure -> forces
-        self.compute_forces()
+        # density -> pressure -> forces (fluid, elastic)
+        self.compute_forces(dt)
         # integrate (second half): v += a dt/2
         integrate.kick(st.v, st.a, dt, st.movable)
+        # fracture: over-stretched bonds break, bodies are recounted
+        self.broken_bonds += self.elastic.fracture(st)
         # (rigid bodies of later issues go here)
         # boundaries: splashes over the walls of an open tank settle outside it
         self.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,

@@ -1,0 +1,402 @@
+"""Elastic bodies: Solenthaler et al. 2007 §Elastic Bodies (the SPH version of Müller
+et al. 2004 with a local reference shape), plasticity after O'Brien et al. 2002.
+
+Every elastic particle i keeps bonds to its body neighbours j (elastic particles of the
+same object within h when the bond was made) with the reference vector x_ij = r_i - r_j
+taken then. Bonds live in a CSR table over the particles' output index (pid), built once
+and changed only by fracture (phase change will add and remove them through the same
+:func:`bond_table` / :func:`reference_geometry` pair). Contact between bodies, and with
+fluid and walls, comes from the SPH pressure forces only: no bond is ever made by
+contact, so touching bodies stay distinct.
+
+Per elastic particle and step (``strain_stress`` then ``elastic_forces``):
+
+    u_ji  = r_j - r_i + x_ij                       displacement difference
+    J_i   = sum_j u_ji d_ij^T                      = (grad u_i)^T, d_ij = v_j K_i grad W(x_ij)
+    F_i   = I + J_i                                deformation gradient
+    eps_i = (F_i^T F_i - I) / 2                    Green-Saint-Venant strain
+    sig_i = lam tr(eps_e) I + 2 G eps_e,           eps_e = eps_i - eps_plastic_i
+    U_i   = v_i eps_e : sig_i / 2                  strain energy
+    F_ji  = -dU_i/du_j = -v_i F_i sig_i d_ij       force on neighbour j, and -sum_j F_ji on i
+
+The force is derived from U (DESIGN.md): with the 1/2 in the strain the paper's printed
+factor 2 (after Müller 2004, whose strain has no 1/2) would double the stiffness;
+tests/test_elastic.py measures the absolute stiffness against E. Each particle gathers
+its force from its own bonds, f_k = sum_j (v_k P_k d_kj - v_j P_j d_jk) with P = F sig,
+which is exactly antisymmetric per bond pair: momentum is conserved to round-off and
+nothing is scattered between threads.
+
+Kernel: the paper's cosine kernel (kernels.elastic). Body volume: the paper's
+v_i = m_i / sum_j m_j W(x_ij) overestimates the volume of surface particles (their
+kernel sum misses the outside; an 8^3 block came out 10.7% too large in total), which
+scales the strain energy and every force by the same error. We use the rest volume
+v_i = m_i / rho0_i, which is exact for lattice-sampled bodies; with the gradient
+correction the volumes' scale cancels in d_ij anyway.
+
+Beyond the paper (a material switch, on by default): the plain SPH gradient is not
+first-order consistent at surfaces and in sparse bond sets, so the measured stiffness
+drifts from E there. ``K_i = -(sum_j v_j grad W(x_ij) x_ij^T)^-1`` (Bonet & Lok 1999)
+restores sum_j d_ij x_ij^T = -I on the reference shape, so an affine deformation gives
+its exact grad u at every particle. Because the reference shape only changes with the
+bonds, K_i and every d_ij are computed once per bond change, not per step.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .kernels import elastic_dr
+
+
+# ----------------------------------------------------------------------------- bonds
+
+@njit(cache=True)
+def _count_pairs(x, key, cell_of, cell_start, order, dims, h, counts):
+    n = x.shape[1]
+    h2 = h * h
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in range(n):
+        if key[i] < 0:
+            continue
+        c = cell_of[i]
+        cx = c % nx
+        cy = (c // nx) % ny
+        cz = c // (nx * ny)
+        for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
+            for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    cc = xx + nx * (yy + ny * zz)
+                    for s in range(cell_start[cc], cell_start[cc + 1]):
+                        j = order[s]
+                        if j == i or key[j] != key[i]:
+                            continue
+                        d2 = ((x[0, i] - x[0, j]) ** 2 + (x[1, i] - x[1, j]) ** 2
+                              + (x[2, i] - x[2, j]) ** 2)
+                        if d2 < h2:
+                            counts[i] += 1
+
+
+@njit(cache=True)
+def _fill_pairs(x, key, cell_of, cell_start, order, dims, h, offsets, nbr, x0):
+    n = x.shape[1]
+    h2 = h * h
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in range(n):
+        if key[i] < 0:
+            continue
+        k = offsets[i]
+        c = cell_of[i]
+        cx = c % nx
+        cy = (c // nx) % ny
+        cz = c // (nx * ny)
+        for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
+            for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    cc = xx + nx * (yy + ny * zz)
+                    for s in range(cell_start[cc], cell_start[cc + 1]):
+                        j = order[s]
+                        if j == i or key[j] != key[i]:
+                            continue
+                        d0 = x[0, i] - x[0, j]
+                        d1 = x[1, i] - x[1, j]
+                        d2 = x[2, i] - x[2, j]
+                        if d0 * d0 + d1 * d1 + d2 * d2 < h2:
+                            nbr[k] = j
+                            x0[0, k] = d0
+                            x0[1, k] = d1
+                            x0[2, k] = d2
+                            k += 1
+
+
+@njit(cache=True)
+def _reverse(offsets, nbr, rev):
+    """rev[b] = index of the bond j -> i for bond b = i -> j (bonds are symmetric)."""
+    n = offsets.shape[0] - 1
+    for i in range(n):
+        for b in range(offsets[i], offsets[i + 1]):
+            j = nbr[b]
+            for c in range(offsets[j], offsets[j + 1]):
+                if nbr[c] == i:
+                    rev[b] = c
+                    break
+
+
+class Bonds:
+    """The bond table, CSR over pid (all arrays contiguous).
+
+    offsets : (N+1,) int64; bonds of particle p are offsets[p]:offsets[p+1].
+    nbr : (B,) int64, pid of the neighbour.
+    rev : (B,) int64, index of the reverse bond.
+    x0 : (3, B) float64, reference vector x_ij = r_i - r_j (m).
+    active : (B,) bool, False once broken (fracture).
+    vol : (N,) float64, body volume (m^3), 0 for particles without bonds.
+    d : (3, B) float64, v_j K_i grad W(x_ij) (1/m).
+    """
+
+    def __init__(self, offsets, nbr, x0):
+        self.offsets = offsets
+        self.nbr = nbr
+        self.x0 = x0
+        self.rev = np.full(len(nbr), -1, dtype=np.int64)
+        _reverse(offsets, nbr, self.rev)
+        self.active = np.ones(len(nbr), dtype=np.bool_)
+        n = len(offsets) - 1
+        self.vol = np.zeros(n)
+        self.d = np.zeros_like(x0)
+
+    @property
+    def count(self):
+        return int(self.active.sum())
+
+
+def bond_table(x, key, h):
+    """Bonds between particles with equal ``key`` >= 0 closer than ``h``.
+
+    x : (3, N) positions in pid order (m); key : (N,) int, the body a particle may bond
+    within (its object id for elastic particles, -1 for the rest).
+    """
+    from .neighbours import Grid, SortedGrid
+
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    n = x.shape[1]
+    key = np.ascontiguousarray(key, dtype=np.int64)
+    if n == 0 or not np.any(key >= 0):
+        return Bonds(np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64),
+                     np.zeros((3, 0)))
+    g = Grid(x.min(axis=1) - h, x.max(axis=1) + h, h)
+    sg = SortedGrid(g, n)
+    sg.sort(x)
+    counts = np.zeros(n, dtype=np.int64)
+    _count_pairs(x, key, sg.cells, sg.cell_start, sg.order, g.dims, h, counts)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    nbr = np.zeros(offsets[-1], dtype=np.int64)
+    x0 = np.zeros((3, offsets[-1]))
+    _fill_pairs(x, key, sg.cells, sg.cell_start, sg.order, g.dims, h, offsets, nbr, x0)
+    return Bonds(offsets, nbr, x0)
+
+
+@njit(cache=True, parallel=True)
+def _geometry(offsets, nbr, x0, active, rest_volume, h, correct, vol, d, kmat):
+    n = offsets.shape[0] - 1
+    for i in prange(n):
+        nb = 0
+        for b in range(offsets[i], offsets[i + 1]):
+            if active[b]:
+                nb += 1
+        vol[i] = rest_volume[i] if nb > 0 else 0.0
+    for i in prange(n):
+        # M = sum_j v_j grad W(x_ij) x_ij^T; K = -M^-1 (Bonet & Lok 1999), else I
+        m = np.zeros((3, 3))
+        for b in range(offsets[i], offsets[i + 1]):
+            if active[b]:
+                r = math.sqrt(x0[0, b] ** 2 + x0[1, b] ** 2 + x0[2, b] ** 2)
+                g = vol[nbr[b]] * elastic_dr(r, h) / r
+                for p in range(3):
+                    for q in range(3):
+                        m[p, q] += g * x0[p, b] * x0[q, b]
+        k = np.eye(3)
+        if correct[i]:
+            det = np.linalg.det(m)
+            # a flat or linear bond set has a singular M: keep the plain gradient there
+            if abs(det) > 1e-6 * abs(np.trace(m) / 3.0) ** 3:
+                k = -np.linalg.inv(m)
+        for p in range(3):
+            for q in range(3):
+                kmat[p, q, i] = k[p, q]
+        for b in range(offsets[i], offsets[i + 1]):
+            if active[b]:
+                r = math.sqrt(x0[0, b] ** 2 + x0[1, b] ** 2 + x0[2, b] ** 2)
+                g = vol[nbr[b]] * elastic_dr(r, h) / r
+                for p in range(3):
+                    d[p, b] = g * (k[p, 0] * x0[0, b] + k[p, 1] * x0[1, b] + k[p, 2] * x0[2, b])
+            else:
+                for p in range(3):
+                    d[p, b] = 0.0
+
+
+def reference_geometry(bonds, rest_volume, h, correct):
+    """Body volumes and the bond gradients d_ij of the current bond table (in place).
+
+    rest_volume : (N,) m^3 in pid order, m / rho0; correct : (N,) bool, Bonet-Lok
+    correction per particle. Returns K (3, 3, N), the correction matrices (identity
+    where off).
+    """
+    n = len(bonds.offsets) - 1
+    kmat = np.zeros((3, 3, n))
+    _geometry(bonds.offsets, bonds.nbr, bonds.x0, bonds.active,
+              np.ascontiguousarray(rest_volume, dtype=np.float64), float(h),
+              np.ascontiguousarray(correct, dtype=np.bool_), bonds.vol, bonds.d, kmat)
+    return kmat
+
+
+# ----------------------------------------------------------------------------- per step
+
+@njit(cache=True, inline="always")
+def _grad_u_t(x, where, p, i, offsets, nbr, x0, d, active):
+    """J_i = (grad u_i)^T = sum_j u_ji d_ij^T of particle pid p at solver index i."""
+    jm = np.zeros((3, 3))
+    for b in range(offsets[p], offsets[p + 1]):
+        if not active[b]:
+            continue
+        j = where[nbr[b]]
+        for r in range(3):
+            u = x[r, j] - x[r, i] + x0[r, b]
+            for q in range(3):
+                jm[r, q] += u * d[q, b]
+    return jm
+
+
+@njit(cache=True, parallel=True)
+def displacement_gradients(x, where, elastic_pids, offsets, nbr, x0, d, active, out):
+    """J = (grad u)^T of every elastic particle -> out (3, 3, N) by pid (for tests, output)."""
+    for e in prange(elastic_pids.shape[0]):
+        p = elastic_pids[e]
+        out[:, :, p] = _grad_u_t(x, where, p, where[p], offsets, nbr, x0, d, active)
+
+@njit(cache=True, parallel=True)
+def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shear,
+                  yield_strain, plastic_limit, creep, dt, eps_p, piola, strain_eq, energy):
+    """Strain, plastic flow, stress and P = F sig of every elastic particle.
+
+    x : (3, N) positions in solver order; where : (N,) solver index of each pid.
+    lam, shear, yield_strain, plastic_limit, creep : (N,) per pid (Pa, Pa, -, -, 1/s);
+    yield_strain = inf disables plasticity.
+    eps_p : (6, N) plastic strain (xx, yy, zz, xy, yz, zx), updated in place.
+    piola : (9, N) output P = F sig, row-major (Pa). strain_eq : (N,) von Mises
+    equivalent of the total strain (-). energy : (N,) strain energy U_i (J).
+    """
+    for e in prange(elastic_pids.shape[0]):
+        p = elastic_pids[e]
+        f = _grad_u_t(x, where, p, where[p], offsets, nbr, x0, d, active) + np.eye(3)
+        c = f.T @ f
+        exx = 0.5 * (c[0, 0] - 1.0)
+        eyy = 0.5 * (c[1, 1] - 1.0)
+        ezz = 0.5 * (c[2, 2] - 1.0)
+        exy = 0.5 * c[0, 1]
+        eyz = 0.5 * c[1, 2]
+        ezx = 0.5 * c[2, 0]
+        tr = (exx + eyy + ezz) / 3.0
+        strain_eq[p] = math.sqrt(2.0 / 3.0 * ((exx - tr) ** 2 + (eyy - tr) ** 2 + (ezz - tr) ** 2
+                                             + 2.0 * (exy * exy + eyz * eyz + ezx * ezx)))
+        # elastic strain and plastic flow (O'Brien 2002 / Müller 2004): von Mises on the
+        # deviator of the elastic strain; a share creep*dt of the excess over the yield
+        # strain flows into the plastic strain per step; |eps_p| is capped
+        ex = exx - eps_p[0, p]
+        ey = eyy - eps_p[1, p]
+        ez = ezz - eps_p[2, p]
+        gxy = exy - eps_p[3, p]
+        gyz = eyz - eps_p[4, p]
+        gzx = ezx - eps_p[5, p]
+        if yield_strain[p] < np.inf:
+            m = (ex + ey + ez) / 3.0
+            dev = math.sqrt((ex - m) ** 2 + (ey - m) ** 2 + (ez - m) ** 2
+                            + 2.0 * (gxy * gxy + gyz * gyz + gzx * gzx))
+            if dev > yield_strain[p]:
+                a = min(creep[p] * dt, 1.0) * (dev - yield_strain[p]) / dev
+                eps_p[0, p] += a * (ex - m)
+                eps_p[1, p] += a * (ey - m)
+                eps_p[2, p] += a * (ez - m)
+                eps_p[3, p] += a * gxy
+                eps_p[4, p] += a * gyz
+                eps_p[5, p] += a * gzx
+                norm = math.sqrt(eps_p[0, p] ** 2 + eps_p[1, p] ** 2 + eps_p[2, p] ** 2
+                                 + 2.0 * (eps_p[3, p] ** 2 + eps_p[4, p] ** 2
+                                          + eps_p[5, p] ** 2))
+                if norm > plastic_limit[p]:
+                    for k in range(6):
+                        eps_p[k, p] *= plastic_limit[p] / norm
+                ex = exx - eps_p[0, p]
+                ey = eyy - eps_p[1, p]
+                ez = ezz - eps_p[2, p]
+                gxy = exy - eps_p[3, p]
+                gyz = eyz - eps_p[4, p]
+                gzx = ezx - eps_p[5, p]
+        lt = lam[p] * (ex + ey + ez)
+        g2 = 2.0 * shear[p]
+        s = np.array([[lt + g2 * ex, g2 * gxy, g2 * gzx],
+                      [g2 * gxy, lt + g2 * ey, g2 * gyz],
+                      [g2 * gzx, g2 * gyz, lt + g2 * ez]])
+        energy[p] = 0.5 * (s[0, 0] * ex + s[1, 1] * ey + s[2, 2] * ez
+                           + 2.0 * (s[0, 1] * gxy + s[1, 2] * gyz + s[2, 0] * gzx))
+        pk = f @ s
+        for r in range(3):
+            for q in range(3):
+                piola[3 * r + q, p] = pk[r, q]
+
+
+@njit(cache=True, parallel=True)
+def elastic_forces(where, elastic_pids, offsets, nbr, rev, d, active, vol, piola, mass, acc):
+    """acc += f / m with f_k = sum_j (v_k P_k d_kj - v_j P_j d_jk) for elastic particles."""
+    for e in prange(elastic_pids.shape[0]):
+        k = elastic_pids[e]
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        vk = vol[k]
+        for b in range(offsets[k], offsets[k + 1]):
+            if not active[b]:
+                continue
+            j = nbr[b]
+            c = rev[b]
+            vj = vol[j]
+            a0, a1, a2 = d[0, b], d[1, b], d[2, b]
+            b0, b1, b2 = d[0, c], d[1, c], d[2, c]
+            f0 += vk * (piola[0, k] * a0 + piola[1, k] * a1 + piola[2, k] * a2) - vj * (
+                piola[0, j] * b0 + piola[1, j] * b1 + piola[2, j] * b2)
+            f1 += vk * (piola[3, k] * a0 + piola[4, k] * a1 + piola[5, k] * a2) - vj * (
+                piola[3, j] * b0 + piola[4, j] * b1 + piola[5, j] * b2)
+            f2 += vk * (piola[6, k] * a0 + piola[7, k] * a1 + piola[8, k] * a2) - vj * (
+                piola[6, j] * b0 + piola[7, j] * b1 + piola[8, j] * b2)
+        i = where[k]
+        acc[0, i] += f0 / mass[i]
+        acc[1, i] += f1 / mass[i]
+        acc[2, i] += f2 / mass[i]
+
+
+@njit(cache=True, parallel=True)
+def stretched_bonds(x, where, elastic_pids, offsets, nbr, x0, active, limit, broken):
+    """Mark bonds whose length exceeds ``limit`` (per pid, a stretch ratio) times their
+    reference length; returns how many. Both directions of a bond see the same length,
+    so both are marked."""
+    for e in prange(elastic_pids.shape[0]):
+        p = elastic_pids[e]
+        i = where[p]
+        for b in range(offsets[p], offsets[p + 1]):
+            if not active[b]:
+                continue
+            j = where[nbr[b]]
+            r2 = (x[0, j] - x[0, i]) ** 2 + (x[1, j] - x[1, i]) ** 2 + (x[2, j] - x[2, i]) ** 2
+            r02 = x0[0, b] ** 2 + x0[1, b] ** 2 + x0[2, b] ** 2
+            lim = min(limit[p], limit[nbr[b]])
+            broken[b] = r2 > lim * lim * r02
+    return 0
+
+
+def components(bonds, is_elastic):
+    """Connected components of the active bond graph: body id per pid (-1 where not
+    elastic), numbered 0.. in order of the smallest pid."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(bonds.offsets) - 1
+    rows = np.repeat(np.arange(n), np.diff(bonds.offsets))[bonds.active]
+    cols = bonds.nbr[bonds.active]
+    g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, label = connected_components(g, directed=False)
+    out = np.full(n, -1, dtype=np.int32)
+    el = np.flatnonzero(is_elastic)
+    if len(el):
+        lab = label[el]
+        uniq, first = np.unique(lab, return_index=True)
+        rank = np.argsort(np.argsort(first))  # numbered by first appearance in pid order
+        out[el] = rank[np.searchsorted(uniq, lab)]
+    return out
+
+
+def lame(young, poisson):
+    """(lambda, G) in Pa from Young's modulus E (Pa) and Poisson's ratio nu."""
+    lam = young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson))
+    g = young / (2.0 * (1.0 + poisson))
+    return lam, g
