@@ -97,6 +97,12 @@ class _ObjectBase(_Strict):
     material: str = Field(min_length=1, description="Key of an entry in `[materials]`.")
     velocity: Vec3 = Field((0.0, 0.0, 0.0), description="Initial velocity (m/s).")
     temperature: Float = Field(293.15, gt=0, le=1e5, description="Initial temperature (K).")
+    fixed: Annotated[bool, Strict()] = Field(
+        False, description="Hold all of the object's particles in place (a static obstacle).")
+    clamp: tuple[Vec3, Vec3] | None = Field(
+        None, description="Box [min, max] (m): the object's particles inside it are held in "
+                          "place, e.g. the clamped end of a cantilever (they stay bonded to "
+                          "the rest of the body).")
 
 
 class BoxObject(_ObjectBase):

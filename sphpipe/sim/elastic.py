@@ -265,7 +265,7 @@ def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shea
     yield_strain = inf disables plasticity.
     eps_p : (6, N) plastic strain (xx, yy, zz, xy, yz, zx), updated in place.
     piola : (9, N) output P = F sig, row-major (Pa). strain_eq : (N,) von Mises
-    equivalent of the total strain (-). energy : (N,) strain energy U_i (J).
+    equivalent of the total strain (-). energy : (N,) strain energy density (J/m^3).
     """
     for e in prange(elastic_pids.shape[0]):
         p = elastic_pids[e]

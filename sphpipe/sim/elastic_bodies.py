@@ -17,7 +17,8 @@ class ElasticBodies:
     pids : (E,) int64, pids of the elastic particles.
     bonds : elastic.Bonds.
     eps_p : (6, N) plastic strain; piola : (9, N) P = F sigma (Pa);
-    strain : (N,) von Mises equivalent strain (-); energy : (N,) strain energy (J).
+    strain : (N,) von Mises equivalent strain (-); energy : (N,) strain energy density
+    (J/m^3; times bonds.vol gives J).
     body : (N,) int32 body id per pid (-1 for non-elastic particles).
     """
 

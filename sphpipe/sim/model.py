@@ -255,6 +255,11 @@ def build(loaded):
         st.mass[sl] = mats.rest_density[m] * v0
         st.mu[sl] = mats.viscosity[m]
         st.object_id[sl] = oid
+        if obj.fixed:
+            st.movable[sl] = False
+        elif obj.clamp is not None:
+            c0, c1 = (np.asarray(c, dtype=np.float64) for c in obj.clamp)
+            st.movable[sl] = ~np.all((X >= c0) & (X <= c1), axis=1)
         k += len(X)
     st.phase[:] = np.where(mats.elastic[st.material], PHASE_ELASTIC, PHASE_LIQUID)
     bx = wall_particles(lo, hi, s, wall_layers(s, h), sc.container.open_top)

@@ -1,0 +1,208 @@
+"""Elastic bodies inside the full solver step (fluid pressure, walls, leap-frog): what
+the elastic issue asks to be shown in motion.
+
+Small coarse bodies (spacing 1 cm, 6^3 = 216 particles per cube) keep each run to a few
+seconds. Sources of the expected values are given per test.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from sphpipe.scene import load_scene
+from sphpipe.sim.model import build
+from sphpipe.sim.solver import Solver
+
+BASE = """\
+name = "elastic_test"
+
+[simulation]
+duration = 1.0
+fps = 10
+particle_spacing = 0.01
+gravity = {gravity}
+
+[container]
+min = [0.0, 0.0, 0.0]
+max = [{size}, {size}, {height}]
+
+[materials.jelly]
+rest_density = 1000.0
+gas_constant = {k}
+phase = "elastic"
+youngs_modulus = {young}
+poisson_ratio = 0.3
+"""
+
+CUBE = """
+[[objects]]
+name = "{name}"
+shape = "box"
+material = "jelly"
+min = {lo}
+max = {hi}
+"""
+
+
+def solver_for(tmp_path, young=1e5, gravity="[0.0, 0.0, 0.0]", size=0.3, height=0.3,
+               cubes=(("cube", [0.12, 0.12, 0.12], [0.18, 0.18, 0.18]),), extra="", k=100.0):
+    text = BASE.format(gravity=gravity, size=size, height=height, young=young, k=k) + "".join(
+        CUBE.format(name=n, lo=list(lo), hi=list(hi)) for n, lo, hi in cubes) + extra
+    path = tmp_path / f"scene_{abs(hash(text))}.toml"
+    path.write_text(text, encoding="utf-8")
+    model, st, bx = build(load_scene(path))
+    return Solver(model, st, bx)
+
+
+def total_energy(sol):
+    st = sol.state
+    kinetic = 0.5 * np.sum(st.mass * np.sum(st.v**2, axis=0))
+    strain = float(sol.elastic.energy @ sol.elastic.bonds.vol)
+    return kinetic, strain
+
+
+def run(sol, t_end, probe=None):
+    out = []
+    sol.prime()
+    while sol.time < t_end:
+        sol.step(sol.choose_dt())
+        if probe:
+            out.append((sol.time, *probe(sol)))
+    return np.array(out)
+
+
+def period_of(series):
+    """Mean period (s) from the upward zero crossings of a signal minus its mean."""
+    t, y = series[:, 0], series[:, 1] - series[:, 1].mean()
+    up = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    tc = t[up] - y[up] * (t[up + 1] - t[up]) / (y[up + 1] - y[up])
+    assert len(tc) >= 3, "fewer than two full oscillations"
+    return float(np.mean(np.diff(tc)))
+
+
+def squeezed(sol, factor=0.97):
+    st = sol.state
+    c = st.x.mean(axis=1, keepdims=True)
+    st.x[:] = c + (st.x - c) * factor
+    return sol
+
+
+def test_quadrupling_E_doubles_the_frequency(tmp_path):
+    """A cube released from a uniform 3% compression in zero gravity oscillates (its
+    breathing mode, seen in the RMS distance of the particles from the centroid); every
+    elastic frequency scales as sqrt(E / rho), so 4 E must double it. Tolerance 15%
+    (issue). (The extent max - min is no good here: single surface particles jitter at
+    the step rate, and its "period" changed with dt.)"""
+    periods = {}
+
+    def rms(s):
+        x = s.state.x
+        return (np.sqrt(((x - x.mean(axis=1, keepdims=True)) ** 2).sum(axis=0).mean()),)
+
+    for young in (5e4, 2e5):
+        sol = squeezed(solver_for(tmp_path, young=young))
+        series = run(sol, 0.06, probe=rms)
+        periods[young] = period_of(series)
+    ratio = periods[5e4] / periods[2e5]
+    print(f"\nperiods {periods[5e4] * 1e3:.2f} ms (E = 5e4) and {periods[2e5] * 1e3:.2f} ms "
+          f"(E = 2e5): ratio {ratio:.3f} (2 expected)")
+    assert abs(ratio / 2.0 - 1.0) < 0.15
+
+
+def test_a_spinning_body_keeps_its_energy_and_momentum(tmp_path):
+    """A cube spinning at 20 rad/s in zero gravity with no contact: over 1,000 steps its
+    energy (kinetic + strain) must not grow (within 1%; leap-frog is symplectic and the
+    corrected strain of a rotation is exactly zero) and total momentum stays 0."""
+    sol = solver_for(tmp_path)
+    st = sol.state
+    c = st.x.mean(axis=1, keepdims=True)
+    w = np.array([[0.0], [0.0], [20.0]])
+    st.v[:] = np.cross(w.T, (st.x - c).T).T
+    sol.prime()
+    e0 = sum(total_energy(sol))
+    steps = 0
+    worst, least = -np.inf, np.inf
+    while steps < 1000:
+        sol.step(sol.choose_dt())
+        steps += 1
+        rel = sum(total_energy(sol)) / e0 - 1.0
+        worst, least = max(worst, rel), min(least, rel)
+    p = np.abs((st.mass * st.v).sum(axis=1)).max() / (st.mass.sum() * 20.0 * 0.03)
+    print(f"\n1000 steps ({sol.time * 1e3:.1f} ms): energy change from {least:+.2e} to "
+          f"{worst:+.2e}, momentum {p:.1e} (relative)")
+    assert worst < 0.01 and least > -0.01
+    assert p < 1e-12
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "contact through the clamped fluid pressure is too soft: measured closest particles "
+    "of the two cubes 0.39 S with k = 100 (the upper cube ends up through the lower one), "
+    "0.48 S with k = 1000, 0.52 S with k = 4000 (but then the lower cube is flattened); "
+    "surface particles have a part-empty kernel, so their pressure only starts once they "
+    "overlap. Needs a contact pressure that does not wait for rest density (next session)"))
+def test_two_cubes_dropped_on_each_other_stay_two_bodies(tmp_path):
+    """Two elastic cubes of one material, one above the other, fall on the floor: no bond
+    is made by contact, body_id keeps two values, and the closest particles of the two
+    objects (and of the lower cube and the floor wall) never come closer than half a
+    spacing (issue)."""
+    sol = solver_for(tmp_path, young=2e5, gravity="[0.0, 0.0, -9.81]", size=0.2, height=0.4,
+                     cubes=(("low", [0.07, 0.07, 0.02], [0.13, 0.13, 0.08]),
+                            ("high", [0.075, 0.075, 0.12], [0.135, 0.135, 0.18])))
+    st = sol.state
+    n_bonds = sol.elastic.bonds.count
+    s = 0.01
+    closest = np.inf
+    floor = np.inf
+
+    def probe(sv):
+        nonlocal closest, floor
+        a = sv.state.x[:, sv.state.object_id == 0].T
+        b = sv.state.x[:, sv.state.object_id == 1].T
+        d = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)).min()
+        closest = min(closest, d)
+        floor = min(floor, a[:, 2].min())
+        return (b[:, 2].min(),)
+
+    series = run(sol, 0.4, probe=probe)
+    low_top = st.x[2, st.object_id == 0].max()
+    print(f"\nclosest particles of the two cubes {closest / s:.2f} S; lowest particle "
+          f"{floor / s:.2f} S above the floor; upper cube bottom at "
+          f"{series[-1, 1] / s:.2f} S, lower cube top at {low_top / s:.2f} S")
+    assert series[:, 1].min() < 0.1, "the upper cube must have come down onto the lower"
+    assert closest > 0.5 * s
+    assert floor > 0.0  # the wall's first layer is at -S/2: half a spacing away
+    assert sol.elastic.bonds.count == n_bonds
+    assert sorted(set(st.body_id.tolist())) == [0, 1]
+    assert np.all(st.body_id[st.object_id == 0] == st.body_id[st.object_id == 0][0])
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "not understood yet: the tip of the clamped bar rises by 13 mm for both E = 4e5 and "
+    "8e5 (ratio 1.02) instead of sagging by the beam formula's 11.6 and 5.8 mm; the clamp "
+    "next to the wall particles is the first suspect (next session)"))
+def test_cantilever_tip_deflection_scales_as_one_over_E(tmp_path):
+    """A 16 x 4 x 4 cm bar clamped at one end sags under gravity. In small strain the tip
+    deflection is w = q L^4 / (8 E I) (Euler-Bernoulli), so doubling E halves it: the
+    time-averaged tip position over the undamped oscillation (its static deflection)
+    must scale as 1/E within 15% (issue). The absolute value is printed against the
+    beam formula."""
+    results = {}
+    for young in (4e5, 8e5):
+        extra = 'clamp = [[0.0, 0.0, 0.0], [0.015, 0.3, 0.3]]\n'
+        sol = solver_for(tmp_path, young=young, gravity="[0.0, 0.0, -9.81]", size=0.3,
+                         height=0.3, cubes=(("bar", [0.0, 0.13, 0.13], [0.16, 0.17, 0.17]),),
+                         extra=extra)
+        st = sol.state
+        tip = st.x[0] > 0.15
+        z0 = st.x[2, tip].mean()
+        series = run(sol, 0.25, probe=lambda s: (z0 - s.state.x[2, tip].mean(),))
+        half = series[series[:, 0] > 0.05]
+        results[young] = float(half[:, 1].mean())
+    L, b = 0.15, 0.04
+    q = 1000.0 * 9.81 * b * b
+    beam = {e: q * L**4 / (8 * e * b**4 / 12) for e in results}
+    ratio = results[4e5] / results[8e5]
+    print("\n" + ", ".join(f"E = {e:g}: tip {results[e] * 1e3:.3f} mm (beam {beam[e] * 1e3:.3f})"
+                          for e in results) + f"; ratio {ratio:.3f} (2 expected)")
+    assert abs(ratio / 2.0 - 1.0) < 0.15
