@@ -46,7 +46,8 @@ def evaluate(b, x, young=E_MOD, nu=NU, yield_strain=np.inf, plastic_limit=np.inf
     piola, seq, dens = np.zeros((9, m)), np.zeros(m), np.zeros(m)
     elastic.strain_stress(x, where, pids, b.offsets, b.nbr, b.x0, b.d, b.active, np.full(m, lam),
                           np.full(m, g), np.full(m, yield_strain), np.full(m, plastic_limit),
-                          np.full(m, creep), dt, eps_p, piola, seq, dens)
+                          np.full(m, creep), np.zeros(m), dt, eps_p, np.zeros((6, m)), piola,
+                          seq, dens)
     jac = np.zeros((3, 3, m))
     elastic.displacement_gradients(x, where, pids, b.offsets, b.nbr, b.x0, b.d, b.active, jac)
     mass = np.full(m, RHO * S**3)

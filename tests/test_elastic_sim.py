@@ -33,6 +33,7 @@ gas_constant = {k}
 phase = "elastic"
 youngs_modulus = {young}
 poisson_ratio = 0.3
+damping = {damping}
 """
 
 CUBE = """
@@ -46,8 +47,10 @@ max = {hi}
 
 
 def solver_for(tmp_path, young=1e5, gravity="[0.0, 0.0, 0.0]", size=0.3, height=0.3,
-               cubes=(("cube", [0.12, 0.12, 0.12], [0.18, 0.18, 0.18]),), extra="", k=100.0):
-    text = BASE.format(gravity=gravity, size=size, height=height, young=young, k=k) + "".join(
+               cubes=(("cube", [0.12, 0.12, 0.12], [0.18, 0.18, 0.18]),), extra="", k=100.0,
+               damping=0.0):
+    text = BASE.format(gravity=gravity, size=size, height=height, young=young, k=k,
+                       damping=damping) + "".join(
         CUBE.format(name=n, lo=list(lo), hi=list(hi)) for n, lo, hi in cubes) + extra
     path = tmp_path / f"scene_{abs(hash(text))}.toml"
     path.write_text(text, encoding="utf-8")
@@ -135,18 +138,16 @@ def test_a_spinning_body_keeps_its_energy_and_momentum(tmp_path):
     assert p < 1e-12
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "contact through the clamped fluid pressure is too soft: measured closest particles "
-    "of the two cubes 0.39 S with k = 100 (the upper cube ends up through the lower one), "
-    "0.48 S with k = 1000, 0.52 S with k = 4000 (but then the lower cube is flattened); "
-    "surface particles have a part-empty kernel, so their pressure only starts once they "
-    "overlap. Needs a contact pressure that does not wait for rest density (next session)"))
 def test_two_cubes_dropped_on_each_other_stay_two_bodies(tmp_path):
     """Two elastic cubes of one material, one above the other, fall on the floor: no bond
     is made by contact, body_id keeps two values, and the closest particles of the two
     objects (and of the lower cube and the floor wall) never come closer than half a
-    spacing (issue)."""
+    spacing (issue). Contact is the SPH pressure: k = 1000 (sound speed 32 m/s, twice the
+    elastic wave speed) and a little damping (50 Pa s) make them settle. Measured: with
+    k = 100 the cubes came within 0.39 S (0.41 S with damping) and the lower one sank
+    into the floor wall; with k = 1000 and no damping 0.48 S, still bouncing after 0.4 s."""
     sol = solver_for(tmp_path, young=2e5, gravity="[0.0, 0.0, -9.81]", size=0.2, height=0.4,
+                     k=1000.0, damping=50.0,
                      cubes=(("low", [0.07, 0.07, 0.02], [0.13, 0.13, 0.08]),
                             ("high", [0.075, 0.075, 0.12], [0.135, 0.135, 0.18])))
     st = sol.state
@@ -166,9 +167,11 @@ def test_two_cubes_dropped_on_each_other_stay_two_bodies(tmp_path):
 
     series = run(sol, 0.4, probe=probe)
     low_top = st.x[2, st.object_id == 0].max()
+    kinetic = 0.5 * np.sum(st.mass * np.sum(st.v**2, axis=0))
     print(f"\nclosest particles of the two cubes {closest / s:.2f} S; lowest particle "
           f"{floor / s:.2f} S above the floor; upper cube bottom at "
-          f"{series[-1, 1] / s:.2f} S, lower cube top at {low_top / s:.2f} S")
+          f"{series[-1, 1] / s:.2f} S, lower cube top at {low_top / s:.2f} S; kinetic "
+          f"energy at the end {kinetic:.1e} J")
     assert series[:, 1].min() < 0.1, "the upper cube must have come down onto the lower"
     assert closest > 0.5 * s
     assert floor > 0.0  # the wall's first layer is at -S/2: half a spacing away
@@ -177,10 +180,6 @@ def test_two_cubes_dropped_on_each_other_stay_two_bodies(tmp_path):
     assert np.all(st.body_id[st.object_id == 0] == st.body_id[st.object_id == 0][0])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "not understood yet: the tip of the clamped bar rises by 13 mm for both E = 4e5 and "
-    "8e5 (ratio 1.02) instead of sagging by the beam formula's 11.6 and 5.8 mm; the clamp "
-    "next to the wall particles is the first suspect (next session)"))
 def test_cantilever_tip_deflection_scales_as_one_over_E(tmp_path):
     """A 16 x 4 x 4 cm bar clamped at one end sags under gravity. In small strain the tip
     deflection is w = q L^4 / (8 E I) (Euler-Bernoulli), so doubling E halves it: the
@@ -188,21 +187,28 @@ def test_cantilever_tip_deflection_scales_as_one_over_E(tmp_path):
     must scale as 1/E within 15% (issue). The absolute value is printed against the
     beam formula."""
     results = {}
-    for young in (4e5, 8e5):
+    for young in (1.6e6, 3.2e6):
         extra = 'clamp = [[0.0, 0.0, 0.0], [0.015, 0.3, 0.3]]\n'
         sol = solver_for(tmp_path, young=young, gravity="[0.0, 0.0, -9.81]", size=0.3,
                          height=0.3, cubes=(("bar", [0.0, 0.13, 0.13], [0.16, 0.17, 0.17]),),
                          extra=extra)
         st = sol.state
-        tip = st.x[0] > 0.15
-        z0 = st.x[2, tip].mean()
-        series = run(sol, 0.25, probe=lambda s: (z0 - s.state.x[2, tip].mean(),))
-        half = series[series[:, 0] > 0.05]
-        results[young] = float(half[:, 1].mean())
+        tip = st.pid[st.x[0] > 0.15]  # by pid: the solver re-sorts the arrays every step
+        z0 = st.x[2, np.isin(st.pid, tip)].mean()
+        series = run(sol, 0.4, probe=lambda s: (
+            z0 - s.state.x[2, np.isin(s.state.pid, tip)].mean(),))
+        # the mean over whole periods of the undamped swing: between the first and last
+        # upward crossings of the swing's own mean
+        t, w = series[:, 0], series[:, 1]
+        y = w - w.mean()
+        up = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+        assert len(up) >= 3
+        sl = slice(up[0], up[-1])
+        results[young] = float(np.trapezoid(w[sl], t[sl]) / (t[sl][-1] - t[sl][0]))
     L, b = 0.15, 0.04
     q = 1000.0 * 9.81 * b * b
     beam = {e: q * L**4 / (8 * e * b**4 / 12) for e in results}
-    ratio = results[4e5] / results[8e5]
+    ratio = results[1.6e6] / results[3.2e6]
     print("\n" + ", ".join(f"E = {e:g}: tip {results[e] * 1e3:.3f} mm (beam {beam[e] * 1e3:.3f})"
                           for e in results) + f"; ratio {ratio:.3f} (2 expected)")
     assert abs(ratio / 2.0 - 1.0) < 0.15

@@ -84,6 +84,9 @@ class Material(_Strict):
     creep: Float = Field(
         100.0, gt=0, le=1e6, description="Rate at which the excess over the elastic limit "
                                          "becomes plastic (1/s; creep * dt per step, at most 1).")
+    damping: Float = Field(
+        0.0, ge=0, le=1e9, description="Viscosity of the solid on its Green strain rate "
+                                        "(Pa s, Kelvin-Voigt); 0: undamped.")
     fracture_limit: Float = Field(
         float("inf"), gt=1, description="Bond stretch ratio |r_ij| / |x_ij| at which a bond "
                                         "breaks (-); default: never.")

@@ -257,13 +257,17 @@ def displacement_gradients(x, where, elastic_pids, offsets, nbr, x0, d, active, 
 
 @njit(cache=True, parallel=True)
 def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shear,
-                  yield_strain, plastic_limit, creep, dt, eps_p, piola, strain_eq, energy):
+                  yield_strain, plastic_limit, creep, damping, dt, eps_p, eps_prev, piola,
+                  strain_eq, energy):
     """Strain, plastic flow, stress and P = F sig of every elastic particle.
 
     x : (3, N) positions in solver order; where : (N,) solver index of each pid.
     lam, shear, yield_strain, plastic_limit, creep : (N,) per pid (Pa, Pa, -, -, 1/s);
     yield_strain = inf disables plasticity.
     eps_p : (6, N) plastic strain (xx, yy, zz, xy, yz, zx), updated in place.
+    damping : (N,) Pa s; adds 2 eta d(eps)/dt to the stress, the rate from ``eps_prev``
+        (6, N), the total strain of the previous call (updated in place; no damping when
+        dt = 0). The Green strain is objective, so a rigid rotation is not damped.
     piola : (9, N) output P = F sig, row-major (Pa). strain_eq : (N,) von Mises
     equivalent of the total strain (-). energy : (N,) strain energy density (J/m^3).
     """
@@ -320,6 +324,23 @@ def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shea
                       [g2 * gzx, g2 * gyz, lt + g2 * ez]])
         energy[p] = 0.5 * (s[0, 0] * ex + s[1, 1] * ey + s[2, 2] * ez
                            + 2.0 * (s[0, 1] * gxy + s[1, 2] * gyz + s[2, 0] * gzx))
+        if dt > 0.0 and damping[p] > 0.0:
+            c2 = 2.0 * damping[p] / dt
+            s[0, 0] += c2 * (exx - eps_prev[0, p])
+            s[1, 1] += c2 * (eyy - eps_prev[1, p])
+            s[2, 2] += c2 * (ezz - eps_prev[2, p])
+            s[0, 1] += c2 * (exy - eps_prev[3, p])
+            s[1, 0] = s[0, 1]
+            s[1, 2] += c2 * (eyz - eps_prev[4, p])
+            s[2, 1] = s[1, 2]
+            s[2, 0] += c2 * (ezx - eps_prev[5, p])
+            s[0, 2] = s[2, 0]
+        eps_prev[0, p] = exx
+        eps_prev[1, p] = eyy
+        eps_prev[2, p] = ezz
+        eps_prev[3, p] = exy
+        eps_prev[4, p] = eyz
+        eps_prev[5, p] = ezx
         pk = f @ s
         for r in range(3):
             for q in range(3):

@@ -50,8 +50,10 @@ class ElasticBodies:
         self.yield_strain = table("elastic_limit", np.inf)
         self.plastic_limit = table("plastic_limit", np.inf)
         self.creep = table("creep", 0.0)
+        self.damping = table("damping", 0.0)
         self.fracture_limit = table("fracture_limit", np.inf)
         self.eps_p = np.zeros((6, n))
+        self.eps_prev = np.zeros((6, n))
         self.piola = np.zeros((9, n))
         self.strain = np.zeros(n)
         self.energy = np.zeros(n)
@@ -77,8 +79,8 @@ class ElasticBodies:
         b = self.bonds
         elastic.strain_stress(state.x, self.where, self.pids, b.offsets, b.nbr, b.x0, b.d,
                               b.active, self.lam, self.shear, self.yield_strain,
-                              self.plastic_limit, self.creep, dt, self.eps_p, self.piola,
-                              self.strain, self.energy)
+                              self.plastic_limit, self.creep, self.damping, dt, self.eps_p,
+                              self.eps_prev, self.piola, self.strain, self.energy)
         elastic.elastic_forces(self.where, self.pids, b.offsets, b.nbr, b.rev, b.d, b.active,
                                b.vol, self.piola, self.mass, state.a)
 

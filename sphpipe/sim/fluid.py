@@ -116,15 +116,20 @@ def density(x, cells, mass, cell_start, bx, bcell_start, wall_near, dims, h, rho
 
 
 @njit(cache=True, parallel=True)
-def pressure(rho, delta, material, rest_density, gas_constant, p, pd, vol):
-    """Equation of state p = k (rho - rho0), clamped at 0 (Solenthaler 2007, Eq. 9).
+def pressure(rho, delta, material, rest_rho, gas_constant, p, pd, vol):
+    """Equation of state p = k (rho - rho0_i), clamped at 0 (Solenthaler 2007, Eq. 9).
 
+    ``rest_rho`` (N,) is each particle's rest density (State.rest_rho, the material's).
+    Measured, and not taken: an elastic particle's own initial density as its rest density
+    makes contact between bodies much stiffer (a part-empty surface kernel pushes back as
+    soon as another body enters it), but it also pushes fluid away from every solid
+    surface, opening a gap around submerged bodies. Contact stiffness comes from k.
     Also the per-particle factors of the pair loops, so that they divide nothing:
     ``pd`` = p / delta^2 (Pa m^6) and ``vol`` = 1 / delta (m^3).
     """
     for i in prange(rho.shape[0]):
         m = material[i]
-        p[i] = max(gas_constant[m] * (rho[i] - rest_density[m]), 0.0)
+        p[i] = max(gas_constant[m] * (rho[i] - rest_rho[i]), 0.0)
         vol[i] = 1.0 / delta[i]
         pd[i] = p[i] * vol[i] * vol[i]
 

@@ -42,6 +42,7 @@ class Materials:
     elastic_limit: np.ndarray = None  # (M,) von Mises yield strain, inf = none
     plastic_limit: np.ndarray = None  # (M,) -
     creep: np.ndarray = None          # (M,) 1/s
+    damping: np.ndarray = None        # (M,) Pa s, viscosity on the Green strain rate
     fracture_limit: np.ndarray = None  # (M,) stretch ratio, inf = none
     correction: np.ndarray = None     # (M,) bool, Bonet-Lok gradient correction
 
@@ -124,13 +125,15 @@ class State:
     escaped : (N,) bool, True for splashes that went over the walls of an open tank
         (boundary.retire_escaped).
     cells : (N,) int64, grid cell of each particle after the last sort.
+    rest_rho : (N,) float64, rest density of the equation of state (kg/m^3), the
+        material's (per particle, so that a phase change can move it with the particle).
     """
 
     VEC = ("x", "v", "a")
     # carried through the cell sort; DERIVED arrays are recomputed after every sort
     DERIVED = ("rho", "delta", "p", "pd", "vol")
     SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
-              "body_id", "pid", "movable", "escaped")
+              "body_id", "pid", "movable", "escaped", "rest_rho")
 
     def __init__(self, n):
         self.x = np.zeros((3, n))
@@ -152,6 +155,7 @@ class State:
         self.movable = np.ones(n, dtype=np.bool_)
         self.escaped = np.zeros(n, dtype=np.bool_)
         self.cells = np.zeros(n, dtype=np.int64)
+        self.rest_rho = np.zeros(n)
 
     @property
     def n(self):
@@ -207,6 +211,7 @@ def build(loaded):
         elastic_limit=np.array([sc.materials[k].elastic_limit for k in names]),
         plastic_limit=np.array([sc.materials[k].plastic_limit for k in names]),
         creep=np.array([sc.materials[k].creep for k in names]),
+        damping=np.array([sc.materials[k].damping for k in names]),
         fracture_limit=np.array([sc.materials[k].fracture_limit for k in names]),
         correction=np.array([sc.materials[k].gradient_correction for k in names]),
     )
@@ -253,6 +258,7 @@ def build(loaded):
         st.temperature[sl] = obj.temperature
         st.material[sl] = m
         st.mass[sl] = mats.rest_density[m] * v0
+        st.rest_rho[sl] = mats.rest_density[m]
         st.mu[sl] = mats.viscosity[m]
         st.object_id[sl] = oid
         if obj.fixed:

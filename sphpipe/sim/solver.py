@@ -74,7 +74,7 @@ class Solver:
         fluid.density(st.x, st.cells, st.mass, cs, w.x, w.cell_start, w.near, dims, m.h,
                       st.rho, st.delta)
         # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
-        fluid.pressure(st.rho, st.delta, st.material, mats.rest_density, mats.gas_constant,
+        fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, mats.gas_constant,
                        st.p, st.pd, st.vol)
         w.update(st.x, cs, dims, m)
         # forces: pressure, viscosity, gravity (Eqs. 7-8)
