@@ -212,3 +212,57 @@ def test_cantilever_tip_deflection_scales_as_one_over_E(tmp_path):
     print("\n" + ", ".join(f"E = {e:g}: tip {results[e] * 1e3:.3f} mm (beam {beam[e] * 1e3:.3f})"
                           for e in results) + f"; ratio {ratio:.3f} (2 expected)")
     assert abs(ratio / 2.0 - 1.0) < 0.15
+
+
+def mean_over_periods(series):
+    """Time average of series[:, 1] between its first and last upward crossings of its
+    own mean: the rest position of an undamped swing. A bar that creeps without swinging
+    (plastic flow dissipates the swing) rests where it ended."""
+    t, w = series[:, 0], series[:, 1]
+    y = w - w.mean()
+    up = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
+    if len(up) < 3:
+        return float(w[-1])
+    sl = slice(up[0], up[-1])
+    return float(np.trapezoid(w[sl], t[sl]) / (t[sl][-1] - t[sl][0]))
+
+
+@pytest.mark.parametrize("limit", [np.inf, 0.002])
+def test_a_bar_loaded_and_unloaded_returns_or_stays_bent(tmp_path, limit):
+    """A clamped bar sags under gravity (the load); then gravity is switched off (the
+    unload) and the bar swings about its new rest shape, whose position is the swing's
+    mean over whole periods. Below the elastic limit it returns to its shape: the residual
+    (plastic) strain is 0 (under 1%: issue) and the rest position is within a tenth of
+    the sag of the start. With an elastic limit of 0.2% (the sag strains the bar to about
+    1%) a permanent bend remains, and no plastic strain exceeds the 5% plastic limit."""
+    extra = 'clamp = [[0.0, 0.0, 0.0], [0.015, 0.3, 0.3]]\n'
+    sol = solver_for(tmp_path, young=1.6e6, gravity="[0.0, 0.0, -9.81]",
+                     cubes=(("bar", [0.0, 0.13, 0.13], [0.16, 0.17, 0.17]),), extra=extra)
+    el = sol.elastic
+    el.yield_strain[el.pids] = limit
+    el.plastic_limit[el.pids] = 0.05
+    st = sol.state
+    tip = st.pid[st.x[0] > 0.15]
+    z0 = st.x[2, np.isin(st.pid, tip)].mean()
+
+    def sag(s):
+        return (z0 - s.state.x[2, np.isin(s.state.pid, tip)].mean(),)
+
+    loaded = mean_over_periods(run(sol, 0.3, probe=sag))
+    sol.model.gravity[:] = 0.0
+    t_unload = sol.time
+    after = []
+    while sol.time < t_unload + 0.3:
+        sol.step(sol.choose_dt())
+        after.append((sol.time, *sag(sol)))
+    rest = mean_over_periods(np.array(after))
+    plastic = np.sqrt((el.eps_p[:3] ** 2).sum(axis=0) + 2 * (el.eps_p[3:] ** 2).sum(axis=0))
+    print(f"\nelastic limit {limit}: mean sag under load {loaded * 1e3:.2f} mm, rest position "
+          f"after unloading {rest * 1e3:.2f} mm, plastic strain up to {plastic.max():.4f}")
+    assert loaded > 2e-3, "the load must bend the bar"
+    if limit == np.inf:
+        assert plastic.max() < 0.01
+        assert abs(rest) < 0.1 * loaded
+    else:
+        assert rest > 0.3 * loaded, "a permanent bend must remain"
+        assert plastic.max() <= 0.05 + 1e-12

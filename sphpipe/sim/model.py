@@ -98,9 +98,13 @@ class Model:
 
     @property
     def nu_max(self):
-        """Largest kinematic viscosity mu / rho0 (m^2/s)."""
+        """Largest kinematic viscosity (mu, or an elastic material's damping) / rho0
+        (m^2/s): the explicit diffusion bound of the time step."""
         m = self.materials
-        return float(np.max(m.viscosity / m.rest_density))
+        nu = m.viscosity / m.rest_density
+        if m.damping is not None:
+            nu = np.maximum(nu, np.where(m.elastic, m.damping, 0.0) / m.rest_density)
+        return float(np.max(nu))
 
 
 class State:
