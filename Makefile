@@ -55,6 +55,7 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/pip install --quiet -e '.[bench]'
 	$(BIN)/python benchmarks/bench_fluid.py
+	$(BIN)/python benchmarks/bench_elastic.py
 	$(BIN)/python benchmarks/bench_reconstruct.py
 
 docs: $(STAMP)

@@ -17,7 +17,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,9 +46,9 @@ print("STARTUP", t_ready, flush=True)
 """
 
 
-def run_child(cache_dir, scale, steps, repeats):
+def run_child(cache_dir, scale, steps, repeats, scene=SCENE):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
-    out = subprocess.run([sys.executable, "-c", CHILD, str(SCENE), str(scale), str(steps),
+    out = subprocess.run([sys.executable, "-c", CHILD, str(scene), str(scale), str(steps),
                           str(repeats)], env=env, capture_output=True, text=True, check=True)
     runs, startup = [], None
     for line in out.stdout.splitlines():
@@ -61,21 +60,30 @@ def run_child(cache_dir, scale, steps, repeats):
     return runs, startup
 
 
+def measure(scene, scale, steps, repeats, cold=True):
+    """Time ``scene`` in fresh subprocesses on an empty Numba cache.
+
+    Returns (moving particles, wall particles, median seconds per step, cold start-up s
+    or None, warm start-up s)."""
+    cache = Path(tempfile.mkdtemp(prefix="sphpipe-numba-"))
+    try:
+        t_cold = run_child(cache, scale, 1, 1, scene)[1] if cold else None
+        runs, warm = run_child(cache, scale, steps, repeats, scene)
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+    n, nb = runs[0][0], runs[0][1]
+    per_step = statistics.median(r[3] / r[2] for r in runs)
+    return n, nb, per_step, t_cold, warm
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scale", type=float, default=1.0)
     args = ap.parse_args()
-    cache = Path(tempfile.mkdtemp(prefix="sphpipe-numba-"))
-    try:
-        t = time.perf_counter()
-        _, cold = run_child(cache, args.scale, 1, 1)
-        runs, warm = run_child(cache, args.scale, args.steps, args.repeats)
-    finally:
-        shutil.rmtree(cache, ignore_errors=True)
-    n, nb, steps, _ = runs[0]
-    per_step = statistics.median(r[3] / r[2] for r in runs)
+    n, nb, per_step, cold, warm = measure(SCENE, args.scale, args.steps, args.repeats)
+    steps, runs = args.steps, range(args.repeats)
     print(f"scene: {SCENE.name} scale {args.scale}: {n} fluid + {nb} wall particles")
     print(f"threads: {os.environ.get('NUMBA_NUM_THREADS', 'all cores')} ({os.cpu_count()} cpus)")
     print(f"seconds per step (median of {len(runs)} x {steps} steps): {per_step * 1e3:.2f} ms")

@@ -258,3 +258,44 @@ def test_a_bar_stretched_past_the_fracture_limit_breaks_in_two():
     assert sorted(set(st.body_id.tolist())) == [0, 1]
     assert np.all(st.body_id[right] == st.body_id[right][0])
     assert np.all(st.body_id[~right] != st.body_id[right][0])
+
+
+def test_a_bar_under_an_end_load_stretches_by_FL_over_EA():
+    """Absolute stiffness under a load (issue: delta = F L / (E A) within 10%). A bar of
+    21 x 5 x 5 particles, its first layer held, its last layer pulled along x by F (shared
+    equally), is brought to static equilibrium by minimising strain energy minus the work
+    of the load (L-BFGS on the exact forces, which are -dU/dx: test above). L is the
+    distance between the held and the pulled layer, A the cross-section the 5 x 5
+    particles own (25 S^2). The held face cannot contract sideways, which stiffens the
+    bar near it a little; the rest is uniaxial stress."""
+    from scipy.optimize import minimize
+
+    n = (21, 5, 5)
+    idx, X, b = setup(n)
+    held, pulled = idx[0] == 0, idx[0] == n[0] - 1
+    free = ~held
+    area, length = n[1] * n[2] * S * S, (n[0] - 1) * S
+    force = E_MOD * 1e-3 * area  # a strain of about 1e-3: small strain
+    f_ext = np.zeros_like(X)
+    f_ext[0, pulled] = force / pulled.sum()
+    scale = 1e-3 * S  # displacements in units of the expected per-spacing stretch
+
+    def work(q):
+        x = X.copy()
+        x[:, free] += scale * q.reshape(3, -1)
+        _, dens, f, _, _ = evaluate(b, x)
+        u = dens.sum() - np.sum(f_ext * (x - X))
+        grad = -(f + f_ext)[:, free].ravel() * scale
+        return u / (force * scale), grad / (force * scale)
+
+    res = minimize(work, np.zeros(3 * free.sum()), jac=True, method="L-BFGS-B",
+                   options={"maxiter": 5000, "gtol": 1e-10, "ftol": 1e-15})
+    q = res.x.reshape(3, -1)
+    delta = np.zeros(X.shape[1])
+    delta[free] = scale * q[0]
+    stretch = delta[pulled].mean()
+    want = force * length / (E_MOD * area)
+    print(f"\nstretch under F = {force:.3g} N: {stretch * 1e6:.3f} um, F L / (E A) = "
+          f"{want * 1e6:.3f} um, ratio {stretch / want:.4f} ({res.nit} iterations)")
+    assert res.success
+    assert abs(stretch / want - 1.0) < 0.1

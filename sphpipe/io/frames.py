@@ -118,6 +118,9 @@ def open_frames(path):
     except OSError as e:
         # h5py's messages run over several lines; the first clause says enough
         why = " ".join(str(e).split()).split(" (")[0][:120]
+        if "errno = 11" in str(e) or "Errno 11" in str(e) or "lock" in str(e).lower():
+            raise FormatError(f"{path}: locked: another process is writing it (a running "
+                              "simulate?); wait for it to finish") from None
         raise FormatError(f"{path}: not an HDF5 file ({why})") from None
     if f.attrs.get("format") != FORMAT:
         f.close()
