@@ -43,7 +43,7 @@ def evaluate(b, x, young=E_MOD, nu=NU, yield_strain=np.inf, plastic_limit=np.inf
     pids = np.arange(m)
     lam, g = elastic.lame(young, nu)
     eps_p = np.zeros((6, m)) if eps_p is None else eps_p
-    piola, seq, dens = np.zeros((9, m)), np.zeros(m), np.zeros(m)
+    piola, seq, dens = np.zeros((m, 9)), np.zeros(m), np.zeros(m)
     elastic.strain_stress(x, where, pids, b.offsets, b.nbr, b.x0, b.d, b.active, np.full(m, lam),
                           np.full(m, g), np.full(m, yield_strain), np.full(m, plastic_limit),
                           np.full(m, creep), np.zeros(m), dt, eps_p, np.zeros((6, m)), piola,
@@ -52,7 +52,7 @@ def evaluate(b, x, young=E_MOD, nu=NU, yield_strain=np.inf, plastic_limit=np.inf
     elastic.displacement_gradients(x, where, pids, b.offsets, b.nbr, b.x0, b.d, b.active, jac)
     mass = np.full(m, RHO * S**3)
     acc = np.zeros((3, m))
-    elastic.elastic_forces(where, pids, b.offsets, b.nbr, b.rev, b.d, b.active, b.vol, piola,
+    elastic.elastic_forces(where, pids, b.offsets, b.nbr, b.vd, b.vd_rev, b.active, piola,
                            mass, acc)
     return jac, dens * b.vol, acc * mass, piola, eps_p
 
@@ -108,7 +108,7 @@ def test_strain_energy_of_a_uniaxial_stretch_is_half_E_eps2_V():
     assert abs(u / want - 1.0) < 0.1
     # and uniform uniaxial stress: sigma_xx = E e, the others ~0 (second Piola-Kirchhoff)
     _, _, _, piola, _ = evaluate(b, fa @ X)
-    sig = np.linalg.inv(fa) @ piola[:, 0].reshape(3, 3)
+    sig = np.linalg.inv(fa) @ piola[0].reshape(3, 3)
     assert sig[0, 0] == pytest.approx(E_MOD * e, rel=0.01)
     assert np.abs(sig - np.diag([sig[0, 0], 0, 0])).max() < 0.01 * E_MOD * e
 
@@ -299,3 +299,37 @@ def test_a_bar_under_an_end_load_stretches_by_FL_over_EA():
           f"{want * 1e6:.3f} um, ratio {stretch / want:.4f} ({res.nit} iterations)")
     assert res.success
     assert abs(stretch / want - 1.0) < 0.1
+
+
+def test_forces_follow_the_particles_through_a_reordering():
+    """The solver re-sorts particles by grid cell every step while the bond table stays in
+    pid order: with positions in a shuffled solver order and unequal masses (a block of
+    two materials), every particle must get the same acceleration f / m as unshuffled.
+    (A mass read by solver index instead of pid once gave the wrong particle's mass.)"""
+    rng = np.random.default_rng(7)
+    _, X, b = setup((5, 4, 4))
+    m = X.shape[1]
+    x = X + 0.02 * A @ X * 10 + rng.normal(0, 0.02 * S, X.shape)
+    mass = np.where(np.arange(m) % 2 == 0, 1.0, 0.9) * RHO * S**3
+    lam, g = elastic.lame(E_MOD, NU)
+    pids = np.arange(m)
+
+    def accel(order):
+        where = np.empty(m, dtype=np.int64)
+        where[order] = np.arange(m)  # pid order[k] sits at solver index k
+        xs = np.ascontiguousarray(x[:, order])
+        piola = np.zeros((m, 9))
+        elastic.strain_stress(xs, where, pids, b.offsets, b.nbr, b.x0, b.d, b.active,
+                              np.full(m, lam), np.full(m, g), np.full(m, np.inf),
+                              np.full(m, np.inf), np.zeros(m), np.zeros(m), 0.0,
+                              np.zeros((6, m)), np.zeros((6, m)), piola, np.zeros(m),
+                              np.zeros(m))
+        acc = np.zeros((3, m))
+        elastic.elastic_forces(where, pids, b.offsets, b.nbr, b.vd, b.vd_rev, b.active,
+                               piola, mass, acc)
+        return acc[:, where]  # back to pid order
+
+    plain = accel(np.arange(m))
+    shuffled = accel(rng.permutation(m))
+    assert np.abs(plain).max() > 0
+    assert np.allclose(shuffled, plain, rtol=1e-12, atol=1e-12 * np.abs(plain).max())

@@ -132,6 +132,8 @@ class Bonds:
     active : (B,) bool, False once broken (fracture).
     vol : (N,) float64, body volume (m^3), 0 for particles without bonds.
     d : (3, B) float64, v_j K_i grad W(x_ij) (1/m).
+    vd, vd_rev : (3, B) float64, v_i d_ij and v_j d_ji (m^2): the force's two factors of
+        bond b laid out along b, so that the force loop reads them in sequence.
     """
 
     def __init__(self, offsets, nbr, x0):
@@ -144,6 +146,8 @@ class Bonds:
         n = len(offsets) - 1
         self.vol = np.zeros(n)
         self.d = np.zeros_like(x0)
+        self.vd = np.zeros_like(x0)
+        self.vd_rev = np.zeros_like(x0)
 
     @property
     def count(self):
@@ -228,24 +232,47 @@ def reference_geometry(bonds, rest_volume, h, correct):
     _geometry(bonds.offsets, bonds.nbr, bonds.x0, bonds.active,
               np.ascontiguousarray(rest_volume, dtype=np.float64), float(h),
               np.ascontiguousarray(correct, dtype=np.bool_), bonds.vol, bonds.d, kmat)
+    _force_factors(bonds.offsets, bonds.nbr, bonds.rev, bonds.vol, bonds.d, bonds.vd,
+                   bonds.vd_rev)
     return kmat
+
+
+@njit(cache=True, parallel=True)
+def _force_factors(offsets, nbr, rev, vol, d, vd, vd_rev):
+    for i in prange(offsets.shape[0] - 1):
+        for b in range(offsets[i], offsets[i + 1]):
+            j, c = nbr[b], rev[b]
+            for k in range(3):
+                vd[k, b] = vol[i] * d[k, b]
+                vd_rev[k, b] = vol[j] * d[k, c]
 
 
 # ----------------------------------------------------------------------------- per step
 
 @njit(cache=True, inline="always")
 def _grad_u_t(x, where, p, i, offsets, nbr, x0, d, active):
-    """J_i = (grad u_i)^T = sum_j u_ji d_ij^T of particle pid p at solver index i."""
-    jm = np.zeros((3, 3))
+    """J_i = (grad u_i)^T = sum_j u_ji d_ij^T of particle pid p at solver index i, as nine
+    scalars (row-major): a tuple, so that the hot loops allocate nothing."""
+    j00 = j01 = j02 = j10 = j11 = j12 = j20 = j21 = j22 = 0.0
+    xi0, xi1, xi2 = x[0, i], x[1, i], x[2, i]
     for b in range(offsets[p], offsets[p + 1]):
         if not active[b]:
             continue
         j = where[nbr[b]]
-        for r in range(3):
-            u = x[r, j] - x[r, i] + x0[r, b]
-            for q in range(3):
-                jm[r, q] += u * d[q, b]
-    return jm
+        u0 = x[0, j] - xi0 + x0[0, b]
+        u1 = x[1, j] - xi1 + x0[1, b]
+        u2 = x[2, j] - xi2 + x0[2, b]
+        d0, d1, d2 = d[0, b], d[1, b], d[2, b]
+        j00 += u0 * d0
+        j01 += u0 * d1
+        j02 += u0 * d2
+        j10 += u1 * d0
+        j11 += u1 * d1
+        j12 += u1 * d2
+        j20 += u2 * d0
+        j21 += u2 * d1
+        j22 += u2 * d2
+    return j00, j01, j02, j10, j11, j12, j20, j21, j22
 
 
 @njit(cache=True, parallel=True)
@@ -253,7 +280,11 @@ def displacement_gradients(x, where, elastic_pids, offsets, nbr, x0, d, active, 
     """J = (grad u)^T of every elastic particle -> out (3, 3, N) by pid (for tests, output)."""
     for e in prange(elastic_pids.shape[0]):
         p = elastic_pids[e]
-        out[:, :, p] = _grad_u_t(x, where, p, where[p], offsets, nbr, x0, d, active)
+        jm = _grad_u_t(x, where, p, where[p], offsets, nbr, x0, d, active)
+        for r in range(3):
+            for q in range(3):
+                out[r, q, p] = jm[3 * r + q]
+
 
 @njit(cache=True, parallel=True)
 def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shear,
@@ -268,19 +299,26 @@ def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shea
     damping : (N,) Pa s; adds 2 eta d(eps)/dt to the stress, the rate from ``eps_prev``
         (6, N), the total strain of the previous call (updated in place; no damping when
         dt = 0). The Green strain is objective, so a rigid rotation is not damped.
-    piola : (9, N) output P = F sig, row-major (Pa). strain_eq : (N,) von Mises
+    piola : (N, 9) output P = F sig, row-major per particle (Pa). strain_eq : (N,) von Mises
     equivalent of the total strain (-). energy : (N,) strain energy density (J/m^3).
+
+    Written in scalars: small temporary arrays inside a prange loop are heap allocations
+    (measured: 2.4x the cost of the whole loop on a 40k block).
     """
     for e in prange(elastic_pids.shape[0]):
         p = elastic_pids[e]
-        f = _grad_u_t(x, where, p, where[p], offsets, nbr, x0, d, active) + np.eye(3)
-        c = f.T @ f
-        exx = 0.5 * (c[0, 0] - 1.0)
-        eyy = 0.5 * (c[1, 1] - 1.0)
-        ezz = 0.5 * (c[2, 2] - 1.0)
-        exy = 0.5 * c[0, 1]
-        eyz = 0.5 * c[1, 2]
-        ezx = 0.5 * c[2, 0]
+        f00, f01, f02, f10, f11, f12, f20, f21, f22 = _grad_u_t(
+            x, where, p, where[p], offsets, nbr, x0, d, active)
+        f00 += 1.0
+        f11 += 1.0
+        f22 += 1.0
+        # Green strain E = (F^T F - I) / 2
+        exx = 0.5 * (f00 * f00 + f10 * f10 + f20 * f20 - 1.0)
+        eyy = 0.5 * (f01 * f01 + f11 * f11 + f21 * f21 - 1.0)
+        ezz = 0.5 * (f02 * f02 + f12 * f12 + f22 * f22 - 1.0)
+        exy = 0.5 * (f00 * f01 + f10 * f11 + f20 * f21)
+        eyz = 0.5 * (f01 * f02 + f11 * f12 + f21 * f22)
+        ezx = 0.5 * (f02 * f00 + f12 * f10 + f22 * f20)
         tr = (exx + eyy + ezz) / 3.0
         strain_eq[p] = math.sqrt(2.0 / 3.0 * ((exx - tr) ** 2 + (eyy - tr) ** 2 + (ezz - tr) ** 2
                                              + 2.0 * (exy * exy + eyz * eyz + ezx * ezx)))
@@ -317,63 +355,74 @@ def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shea
                 gxy = exy - eps_p[3, p]
                 gyz = eyz - eps_p[4, p]
                 gzx = ezx - eps_p[5, p]
+        # Saint-Venant-Kirchhoff (Hooke on the Green strain): sigma = lam tr(e) I + 2 G e
         lt = lam[p] * (ex + ey + ez)
         g2 = 2.0 * shear[p]
-        s = np.array([[lt + g2 * ex, g2 * gxy, g2 * gzx],
-                      [g2 * gxy, lt + g2 * ey, g2 * gyz],
-                      [g2 * gzx, g2 * gyz, lt + g2 * ez]])
-        energy[p] = 0.5 * (s[0, 0] * ex + s[1, 1] * ey + s[2, 2] * ez
-                           + 2.0 * (s[0, 1] * gxy + s[1, 2] * gyz + s[2, 0] * gzx))
+        sxx = lt + g2 * ex
+        syy = lt + g2 * ey
+        szz = lt + g2 * ez
+        sxy = g2 * gxy
+        syz = g2 * gyz
+        szx = g2 * gzx
+        energy[p] = 0.5 * (sxx * ex + syy * ey + szz * ez
+                           + 2.0 * (sxy * gxy + syz * gyz + szx * gzx))
         if dt > 0.0 and damping[p] > 0.0:
             c2 = 2.0 * damping[p] / dt
-            s[0, 0] += c2 * (exx - eps_prev[0, p])
-            s[1, 1] += c2 * (eyy - eps_prev[1, p])
-            s[2, 2] += c2 * (ezz - eps_prev[2, p])
-            s[0, 1] += c2 * (exy - eps_prev[3, p])
-            s[1, 0] = s[0, 1]
-            s[1, 2] += c2 * (eyz - eps_prev[4, p])
-            s[2, 1] = s[1, 2]
-            s[2, 0] += c2 * (ezx - eps_prev[5, p])
-            s[0, 2] = s[2, 0]
+            sxx += c2 * (exx - eps_prev[0, p])
+            syy += c2 * (eyy - eps_prev[1, p])
+            szz += c2 * (ezz - eps_prev[2, p])
+            sxy += c2 * (exy - eps_prev[3, p])
+            syz += c2 * (eyz - eps_prev[4, p])
+            szx += c2 * (ezx - eps_prev[5, p])
         eps_prev[0, p] = exx
         eps_prev[1, p] = eyy
         eps_prev[2, p] = ezz
         eps_prev[3, p] = exy
         eps_prev[4, p] = eyz
         eps_prev[5, p] = ezx
-        pk = f @ s
-        for r in range(3):
-            for q in range(3):
-                piola[3 * r + q, p] = pk[r, q]
+        # first Piola-Kirchhoff P = F sigma, row-major
+        piola[p, 0] = f00 * sxx + f01 * sxy + f02 * szx
+        piola[p, 1] = f00 * sxy + f01 * syy + f02 * syz
+        piola[p, 2] = f00 * szx + f01 * syz + f02 * szz
+        piola[p, 3] = f10 * sxx + f11 * sxy + f12 * szx
+        piola[p, 4] = f10 * sxy + f11 * syy + f12 * syz
+        piola[p, 5] = f10 * szx + f11 * syz + f12 * szz
+        piola[p, 6] = f20 * sxx + f21 * sxy + f22 * szx
+        piola[p, 7] = f20 * sxy + f21 * syy + f22 * syz
+        piola[p, 8] = f20 * szx + f21 * syz + f22 * szz
 
 
 @njit(cache=True, parallel=True)
-def elastic_forces(where, elastic_pids, offsets, nbr, rev, d, active, vol, piola, mass, acc):
-    """acc += f / m with f_k = sum_j (v_k P_k d_kj - v_j P_j d_jk) for elastic particles."""
+def elastic_forces(where, elastic_pids, offsets, nbr, vd, vd_rev, active, piola, mass, acc):
+    """acc += f / m with f_k = sum_j (v_k P_k d_kj - v_j P_j d_jk) for elastic particles.
+
+    vd, vd_rev : Bonds.vd, Bonds.vd_rev (3, B); piola : (N, 9) by pid; mass : (N,) by
+    pid; acc : (3, N) by solver index (``where``). Gathered per particle (no atomics);
+    each bond pair's two terms cancel in the sum over particles, so momentum is exact.
+    """
     for e in prange(elastic_pids.shape[0]):
         k = elastic_pids[e]
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
-        vk = vol[k]
         for b in range(offsets[k], offsets[k + 1]):
             if not active[b]:
                 continue
             j = nbr[b]
-            c = rev[b]
-            vj = vol[j]
-            a0, a1, a2 = d[0, b], d[1, b], d[2, b]
-            b0, b1, b2 = d[0, c], d[1, c], d[2, c]
-            f0 += vk * (piola[0, k] * a0 + piola[1, k] * a1 + piola[2, k] * a2) - vj * (
-                piola[0, j] * b0 + piola[1, j] * b1 + piola[2, j] * b2)
-            f1 += vk * (piola[3, k] * a0 + piola[4, k] * a1 + piola[5, k] * a2) - vj * (
-                piola[3, j] * b0 + piola[4, j] * b1 + piola[5, j] * b2)
-            f2 += vk * (piola[6, k] * a0 + piola[7, k] * a1 + piola[8, k] * a2) - vj * (
-                piola[6, j] * b0 + piola[7, j] * b1 + piola[8, j] * b2)
+            s0 += vd[0, b]
+            s1 += vd[1, b]
+            s2 += vd[2, b]
+            b0, b1, b2 = vd_rev[0, b], vd_rev[1, b], vd_rev[2, b]
+            f0 += piola[j, 0] * b0 + piola[j, 1] * b1 + piola[j, 2] * b2
+            f1 += piola[j, 3] * b0 + piola[j, 4] * b1 + piola[j, 5] * b2
+            f2 += piola[j, 6] * b0 + piola[j, 7] * b1 + piola[j, 8] * b2
         i = where[k]
-        acc[0, i] += f0 / mass[i]
-        acc[1, i] += f1 / mass[i]
-        acc[2, i] += f2 / mass[i]
+        acc[0, i] += (piola[k, 0] * s0 + piola[k, 1] * s1 + piola[k, 2] * s2 - f0) / mass[k]
+        acc[1, i] += (piola[k, 3] * s0 + piola[k, 4] * s1 + piola[k, 5] * s2 - f1) / mass[k]
+        acc[2, i] += (piola[k, 6] * s0 + piola[k, 7] * s1 + piola[k, 8] * s2 - f2) / mass[k]
 
 
 @njit(cache=True, parallel=True)

@@ -16,7 +16,7 @@ class ElasticBodies:
     ----------------------------------------------------
     pids : (E,) int64, pids of the elastic particles.
     bonds : elastic.Bonds.
-    eps_p : (6, N) plastic strain; piola : (9, N) P = F sigma (Pa);
+    eps_p : (6, N) plastic strain; piola : (N, 9) P = F sigma (Pa), row-major per particle;
     strain : (N,) von Mises equivalent strain (-); energy : (N,) strain energy density
     (J/m^3; times bonds.vol gives J).
     body : (N,) int32 body id per pid (-1 for non-elastic particles).
@@ -54,7 +54,7 @@ class ElasticBodies:
         self.fracture_limit = table("fracture_limit", np.inf)
         self.eps_p = np.zeros((6, n))
         self.eps_prev = np.zeros((6, n))
-        self.piola = np.zeros((9, n))
+        self.piola = np.zeros((n, 9))
         self.strain = np.zeros(n)
         self.energy = np.zeros(n)
         self.where = np.arange(n, dtype=np.int64)
@@ -81,8 +81,8 @@ class ElasticBodies:
                               b.active, self.lam, self.shear, self.yield_strain,
                               self.plastic_limit, self.creep, self.damping, dt, self.eps_p,
                               self.eps_prev, self.piola, self.strain, self.energy)
-        elastic.elastic_forces(self.where, self.pids, b.offsets, b.nbr, b.rev, b.d, b.active,
-                               b.vol, self.piola, self.mass, state.a)
+        elastic.elastic_forces(self.where, self.pids, b.offsets, b.nbr, b.vd, b.vd_rev,
+                               b.active, self.piola, self.mass, state.a)
 
     def fracture(self, state):
         """Break over-stretched bonds (both directions); on any break recompute volumes,
