@@ -266,3 +266,49 @@ def test_a_bar_loaded_and_unloaded_returns_or_stays_bent(tmp_path, limit):
     else:
         assert rest > 0.3 * loaded, "a permanent bend must remain"
         assert plastic.max() <= 0.05 + 1e-12
+
+
+def test_skipping_the_inside_of_bodies_changes_no_force(tmp_path):
+    """fluid.contacts lets the pair pass skip body particles that only see their own body
+    (all their pairs are masked). Safety: every particle with a particle of another body,
+    or fluid, within h is kept (checked by brute force), and the accelerations are the
+    same to the last bit as with no particle skipped. Use: most of an 8^3 cube's inside
+    is skipped."""
+    text = BASE.format(gravity="[0.0, 0.0, -9.81]", size=0.3, height=0.3, young=1e5, k=100.0,
+                       damping=0.0) + """
+[materials.water]
+rest_density = 1000.0
+gas_constant = 100.0
+
+[[objects]]
+name = "pool"
+shape = "box"
+material = "water"
+min = [0.0, 0.0, 0.0]
+max = [0.3, 0.3, 0.06]
+""" + "".join(CUBE.format(name=n, lo=lo, hi=hi) for n, lo, hi in (
+        ("a", [0.05, 0.05, 0.06], [0.13, 0.13, 0.14]),
+        ("b", [0.13, 0.05, 0.06], [0.21, 0.13, 0.14])))
+    path = tmp_path / "contacts.toml"
+    path.write_text(text, encoding="utf-8")
+    model, st, bx = build(load_scene(path))
+    sol = Solver(model, st, bx)
+    sol.prime()
+    kept = st.contact.copy()
+    acc = st.a.copy()
+    d = np.sqrt(((st.x.T[:, None, :] - st.x.T[None, :, :]) ** 2).sum(-1))
+    foreign = (st.body_id[None, :] != st.body_id[:, None]) | (st.body_id[:, None] < 0)
+    needs = ((d < model.h) & foreign).any(axis=1) | (st.body_id < 0)
+    assert np.all(kept[needs])
+    inside = (st.body_id >= 0) & ~kept
+    print(f"\nskipped {inside.sum()} of {np.sum(st.body_id >= 0)} body particles")
+    assert inside.sum() > 0.2 * np.sum(st.body_id >= 0)
+    st.contact[:] = True
+    st.a[:] = 0.0
+    from sphpipe.sim import fluid
+    m, w = model, sol.walls
+    fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id, st.contact,
+                 sol.sorter.cell_start, w.x, w.cell_start, w.vol, w.pd, w.near, sol.grid.dims,
+                 m.h, m.v0, m.wall_friction, m.gravity, st.a)
+    sol.elastic.forces(st, 0.0)
+    assert np.array_equal(st.a, acc)

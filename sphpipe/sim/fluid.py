@@ -115,6 +115,48 @@ def density(x, cells, mass, cell_start, bx, bcell_start, wall_near, dims, h, rho
         rho[i] = mass[i] * delta[i]
 
 
+EMPTY = -2  # cell_body value of a cell without particles (-1: fluid or mixed)
+
+
+@njit(cache=True, parallel=True)
+def contacts(cells, body, cell_start, dims, cell_body, contact):
+    """contact[i] = False for a body particle whose 27 surrounding cells hold only its own
+    body's particles: then every neighbour within h is its own, its pressure and viscosity
+    pairs are all masked (see :func:`forces`), and the force pass skips its row (the inside
+    of a big body). True for every other particle (conservative near the surface).
+
+    cell_body : (ncell,) int32 scratch: the one body filling each cell, EMPTY, or -1.
+    Cells rather than pairs: a pass over pairs cost half the density pass, while this
+    costs 27 lookups per particle (measured on the 40k block: 3.4 ms -> see README).
+    """
+    for c in prange(cell_body.shape[0]):
+        a, b = cell_start[c], cell_start[c + 1]
+        if a == b:
+            cell_body[c] = EMPTY
+            continue
+        k = body[a]
+        for j in range(a + 1, b):
+            if body[j] != k:
+                k = -1
+                break
+        cell_body[c] = k
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in prange(cells.shape[0]):
+        bi = body[i]
+        touch = bi < 0
+        if not touch:
+            cx, cy, cz = cell_coords(cells[i], dims)
+            for z in range(cz - 1, cz + 2):
+                for y in range(cy - 1, cy + 2):
+                    for x in range(cx - 1, cx + 2):
+                        if x < 0 or y < 0 or z < 0 or x >= nx or y >= ny or z >= nz:
+                            continue
+                        k = cell_body[x + nx * (y + ny * z)]
+                        if k != bi and k != EMPTY:
+                            touch = True
+        contact[i] = touch
+
+
 @njit(cache=True, parallel=True)
 def pressure(rho, delta, material, rest_rho, gas_constant, p, pd, vol):
     """Equation of state p = k (rho - rho0_i), clamped at 0 (Solenthaler 2007, Eq. 9).
@@ -135,8 +177,8 @@ def pressure(rho, delta, material, rest_rho, gas_constant, p, pd, vol):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def forces(x, v, cells, mass, vol, pd, mu, body, cell_start, bx, bcell_start, bvol, bpd,
-           wall_near, dims, h, v0, wall_friction, gravity, acc):
+def forces(x, v, cells, mass, vol, pd, mu, body, contact, cell_start, bx, bcell_start, bvol,
+           bpd, wall_near, dims, h, v0, wall_friction, gravity, acc):
     """Pressure, viscosity and gravity acceleration of every particle.
 
     Parameters
@@ -148,6 +190,7 @@ def forces(x, v, cells, mass, vol, pd, mu, body, cell_start, bx, bcell_start, bv
         exert no pressure or viscosity on each other: the body's internal response is its
         elasticity alone (sim/elastic.py), so its stiffness is E and not E plus the EOS
         modulus k rho0; pressure still acts between bodies and with fluid and walls.
+    contact : (N,) bool, from :func:`density`; rows of particles without it are skipped.
     bvol, bpd : (Nb,) float64, the same for the wall particles (:mod:`sphpipe.sim.boundary`).
     wall_near : (ncell,) bool, cells with wall particles within reach.
     v0 : float, lattice volume of a wall particle (m^3).
@@ -179,9 +222,13 @@ def forces(x, v, cells, mass, vol, pd, mu, body, cell_start, bx, bcell_start, bv
         ci = cells[i]
         near = wall_near[ci]
         cx, cy, cz = cell_coords(ci, dims)
+        # interior of a body: every pair in the row below is masked
+        touch = contact[i]
         for dz in range(-1, 2):
             for dy in range(-1, 2):
                 a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
+                if not touch:
+                    b = a
                 for j in range(np.uint64(a), np.uint64(b)):
                     d0 = xi - px[j]
                     d1 = yi - py[j]

@@ -119,6 +119,8 @@ class State:
     mu : (N,) float64, dynamic viscosity (Pa s).
     pd, vol : (N,) float64, p / delta^2 (Pa m^6) and 1 / delta (m^3), per-step factors
         of the pair loops.
+    contact : (N,) bool, per step: the particle has a neighbour outside its own body
+        (always True for fluid; fluid.density).
     temperature : (N,) float64, K.
     material : (N,) int32, index into Materials.
     phase : (N,) int8, PHASE_* codes.
@@ -135,7 +137,7 @@ class State:
 
     VEC = ("x", "v", "a")
     # carried through the cell sort; DERIVED arrays are recomputed after every sort
-    DERIVED = ("rho", "delta", "p", "pd", "vol")
+    DERIVED = ("rho", "delta", "p", "pd", "vol", "contact")
     SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
               "body_id", "pid", "movable", "escaped", "rest_rho")
 
@@ -150,6 +152,7 @@ class State:
         self.mu = np.zeros(n)
         self.pd = np.zeros(n)
         self.vol = np.zeros(n)
+        self.contact = np.ones(n, dtype=np.bool_)
         self.temperature = np.zeros(n)
         self.material = np.zeros(n, dtype=np.int32)
         self.phase = np.zeros(n, dtype=np.int8)

@@ -39,6 +39,7 @@ class Solver:
         self.walls = boundary.Walls(boundary_x, self.grid, model)
         # bonds from the initial (pid-ordered) state; sets state.body_id
         self.elastic = ElasticBodies(model, state)
+        self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
         self._scratch = {name: np.empty_like(getattr(state, name))
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
@@ -73,12 +74,16 @@ class Solver:
         # density: fluid and wall particles (Mueller 2005 number density)
         fluid.density(st.x, st.cells, st.mass, cs, w.x, w.cell_start, w.near, dims, m.h,
                       st.rho, st.delta)
+        # which body particles touch anything but their own body (all fluid does)
+        if self.elastic.n:
+            fluid.contacts(st.cells, st.body_id, cs, dims, self._cell_body, st.contact)
         # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
         fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, mats.gas_constant,
                        st.p, st.pd, st.vol)
         w.update(st.x, cs, dims, m)
         # forces: pressure, viscosity, gravity (Eqs. 7-8)
-        fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id, cs, w.x,
+        fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id,
+                     st.contact, cs, w.x,
                      w.cell_start, w.vol, w.pd, w.near, dims, m.h, m.v0, m.wall_friction,
                      m.gravity, st.a)
         # forces: elastic bodies (Solenthaler 2007 §Elastic Bodies)
