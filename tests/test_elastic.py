@@ -245,7 +245,7 @@ def test_a_bar_stretched_past_the_fracture_limit_breaks_in_two():
                      shear_modulus=arr(g), elastic_limit=arr(np.inf),
                      plastic_limit=arr(np.inf), creep=arr(1.0), fracture_limit=arr(1.2),
                      correction=arr(True, bool))
-    model = SimpleNamespace(materials=mats, h=H)
+    model = SimpleNamespace(materials=mats, h=H, spacing=S, object_group=None, object_paths=None)
     bodies = ElasticBodies(model, st)
     assert len(set(st.body_id.tolist())) == 1
     right = idx[0] >= 6

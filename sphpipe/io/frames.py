@@ -35,6 +35,9 @@ FORMAT = "sphpipe-frames"
 FORMAT_VERSION = 1
 FRAME_FIELDS = ("position", "velocity", "density", "pressure", "temperature", "phase",
                 "object_id", "body_id", "strain")
+# per rigid body, in /frames/NNNNNN/bodies/ (only in frames that have rigid bodies)
+BODY_FIELDS = ("body_id", "mass", "center_of_mass", "orientation", "velocity",
+               "angular_velocity", "angular_momentum", "kinematic")
 
 
 class FormatError(ValueError):
@@ -87,6 +90,12 @@ class FrameWriter:
             if arr.dtype.kind == "f":
                 arr = arr.astype(np.float32)
             g.create_dataset(name, data=arr)
+        bodies = data.get("bodies")
+        if bodies is not None and len(bodies["mass"]):
+            # rigid bodies, in float64: a body's orientation and momenta are its state
+            bg = g.create_group("bodies")
+            for name in BODY_FIELDS:
+                bg.create_dataset(name, data=np.asarray(bodies[name]))
         self.count += 1
         self.f.flush()
 
@@ -136,7 +145,9 @@ def frame_names(f):
 def read_frame(f, index):
     """Dict of arrays plus 'time', 'step', 'dt' for frame number ``index``."""
     g = f["frames"][f"{index:06d}"]
-    out = {name: g[name][()] for name in g.keys()}
+    out = {name: g[name][()] for name in g.keys() if name != "bodies"}
+    if "bodies" in g:
+        out["bodies"] = {name: g["bodies"][name][()] for name in g["bodies"].keys()}
     out.update({k: g.attrs[k] for k in ("time", "step", "dt")})
     return out
 

@@ -41,9 +41,9 @@ def _grid(parent, name, h5name, group, time=None):
     geo = ET.SubElement(g, "Geometry", GeometryType="XYZ")
     _item(geo, h5name, pos)
     for key in group:
-        if key == "position":
-            continue
         ds = group[key]
+        if key == "position" or not isinstance(ds, h5py.Dataset) or ds.shape[0] != n:
+            continue  # per-particle datasets only (not the per-body group)
         kind = "Vector" if ds.ndim == 2 and ds.shape[1] == 3 else "Scalar"
         a = ET.SubElement(g, "Attribute", Name=key, AttributeType=kind, Center="Node")
         _item(a, h5name, ds)

@@ -131,6 +131,27 @@ def _cross_check(scene, path):
         if obj.material not in scene.materials:
             raise SceneError(f"{path}: objects[{i}].material: expected one of "
                              f"{sorted(scene.materials)}, got '{obj.material}'")
+        mat = scene.materials[obj.material]
+        names = [o.name for o in scene.objects]
+        for other in obj.bonded_to:
+            if other not in names or other == obj.name:
+                raise SceneError(f"{path}: objects[{i}].bonded_to: expected names of other "
+                                 f"objects, got '{other}'")
+            o = scene.objects[names.index(other)]
+            if mat.phase == "liquid" or scene.materials[o.material].phase == "liquid":
+                raise SceneError(f"{path}: objects[{i}].bonded_to: expected solid (elastic or "
+                                 f"rigid) objects on both sides, '{obj.name}' and '{other}'")
+        if obj.path is not None:
+            if mat.phase != "rigid":
+                raise SceneError(f"{path}: objects[{i}].path: expected a rigid material for a "
+                                 f"kinematic object, '{obj.material}' is {mat.phase}")
+            times = [key[0] for key in obj.path]
+            if any(b <= a for a, b in zip(times, times[1:])):
+                raise SceneError(f"{path}: objects[{i}].path: expected increasing key times, "
+                                 f"got {times}")
+            if obj.bonded_to or obj.fixed:
+                raise SceneError(f"{path}: objects[{i}].path: a kinematic object cannot also "
+                                 "be fixed or bonded_to others")
         if obj.shape == "box":
             for k in range(3):
                 if not obj.min[k] < obj.max[k]:

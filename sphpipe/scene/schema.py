@@ -71,9 +71,10 @@ class Material(_Strict):
     viscosity: Float = Field(
         0.0, ge=0, le=1e6,
         description="Dynamic viscosity mu (Pa s) of the SPH viscosity force (Mueller 2003, Eq. 8).")
-    phase: Literal["liquid", "elastic"] = Field(
-        "liquid", description="`liquid` (SPH fluid) or `elastic` (bonded elastic body, "
-                              "Solenthaler 2007 §Elastic Bodies); the keys below apply to elastic.")
+    phase: Literal["liquid", "elastic", "rigid"] = Field(
+        "liquid", description="`liquid` (SPH fluid), `elastic` (bonded elastic body, "
+                              "Solenthaler 2007 §Elastic Bodies; the keys below apply to it) or "
+                              "`rigid` (rigid body, §Rigid Bodies after Baraff 1997).")
     youngs_modulus: Float = Field(1e5, gt=0, le=1e12, description="Young's modulus E (Pa).")
     poisson_ratio: Float = Field(0.3, ge=0, lt=0.5, description="Poisson's ratio nu (-).")
     elastic_limit: Float = Field(
@@ -106,6 +107,16 @@ class _ObjectBase(_Strict):
         None, description="Box [min, max] (m): the object's particles inside it are held in "
                           "place, e.g. the clamped end of a cantilever (they stay bonded to "
                           "the rest of the body).")
+    bonded_to: list[str] = Field(
+        [], description="Names of other solid objects bonded to this one at the start "
+                        "(where their particles are within h), making one body: a rigid "
+                        "core in an elastic shell, or rigid and elastic parts of one object.")
+    path: list[tuple[Float, Float, Float, Float]] | None = Field(
+        None, min_length=1,
+        description="Keyframes [t, dx, dy, dz] (s, m): a kinematic object, moved by this "
+                    "displacement from its start position (piecewise linear, held before "
+                    "the first and after the last key). It pushes fluid and bodies and is "
+                    "not pushed. Its material must be rigid.")
 
 
 class BoxObject(_ObjectBase):

@@ -444,19 +444,21 @@ def stretched_bonds(x, where, elastic_pids, offsets, nbr, x0, active, limit, bro
     return 0
 
 
-def components(bonds, is_elastic):
-    """Connected components of the active bond graph: body id per pid (-1 where not
-    elastic), numbered 0.. in order of the smallest pid."""
+def components(bonds, members):
+    """Connected components of the active bond graph among ``members`` (N,) bool (bonds
+    with an end outside are ignored): an id per pid (-1 outside), numbered 0.. in order
+    of the smallest pid."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     n = len(bonds.offsets) - 1
-    rows = np.repeat(np.arange(n), np.diff(bonds.offsets))[bonds.active]
-    cols = bonds.nbr[bonds.active]
-    g = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    rows = np.repeat(np.arange(n), np.diff(bonds.offsets))
+    cols = bonds.nbr
+    keep = bonds.active & members[rows] & members[cols]
+    g = coo_matrix((np.ones(int(keep.sum())), (rows[keep], cols[keep])), shape=(n, n))
     _, label = connected_components(g, directed=False)
     out = np.full(n, -1, dtype=np.int32)
-    el = np.flatnonzero(is_elastic)
+    el = np.flatnonzero(members)
     if len(el):
         lab = label[el]
         uniq, first = np.unique(lab, return_index=True)

@@ -45,6 +45,7 @@ class Materials:
     damping: np.ndarray = None        # (M,) Pa s, viscosity on the Green strain rate
     fracture_limit: np.ndarray = None  # (M,) stretch ratio, inf = none
     correction: np.ndarray = None     # (M,) bool, Bonet-Lok gradient correction
+    rigid: np.ndarray = None          # (M,) bool: rigid-body material (sim/rigid.py)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +65,9 @@ class Model:
     wall_friction : float in [0, 1].
     cfl, dt_min, dt_max : time-step controls (-, s, s).
     materials : Materials.
+    object_group : (n_objects,) int, the bond group of each object: objects joined by
+        ``bonded_to`` share one, so their particles bond at the start (None: own object).
+    object_paths : tuple (per object) of (K, 4) keyframe arrays [t, dx, dy, dz] or None.
     """
 
     spacing: float
@@ -78,6 +82,8 @@ class Model:
     dt_min: float
     dt_max: float
     materials: Materials
+    object_group: np.ndarray = None
+    object_paths: tuple = None
 
     @property
     def sound_speed(self):
@@ -127,7 +133,9 @@ class State:
     object_id : (N,) int32, index of the scene object.
     body_id : (N,) int32, connected solid body, -1 for liquid.
     pid : (N,) int64, index of the particle in output order (stable over the run).
-    movable : (N,) bool, False for particles the integrator must not move.
+    movable : (N,) bool, False for particles the particle integrator must not move: held
+        ones (fixed, clamped) and the particles of rigid bodies, which move with their body.
+    rigid_id : (N,) int32, index of the particle's rigid body (sim/rigid.py), -1 for none.
     escaped : (N,) bool, True for splashes that went over the walls of an open tank
         (boundary.retire_escaped).
     cells : (N,) int64, grid cell of each particle after the last sort.
@@ -139,7 +147,7 @@ class State:
     # carried through the cell sort; DERIVED arrays are recomputed after every sort
     DERIVED = ("rho", "delta", "p", "pd", "vol", "contact")
     SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
-              "body_id", "pid", "movable", "escaped", "rest_rho")
+              "body_id", "rigid_id", "pid", "movable", "escaped", "rest_rho")
 
     def __init__(self, n):
         self.x = np.zeros((3, n))
@@ -158,6 +166,7 @@ class State:
         self.phase = np.zeros(n, dtype=np.int8)
         self.object_id = np.zeros(n, dtype=np.int32)
         self.body_id = np.full(n, -1, dtype=np.int32)
+        self.rigid_id = np.full(n, -1, dtype=np.int32)
         self.pid = np.arange(n, dtype=np.int64)
         self.movable = np.ones(n, dtype=np.bool_)
         self.escaped = np.zeros(n, dtype=np.bool_)
@@ -221,12 +230,30 @@ def build(loaded):
         damping=np.array([sc.materials[k].damping for k in names]),
         fracture_limit=np.array([sc.materials[k].fracture_limit for k in names]),
         correction=np.array([sc.materials[k].gradient_correction for k in names]),
+        rigid=np.array([sc.materials[k].phase == "rigid" for k in names]),
     )
+    # bond groups: objects joined by bonded_to (either direction) share one
+    group = list(range(len(sc.objects)))
+
+    def root(i):
+        while group[i] != i:
+            i = group[i]
+        return i
+
+    obj_names = [o.name for o in sc.objects]
+    for i, obj in enumerate(sc.objects):
+        for other in obj.bonded_to:
+            a, b = root(i), root(obj_names.index(other))
+            group[max(a, b)] = min(a, b)
+    groups = np.array([root(i) for i in range(len(sc.objects))], dtype=np.int64)
+    paths = tuple(None if o.path is None else np.array(o.path, dtype=np.float64)
+                  for o in sc.objects)
     v0 = lattice_volume(s, h)
     model = Model(spacing=s, h=h, v0=v0, gravity=np.array(sim.gravity, dtype=np.float64),
                   lo=lo, hi=hi, open_top=sc.container.open_top,
                   wall_friction=sc.container.wall_friction, cfl=sim.cfl,
-                  dt_min=sim.dt_min, dt_max=sim.dt_max, materials=mats)
+                  dt_min=sim.dt_min, dt_max=sim.dt_max, materials=mats,
+                  object_group=groups, object_paths=paths)
 
     taken = set()
     parts = []
@@ -274,7 +301,8 @@ def build(loaded):
             c0, c1 = (np.asarray(c, dtype=np.float64) for c in obj.clamp)
             st.movable[sl] = ~np.all((X >= c0) & (X <= c1), axis=1)
         k += len(X)
-    st.phase[:] = np.where(mats.elastic[st.material], PHASE_ELASTIC, PHASE_LIQUID)
+    st.phase[:] = np.where(mats.elastic[st.material], PHASE_ELASTIC,
+                           np.where(mats.rigid[st.material], PHASE_RIGID, PHASE_LIQUID))
     bx = wall_particles(lo, hi, s, wall_layers(s, h), sc.container.open_top)
     return model, st, bx
 

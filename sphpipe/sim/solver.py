@@ -1,7 +1,11 @@
 """The time step: a short ordered list of named calls over the particle state.
 
 neighbours -> density -> pressure -> forces (fluid, elastic) -> heat (later)
--> phase change (later) -> integrate -> fracture -> rigid bodies (later) -> boundaries.
+-> phase change (later) -> integrate -> fracture -> rigid bodies -> boundaries.
+
+Leap-frog kick-drift-kick for particles and rigid bodies alike: both drift before the
+force pass (rigid bodies with their last force and torque) and take the closing half
+kick after it.
 """
 
 import math
@@ -75,7 +79,7 @@ class Solver:
         fluid.density(st.x, st.cells, st.mass, cs, w.x, w.cell_start, w.near, dims, m.h,
                       st.rho, st.delta)
         # which body particles touch anything but their own body (all fluid does)
-        if self.elastic.n:
+        if self.elastic.has_solids:
             fluid.contacts(st.cells, st.body_id, cs, dims, self._cell_body, st.contact)
         # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
         fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, mats.gas_constant,
@@ -94,6 +98,7 @@ class Solver:
         """Forces of the initial state, needed by the first half kick."""
         self.sort_particles()
         self.compute_forces()
+        self.elastic.rigid.prime(self.state)
         self._primed = True
 
     def choose_dt(self):
@@ -120,15 +125,18 @@ class Solver:
             self.prime()
         # integrate (first half): v += a dt/2, x += v dt
         integrate.kick_drift(st.x, st.v, st.a, dt, st.movable)
+        # rigid bodies (first half): P, L += (F, tau) dt/2; move bodies and their particles
+        self.elastic.rigid.drift(st, dt, self.time + dt)
         # neighbours: resort by grid cell
         self.sort_particles()
         # density -> pressure -> forces (fluid, elastic)
         self.compute_forces(dt)
         # integrate (second half): v += a dt/2
         integrate.kick(st.v, st.a, dt, st.movable)
+        # rigid bodies (second half): sum F, tau over each body; P, L += (F, tau) dt/2
+        self.elastic.rigid.kick(st, dt)
         # fracture: over-stretched bonds break, bodies are recounted
         self.broken_bonds += self.elastic.fracture(st)
-        # (rigid bodies of later issues go here)
         # boundaries: splashes over the walls of an open tank settle outside it
         self.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,
                                               st.escaped, m.lo, m.hi, m.h, m.spacing,
