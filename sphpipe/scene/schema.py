@@ -100,6 +100,9 @@ class _ObjectBase(_Strict):
     name: str = Field(min_length=1, description="Unique name of the object.")
     material: str = Field(min_length=1, description="Key of an entry in `[materials]`.")
     velocity: Vec3 = Field((0.0, 0.0, 0.0), description="Initial velocity (m/s).")
+    angular_velocity: Vec3 = Field(
+        (0.0, 0.0, 0.0), description="Initial angular velocity about the object's centre "
+                                     "of mass (rad/s), added to `velocity`.")
     temperature: Float = Field(293.15, gt=0, le=1e5, description="Initial temperature (K).")
     fixed: Annotated[bool, Strict()] = Field(
         False, description="Hold all of the object's particles in place (a static obstacle).")

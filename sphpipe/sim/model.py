@@ -289,6 +289,10 @@ def build(loaded):
         sl = slice(k, k + len(X))
         st.x[:, sl] = X.T
         st.v[:, sl] = np.asarray(obj.velocity, dtype=np.float64)[:, None]
+        if any(obj.angular_velocity):
+            # about the centre of mass (equal masses within an object: the centroid)
+            arm = X - X.mean(axis=0)
+            st.v[:, sl] += np.cross(np.asarray(obj.angular_velocity, dtype=np.float64), arm).T
         st.temperature[sl] = obj.temperature
         st.material[sl] = m
         st.mass[sl] = mats.rest_density[m] * v0

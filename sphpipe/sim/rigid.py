@@ -175,9 +175,11 @@ class RigidBodies:
     quat : (4, B) orientation, unit quaternion (w, x, y, z), body frame to world.
     mom : (3, B) linear momentum P (kg m/s).  ang : (3, B) angular momentum L about the
     centre of mass (kg m^2/s).  omega : (3, B) angular velocity (rad/s).
-    inertia_body : (3, 3, B) inertia tensor in the body frame (kg m^2), each particle
-    counted as a small cube of side s (m s^2 / 6 about its own centre), so that a body of
-    one particle or one row has a finite inverse.
+    inertia_body : (3, 3, B) inertia tensor of the point masses in the body frame
+    (kg m^2); inv_inertia_body its (pseudo-)inverse: a body of one particle or of one row
+    of particles cannot spin about the row, and its pseudo-inverse gives it no such spin.
+    Point masses keep L = sum m r x v exact for the particles, which is what merging and
+    splitting bodies must conserve (a particle's own spin is not tracked).
     force, torque : (3, B) the last summed force (N) and torque (N m).
     driven : (B,) bool, kinematic (path) bodies.  paths : list of (K, 4) arrays or None.
     r_body : (3, N) by pid, each particle's position in its body's frame (m).
@@ -231,18 +233,19 @@ class RigidBodies:
         ang = np.stack([np.bincount(lab, rxv[k], minlength=nb) for k in range(3)])
         inertia = np.zeros((3, 3, nb))
         r2 = (r ** 2).sum(axis=0)
-        own = ms * self.spacing ** 2 / 6.0
         for a in range(3):
             for c in range(3):
-                val = -ms * r[a] * r[c] + ((r2 * ms + own) if a == c else 0.0)
+                val = -ms * r[a] * r[c] + (r2 * ms if a == c else 0.0)
                 inertia[a, c] = np.bincount(lab, val, minlength=nb)
         self.mass, self.com = mass, np.ascontiguousarray(com)
         self.quat = np.zeros((4, nb))
         self.quat[0] = 1.0
         self.mom, self.ang = np.ascontiguousarray(mom), np.ascontiguousarray(ang)
         self.inertia_body = inertia
-        self.inv_inertia_body = np.ascontiguousarray(
-            np.linalg.inv(inertia.transpose(2, 0, 1)).transpose(1, 2, 0))
+        scale = np.maximum(np.abs(inertia).max(axis=(0, 1)), 1e-300)
+        self.inv_inertia_body = np.ascontiguousarray(np.stack(
+            [np.linalg.pinv(inertia[:, :, b] / scale[b], rcond=1e-10, hermitian=True)
+             / scale[b] for b in range(nb)], axis=-1))
         self.force, self.torque = np.zeros((3, nb)), np.zeros((3, nb))
         self.omega = np.zeros((3, nb))
         self.paths = list(paths) if paths is not None else [None] * nb
