@@ -56,6 +56,7 @@ bench: $(STAMP)
 	$(BIN)/pip install --quiet -e '.[bench]'
 	$(BIN)/python benchmarks/bench_fluid.py
 	$(BIN)/python benchmarks/bench_elastic.py
+	$(BIN)/python benchmarks/bench_rigid.py
 	$(BIN)/python benchmarks/bench_reconstruct.py
 
 docs: $(STAMP)

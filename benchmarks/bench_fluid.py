@@ -76,6 +76,31 @@ def measure(scene, scale, steps, repeats, cold=True):
     return n, nb, per_step, t_cold, warm
 
 
+def compare(cases, argv=None):
+    """Time each (label, scene, target million particle-steps/s or None) with
+    :func:`measure` and print the rates and their ratio to the last case (the yardstick
+    of the same run). Command-line options --steps, --repeats, --scale."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--scale", type=float, default=1.0)
+    args = ap.parse_args(argv)
+    print(f"threads: {os.environ.get('NUMBA_NUM_THREADS', 'all cores')} ({os.cpu_count()} cpus)")
+    rates = {}
+    for label, scene, target in cases:
+        n, nb, per_step, cold, warm = measure(scene, args.scale, args.steps, args.repeats)
+        rates[label] = n / per_step / 1e6
+        verdict = ("" if target is None else
+                   f"  target {target:.1f}: {'met' if rates[label] >= target else 'MISSED'}")
+        print(f"{label}: {n} particles + {nb} wall; {per_step * 1e3:.2f} ms/step; "
+              f"{rates[label]:.2f} million particle-steps/s{verdict}; start-up cold "
+              f"{cold:.1f} s, cached {warm:.1f} s")
+    base = rates[cases[-1][0]]
+    for label, rate in rates.items():
+        print(f"  {label}: {rate / base:.2f} x {cases[-1][0]}")
+    return rates
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200)

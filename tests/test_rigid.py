@@ -268,3 +268,34 @@ def test_a_kinematic_block_follows_its_path_and_pushes_water(tmp_path):
           f"{fluid_px:.3g} kg m/s")
     assert np.allclose(shift[0], 0.05, atol=1e-12) and np.allclose(shift[1:], 0.0, atol=1e-12)
     assert fluid_px > 0.0
+
+
+def test_frames_carry_the_bodies(tmp_path):
+    """simulate writes /frames/N/bodies: per rigid body its centre of mass (the mass-
+    weighted mean of its particles in the same frame, to float32 precision), a unit
+    quaternion, the body_id of its particles, and the velocity of free fall."""
+    from sphpipe.io.frames import open_frames, read_frame
+    from sphpipe.sim.run import simulate
+
+    text = BASE.format(gravity="[0.0, 0.0, -9.81]", size=0.3, height=0.3, k=1000.0,
+                       density=1000.0, viscosity=0.0, wall_friction=0.0)
+    text = text.replace("duration = 1.0", "duration = 0.1")
+    text += box("a", [0.05, 0.05, 0.15], [0.09, 0.09, 0.19]) + box(
+        "b", [0.15, 0.15, 0.15], [0.2, 0.2, 0.2], extra="angular_velocity = [0.0, 0.0, 5.0]\n")
+    path = tmp_path / "bodies.toml"
+    path.write_text(text, encoding="utf-8")
+    out = tmp_path / "run.h5"
+    simulate(load_scene(path), out)
+    with open_frames(out) as f:
+        mass = f["particles/mass"][()]
+        fr = read_frame(f, 1)
+    b = fr["bodies"]
+    assert len(b["mass"]) == 2
+    for k in range(2):
+        members = fr["body_id"] == b["body_id"][k]
+        com = (mass[members, None] * fr["position"][members]).sum(0) / mass[members].sum()
+        assert np.allclose(com, b["center_of_mass"][k], atol=1e-6)
+        assert b["mass"][k] == pytest.approx(mass[members].sum(), rel=1e-12)
+    assert np.allclose(np.linalg.norm(b["orientation"], axis=1), 1.0, atol=1e-12)
+    assert np.allclose(b["velocity"][:, 2], -9.81 * fr["time"], rtol=1e-9)
+    assert b["angular_velocity"][1, 2] == pytest.approx(5.0, rel=1e-9)
