@@ -91,6 +91,11 @@ class Material(_Strict):
     fracture_limit: Float = Field(
         float("inf"), gt=1, description="Bond stretch ratio |r_ij| / |x_ij| at which a bond "
                                         "breaks (-); default: never.")
+    diffusivity: Float = Field(
+        0.0, ge=0, le=10.0,
+        description="Heat diffusion constant c of Solenthaler 2007 Eq. 21 (m^2/s); 0: the "
+                    "material neither takes nor gives heat. Real materials are 1e-7 to 1e-4; "
+                    "animations use more so that melting happens within seconds.")
     gradient_correction: Annotated[bool, Strict()] = Field(
         True, description="Bonet-Lok kernel-gradient correction of grad u (beyond the paper: "
                           "exact for affine deformation at surfaces too; measured in tests).")
@@ -195,6 +200,37 @@ class Render(_Strict):
         None, gt=0, le=240, description="Frames per second of the MP4; default: the scene's `fps`.")
 
 
+Schedule = list[tuple[Float, Float]]
+
+
+class HeatSource(_Strict):
+    """`[[heat_sources]]`: a box (a plate, a face of the container) held at a temperature,
+    on a schedule. Wall particles inside the box exchange heat with what touches them;
+    fixed objects' particles inside it take its temperature."""
+
+    name: str = Field(min_length=1, description="Name of the source.")
+    min: Vec3 = Field(description="Lower corner of the box (m).")
+    max: Vec3 = Field(description="Upper corner of the box (m).")
+    temperature: Float = Field(gt=0, le=1e5, description="Temperature it holds (K).")
+    schedule: Schedule | None = Field(
+        None, description="On intervals [[start, end], ...] (s); default: always on. "
+                          "Heating until cooling is turned on: a hot source on [0, t] and a "
+                          "cold one on [t, 1e9] over the same box.")
+
+
+class HeatSettings(_Strict):
+    """`[heat]`: ambient cooling of the free surface (heat sources are `[[heat_sources]]`,
+    diffusion constants are per material)."""
+
+    ambient_temperature: Float = Field(293.15, gt=0, le=1e5, description="Ambient air "
+                                                                            "temperature (K).")
+    surface_cooling: Float = Field(
+        0.0, ge=0, le=1e4, description="Rate at which the free surface relaxes to the "
+                                       "ambient temperature (1/s); 0: no ambient cooling.")
+    cooling_schedule: Schedule | None = Field(
+        None, description="On intervals of the ambient cooling (s); default: always on.")
+
+
 class Scene(_Strict):
     """A whole scene file."""
 
@@ -204,8 +240,10 @@ class Scene(_Strict):
     container: Container
     materials: dict[str, Material] = Field(min_length=1, description="Materials by name.")
     objects: list[SceneObject] = Field(min_length=1, description="Objects, sampled in order.")
+    heat: HeatSettings = Field(default_factory=HeatSettings, description="Ambient cooling.")
+    heat_sources: list[HeatSource] = Field([], description="Heated or cooled boxes.")
     render: Render = Field(default_factory=Render, description="Image settings.")
 
 
 SECTIONS = [Scene, Simulation, Container, Material, BoxObject, SphereObject, CylinderObject,
-            MeshObject, Render]
+            MeshObject, HeatSettings, HeatSource, Render]

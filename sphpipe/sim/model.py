@@ -49,6 +49,30 @@ class Materials:
 
 
 @dataclasses.dataclass(frozen=True)
+class HeatSourceModel:
+    """A heat source box (sim/heat.py): lo, hi (3,) m; temperature K; intervals
+    ((start, end), ...) s or None for always on."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    temperature: float
+    intervals: tuple = None
+
+
+@dataclasses.dataclass(frozen=True)
+class HeatModel:
+    """Heat settings of a run (sim/heat.py). ``enabled`` is False when no material
+    diffuses heat and nothing cools, so the step skips the heat pass."""
+
+    enabled: bool
+    diffusivity_max: float
+    sources: tuple
+    surface_cooling: float
+    ambient_temperature: float
+    cooling_intervals: tuple = None
+
+
+@dataclasses.dataclass(frozen=True)
 class Model:
     """Everything that does not change during a run.
 
@@ -68,6 +92,7 @@ class Model:
     object_group : (n_objects,) int, the bond group of each object: objects joined by
         ``bonded_to`` share one, so their particles bond at the start (None: own object).
     object_paths : tuple (per object) of (K, 4) keyframe arrays [t, dx, dy, dz] or None.
+    heat : HeatModel or None.
     """
 
     spacing: float
@@ -84,6 +109,7 @@ class Model:
     materials: Materials
     object_group: np.ndarray = None
     object_paths: tuple = None
+    heat: HeatModel = None
 
     @property
     def sound_speed(self):
@@ -105,12 +131,14 @@ class Model:
     @property
     def nu_max(self):
         """Largest kinematic viscosity (mu, or an elastic material's damping) / rho0
-        (m^2/s): the explicit diffusion bound of the time step."""
+        (m^2/s), or 1.25 times the largest heat diffusion constant (so that dt <=
+        0.1 s^2 / c, sim/heat.py): the explicit diffusion bound of the time step."""
         m = self.materials
         nu = m.viscosity / m.rest_density
         if m.damping is not None:
             nu = np.maximum(nu, np.where(m.elastic, m.damping, 0.0) / m.rest_density)
-        return float(np.max(nu))
+        heat = 0.0 if self.heat is None else 1.25 * self.heat.diffusivity_max
+        return float(max(np.max(nu), heat))
 
 
 class State:
@@ -141,13 +169,16 @@ class State:
     cells : (N,) int64, grid cell of each particle after the last sort.
     rest_rho : (N,) float64, rest density of the equation of state (kg/m^3), the
         material's (per particle, so that a phase change can move it with the particle).
+    diffusivity : (N,) float64, heat diffusion constant c of the material (m^2/s).
+    heat_source : (N,) int32, index of the heat source box a held particle lies in, -1.
     """
 
     VEC = ("x", "v", "a")
     # carried through the cell sort; DERIVED arrays are recomputed after every sort
     DERIVED = ("rho", "delta", "p", "pd", "vol", "contact")
     SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
-              "body_id", "rigid_id", "pid", "movable", "escaped", "rest_rho")
+              "body_id", "rigid_id", "pid", "movable", "escaped", "rest_rho", "diffusivity",
+              "heat_source")
 
     def __init__(self, n):
         self.x = np.zeros((3, n))
@@ -172,6 +203,8 @@ class State:
         self.escaped = np.zeros(n, dtype=np.bool_)
         self.cells = np.zeros(n, dtype=np.int64)
         self.rest_rho = np.zeros(n)
+        self.diffusivity = np.zeros(n)
+        self.heat_source = np.full(n, -1, dtype=np.int32)
 
     @property
     def n(self):
@@ -249,11 +282,24 @@ def build(loaded):
     paths = tuple(None if o.path is None else np.array(o.path, dtype=np.float64)
                   for o in sc.objects)
     v0 = lattice_volume(s, h)
+    diff = np.array([sc.materials[k].diffusivity for k in names])
+
+    def intervals(sched):
+        return None if sched is None else tuple((float(a), float(b)) for a, b in sched)
+
+    sources = tuple(HeatSourceModel(np.array(hs.min, dtype=np.float64),
+                                    np.array(hs.max, dtype=np.float64), float(hs.temperature),
+                                    intervals(hs.schedule)) for hs in sc.heat_sources)
+    heat = HeatModel(enabled=bool(diff.max() > 0 or sc.heat.surface_cooling > 0 or sources),
+                     diffusivity_max=float(diff.max()), sources=sources,
+                     surface_cooling=float(sc.heat.surface_cooling),
+                     ambient_temperature=float(sc.heat.ambient_temperature),
+                     cooling_intervals=intervals(sc.heat.cooling_schedule))
     model = Model(spacing=s, h=h, v0=v0, gravity=np.array(sim.gravity, dtype=np.float64),
                   lo=lo, hi=hi, open_top=sc.container.open_top,
                   wall_friction=sc.container.wall_friction, cfl=sim.cfl,
                   dt_min=sim.dt_min, dt_max=sim.dt_max, materials=mats,
-                  object_group=groups, object_paths=paths)
+                  object_group=groups, object_paths=paths, heat=heat)
 
     taken = set()
     parts = []
@@ -297,6 +343,7 @@ def build(loaded):
         st.material[sl] = m
         st.mass[sl] = mats.rest_density[m] * v0
         st.rest_rho[sl] = mats.rest_density[m]
+        st.diffusivity[sl] = diff[m]
         st.mu[sl] = mats.viscosity[m]
         st.object_id[sl] = oid
         if obj.fixed:
@@ -305,6 +352,9 @@ def build(loaded):
             c0, c1 = (np.asarray(c, dtype=np.float64) for c in obj.clamp)
             st.movable[sl] = ~np.all((X >= c0) & (X <= c1), axis=1)
         k += len(X)
+    for k_src, src in enumerate(sources):  # held particles take a source's temperature
+        inside = np.all((st.x >= src.lo[:, None]) & (st.x <= src.hi[:, None]), axis=0)
+        st.heat_source[inside & ~st.movable] = k_src
     st.phase[:] = np.where(mats.elastic[st.material], PHASE_ELASTIC,
                            np.where(mats.rigid[st.material], PHASE_RIGID, PHASE_LIQUID))
     bx = wall_particles(lo, hi, s, wall_layers(s, h), sc.container.open_top)

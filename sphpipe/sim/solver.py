@@ -1,6 +1,6 @@
 """The time step: a short ordered list of named calls over the particle state.
 
-neighbours -> density -> pressure -> forces (fluid, elastic) -> heat (later)
+neighbours -> density -> pressure -> forces (fluid, elastic) -> heat
 -> phase change (later) -> integrate -> fracture -> rigid bodies -> boundaries.
 
 Leap-frog kick-drift-kick for particles and rigid bodies alike: both drift before the
@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from . import boundary, fluid, integrate
+from .heat import Heat
 from .elastic_bodies import ElasticBodies
 from .boundary import wall_layers
 from .neighbours import Grid, SortedGrid, gather, gather_vec
@@ -44,6 +45,7 @@ class Solver:
         # bonds from the initial (pid-ordered) state; sets state.body_id
         self.elastic = ElasticBodies(model, state)
         self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
+        self.heat = Heat(model, self.walls, state.n)
         self._scratch = {name: np.empty_like(getattr(state, name))
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
@@ -92,7 +94,7 @@ class Solver:
                      m.gravity, st.a)
         # forces: elastic bodies (Solenthaler 2007 §Elastic Bodies)
         self.elastic.forces(st, dt)
-        # (heat and phase change join here in later issues)
+        # (phase change joins here in a later issue)
 
     def prime(self):
         """Forces of the initial state, needed by the first half kick."""
@@ -131,6 +133,8 @@ class Solver:
         self.sort_particles()
         # density -> pressure -> forces (fluid, elastic)
         self.compute_forces(dt)
+        # heat: diffusion, sources, ambient cooling (explicit Euler, Eq. 21)
+        self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, self.time + dt)
         # integrate (second half): v += a dt/2
         integrate.kick(st.v, st.a, dt, st.movable)
         # rigid bodies (second half): sum F, tau over each body; P, L += (F, tau) dt/2

@@ -1,0 +1,204 @@
+"""Heat diffusion: Solenthaler et al. 2007 §Phase Changes, "Temperature Effects", Eq. 21.
+
+The paper writes dT_i/dt = c sum_j m_j (T_j - T_i) / rho_j lap W(r_ij, h), integrated
+with explicit Euler. Beyond the paper (said here because it matters): the kernel's own
+Laplacian changes sign inside its support for every smooth kernel, so heat can flow
+from cold to hot between some pairs and the sum is noisy on disordered particles. We use
+Brookshaw's (1985) form, which needs only the first derivative and has a positive weight
+for every pair (Cleary & Monaghan 1999, the SPH heat conduction that [SAC*99] builds on):
+
+    lap T_i ~ 2 sum_j V_j (T_j - T_i) F_ij,       F_ij = -W'(r_ij) / r_ij >= 0
+
+with the density kernel W (Wendland C2) and V_j = 1 / delta_j the particle volume of the
+number-density formulation (fluid.py), times a lattice factor (:func:`laplacian_factor`,
+1.05 at h = 2 s) that makes the sum exact for quadratic fields. As heat exchange,
+
+    m_i dT_i/dt = sum_j K_ij (T_j - T_i),   K_ij = c_ij (m_i V_j + m_j V_i) F_ij,
+
+which is Brookshaw's sum for equal particles and symmetric (K_ij = K_ji) for any, so
+the total heat sum_i m_i T_i is conserved exactly by every explicit Euler step (equal
+specific heat for all materials, as the paper's single c implies). Between materials
+c_ij is the harmonic mean 2 c_i c_j / (c_i + c_j) of their diffusion constants (the
+series conductance of Cleary & Monaghan 1999), so an insulator (c = 0) passes no heat.
+
+Heat sources: wall particles inside a heat source's box, while it is on, exchange heat
+with the particles near them as particles at the source temperature would (K_ib =
+2 c_i m_i V_b F_ib); other walls are adiabatic. Held (fixed) particles inside an active
+source box are set to its temperature. Ambient cooling relaxes the free surface towards
+the ambient temperature, weighted by each particle's number-density deficit.
+
+Stability (explicit Euler): by Gershgorin the largest decay rate is at most
+2 max_i sum_j K_ij / m_i ~ 56 c / h^2 on a lattice (the integral of F over the support is
+14 / h^2 for Wendland C2), so dt < h^2 / (28 c) = s^2 / (7 c) for h = 2 s; the solver keeps
+dt <= 0.1 s^2 / c (Model.nu_max counts 1.25 c beside the viscosities' 0.125 s^2 / nu).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .neighbours import cell_coords, row_range
+
+PI = math.pi
+
+
+def laplacian_factor(s, h):
+    """kappa = 3 / (v0 sum_j F(r_j) r_j^2) over an infinite cubic lattice of spacing s:
+    the factor that makes Brookshaw's sum exact for quadratic fields on the lattice
+    (without it, measured: 3.80 for a Laplacian of 4 at h = 2 s, 5% low, which slows
+    all diffusion by 5%). The continuous integral of F r^2 is 3 / (the kernel's
+    normalisation), so kappa -> 1 as h / s grows."""
+    from .model import lattice_volume
+
+    m = int(math.ceil(h / s)) + 1
+    r = np.arange(-m, m + 1) * s
+    X, Y, Z = np.meshgrid(r, r, r, indexing="ij")
+    d = np.sqrt(X**2 + Y**2 + Z**2).ravel()
+    d = d[(d > 0) & (d < h)]
+    cw = 210.0 / (PI * h**5)
+    total = np.sum(cw * (1.0 - d / h) ** 3 * d * d)
+    return 3.0 / (lattice_volume(s, h) * total)
+
+
+@njit(cache=True, parallel=True)
+def heat_rates(x, cells, mass, vol, temperature, diffusivity, cell_start, bx, bcell_start,
+               bvol, btemp, bsource, wall_near, dims, h, kappa, rate):
+    """rate[i] = dT_i/dt (K/s) from diffusion among particles and from active wall sources.
+
+    Parameters
+    ----------
+    x : (3, N) float64, m, sorted by cell; cells : (N,) int64.
+    mass : (N,) kg; vol : (N,) 1/delta (m^3), from fluid.pressure.
+    temperature : (N,) K; diffusivity : (N,) the material's c (m^2/s), >= 0.
+    bx, bcell_start, bvol : wall particles (positions, cell ranges, 1/delta).
+    kappa : float, :func:`laplacian_factor` of the lattice.
+    btemp : (Nb,) K, temperature of each wall particle's source; bsource : (Nb,) bool,
+        True while the wall particle belongs to an active source.
+    rate : (N,) output, K/s.
+    """
+    cw = kappa * 210.0 / (PI * h**5)   # Wendland C2: F = -(dW/dr)/r = cw (1 - r/h)^3
+    ih = 1.0 / h
+    px, py, pz = x[0], x[1], x[2]
+    bpx, bpy, bpz = bx[0], bx[1], bx[2]
+    for i in prange(px.shape[0]):
+        ci_ = diffusivity[i]
+        if ci_ <= 0.0:
+            rate[i] = 0.0
+            continue
+        xi, yi, zi = px[i], py[i], pz[i]
+        ti = temperature[i]
+        mi, vi = mass[i], vol[i]
+        s = 0.0
+        c = cells[i]
+        near = wall_near[c]
+        cx, cy, cz = cell_coords(c, dims)
+        for dz in range(-1, 2):
+            for dy in range(-1, 2):
+                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
+                for j in range(np.uint64(a), np.uint64(b)):
+                    d0 = xi - px[j]
+                    d1 = yi - py[j]
+                    d2 = zi - pz[j]
+                    q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
+                    cj = diffusivity[j]
+                    cij = 2.0 * ci_ * cj / (ci_ + cj) if cj > 0.0 else 0.0
+                    s += cij * (mi * vol[j] + mass[j] * vi) * cw * q * q * q * (
+                        temperature[j] - ti)
+                if not near:
+                    continue
+                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
+                for j in range(np.uint64(a), np.uint64(b)):
+                    if not bsource[j]:
+                        continue
+                    d0 = xi - bpx[j]
+                    d1 = yi - bpy[j]
+                    d2 = zi - bpz[j]
+                    q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
+                    s += ci_ * 2.0 * mi * bvol[j] * cw * q * q * q * (btemp[j] - ti)
+        rate[i] = s / mi
+
+
+@njit(cache=True, parallel=True)
+def ambient_cooling(delta, temperature, delta0, rate_coefficient, ambient, rate):
+    """rate += -lambda w_i (T_i - T_amb) with the surface weight w_i = clip(2 (1 -
+    delta_i / delta0), 0, 1): 0 inside the fluid, about 0.6-0.8 at a free surface.
+    rate_coefficient : lambda (1/s)."""
+    for i in prange(delta.shape[0]):
+        w = min(max(2.0 * (1.0 - delta[i] / delta0), 0.0), 1.0)
+        rate[i] -= rate_coefficient * w * (temperature[i] - ambient)
+
+
+@njit(cache=True, parallel=True)
+def euler(temperature, rate, dt):
+    """T += rate dt (explicit Euler, the paper's scheme)."""
+    for i in prange(temperature.shape[0]):
+        temperature[i] += rate[i] * dt
+
+
+@njit(cache=True)
+def set_held(temperature, heat_source, source_temperature, source_on):
+    """Held particles inside an active source box take its temperature."""
+    for i in range(temperature.shape[0]):
+        k = heat_source[i]
+        if k >= 0 and source_on[k]:
+            temperature[i] = source_temperature[k]
+
+
+class Heat:
+    """Heat diffusion, sources and ambient cooling of one run (allocates at start only).
+
+    Attributes
+    ----------
+    btemp, bsource : (Nb,) the wall particles' source temperature and active flag.
+    rate : (N,) dT/dt of the last step (K/s).
+    """
+
+    def __init__(self, model, walls, n):
+        self.model = model
+        hs = model.heat
+        self.enabled = bool(hs is not None and hs.enabled)
+        self.sources = () if hs is None else hs.sources
+        nb = walls.x.shape[1]
+        self.btemp = np.zeros(nb)
+        self.bsource = np.zeros(nb, dtype=np.bool_)
+        self._wall_in = [np.all((walls.x >= src.lo[:, None]) & (walls.x <= src.hi[:, None]),
+                                axis=0) for src in self.sources]
+        self._src_temp = np.array([src.temperature for src in self.sources], dtype=np.float64)
+        self._src_on = np.zeros(len(self.sources), dtype=np.bool_)
+        self.rate = np.zeros(n)
+        self.kappa = laplacian_factor(model.spacing, model.h)
+
+    @staticmethod
+    def on(intervals, t):
+        """Whether a schedule ((start, end), ...) is on at time t (None: always)."""
+        if intervals is None:
+            return True
+        return any(a <= t < b for a, b in intervals)
+
+    def apply_sources(self, state, t):
+        """Mark the walls of active sources and set the held particles inside them."""
+        self.bsource[:] = False
+        for k, (src, inside) in enumerate(zip(self.sources, self._wall_in)):
+            self._src_on[k] = self.on(src.intervals, t)
+            if self._src_on[k]:
+                np.logical_or(self.bsource, inside, out=self.bsource)
+                np.copyto(self.btemp, src.temperature, where=inside)
+        if len(self.sources):
+            set_held(state.temperature, state.heat_source, self._src_temp, self._src_on)
+
+    def step(self, state, walls, grid, cell_start, dt, t):
+        """Advance every temperature by dt (explicit Euler at the current positions)."""
+        if not self.enabled:
+            return
+        m = self.model
+        hs = m.heat
+        self.apply_sources(state, t)
+        heat_rates(state.x, state.cells, state.mass, state.vol, state.temperature,
+                   state.diffusivity, cell_start, walls.x, walls.cell_start, walls.vol,
+                   self.btemp, self.bsource, walls.near, grid.dims, m.h, self.kappa,
+                   self.rate)
+        if hs.surface_cooling > 0.0 and self.on(hs.cooling_intervals, t):
+            ambient_cooling(state.delta, state.temperature, 1.0 / m.v0, hs.surface_cooling,
+                            hs.ambient_temperature, self.rate)
+        euler(state.temperature, self.rate, dt)

@@ -1,0 +1,197 @@
+"""Heat diffusion (sim/heat.py, Solenthaler 2007 Eq. 21 in Brookshaw's form), sources and
+ambient cooling, against the heat equation's analytic solutions.
+
+The particles are held (a fixed block): heat is stepped on its own at its stability
+bound dt = 0.1 s^2 / c, so the tests measure the heat scheme and not the flow. Sources
+and tolerances per test; run with -s for the measured numbers.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from sphpipe.scene import load_scene
+from sphpipe.sim.model import build
+from sphpipe.sim.solver import Solver
+
+S = 0.01
+
+SCENE = """\
+name = "heat_test"
+
+[simulation]
+duration = 1.0
+particle_spacing = 0.01
+gravity = [0.0, 0.0, 0.0]
+
+[container]
+min = [0.0, 0.0, 0.0]
+max = [{size}, {size}, {height}]
+
+[heat]
+surface_cooling = {cooling}
+ambient_temperature = 280.0
+
+[materials.metal]
+rest_density = 1000.0
+gas_constant = 100.0
+diffusivity = {c}
+
+[[objects]]
+name = "block"
+shape = "box"
+material = "metal"
+fixed = true
+min = {lo}
+max = {hi}
+temperature = 300.0
+{extra}"""
+
+
+def held_block(tmp_path, n, c=1e-3, cooling=0.0, extra="", size=None, lo=None, height=None):
+    size = size if size is not None else n * S + 0.02
+    lo = lo if lo is not None else [0.01, 0.01, 0.01]
+    hi = [v + n * S for v in lo]
+    if height is not None:
+        hi[2] = lo[2] + height
+    text = SCENE.format(size=size, height=height or size, cooling=cooling, c=c, lo=lo,
+                        hi=hi, extra=extra)
+    path = tmp_path / f"heat_{abs(hash(text))}.toml"
+    path.write_text(text, encoding="utf-8")
+    model, st, bx = build(load_scene(path))
+    sol = Solver(model, st, bx)
+    sol.prime()
+    return sol
+
+
+def run_heat(sol, t_end, t0=0.0):
+    """Heat steps alone (the particles are held) at the heat bound; returns the time."""
+    dt = 0.1 * S * S / sol.model.heat.diffusivity_max
+    t = t0
+    while t < t_end - 1e-12:
+        step = min(dt, t_end - t)
+        sol.heat.step(sol.state, sol.walls, sol.grid, sol.sorter.cell_start, step, t + step)
+        t += step
+    return t
+
+
+def test_the_laplacian_of_a_quadratic_is_exact_inside():
+    """Brookshaw's sum estimates lap T: for T = x^2 + 2 y^2 - z^2 (lap T = 4 K/m^2) it must
+    give 4 at particles two or more layers inside a lattice block (2%)."""
+    import tempfile
+    from pathlib import Path
+
+    sol = held_block(Path(tempfile.mkdtemp()), 10, c=1.0)
+    st = sol.state
+    x, y, z = st.x
+    st.temperature[:] = x**2 + 2 * y**2 - z**2
+    sol.heat.step(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0)
+    depth = np.min(np.minimum(st.x - 0.01, 0.11 - st.x), axis=0) / S
+    inner = depth > 2.0
+    lap = sol.heat.rate[inner]
+    print(f"\nlap T inside: {lap.min():.4f} .. {lap.max():.4f} (4 expected), "
+          f"{inner.sum()} particles")
+    assert inner.sum() >= 100
+    assert np.abs(lap / 4.0 - 1.0).max() < 0.02
+
+
+def test_a_gaussian_spreads_as_the_heat_equation_says_and_heat_is_conserved(tmp_path):
+    """A Gaussian hot spot (sigma0 = 2.5 S) in a held 20^3 block: the heat equation's
+    solution T = T0 + A (s0^2/s^2)^(3/2) exp(-r^2 / 2 s^2), s^2 = s0^2 + 2 c t (Carslaw &
+    Jaeger 1959) must hold within 5% of the temperature range (issue) when the variance has
+    doubled, and with no sources sum m T is conserved to 1e-8 relative (issue)."""
+    sol = held_block(tmp_path, 20, c=1e-3)
+    st = sol.state
+    centre = 0.01 + 10 * S - 0.5 * S
+    r2 = ((st.x - centre) ** 2).sum(axis=0)
+    s0, amp, base = 2.5 * S, 100.0, 300.0
+    st.temperature[:] = base + amp * np.exp(-r2 / (2 * s0**2))
+    heat0 = np.sum(st.mass * st.temperature)
+    t = run_heat(sol, s0**2 / (2 * 1e-3))  # until s^2 = 2 s0^2
+    s2 = s0**2 + 2 * 1e-3 * t
+    want = base + amp * (s0**2 / s2) ** 1.5 * np.exp(-r2 / (2 * s2))
+    err = np.abs(st.temperature - want).max() / amp
+    drift = abs(np.sum(st.mass * st.temperature) / heat0 - 1.0)
+    print(f"\nt = {t:.3f} s: peak {st.temperature.max():.2f} K (analytic {want.max():.2f}); "
+          f"max error {err * 100:.2f}% of the range; heat drift {drift:.1e}")
+    assert err < 0.05
+    assert drift < 1e-8
+
+
+def test_a_hot_floor_heats_a_column_as_erf_says(tmp_path):
+    """A held column 6 x 6 x 30 S on a floor held at 400 K (a heat source over the floor
+    wall; the side walls are adiabatic, so the problem is 1-D): the semi-infinite solution
+    T = T_h - (T_h - T0) erf(d / (2 sqrt(c t))) (Carslaw & Jaeger 1959, 2.4) holds within
+    5% of the range (issue) at t = 1.6 s, when the heat has gone about 4 S in and the top
+    is still at T0. d is the distance from the wall's first layer (z = -S/2), the nearest
+    particles held at T_h: measured from z = 0 instead the error is 7%."""
+    extra = """
+[[heat_sources]]
+name = "hot_floor"
+min = [-1.0, -1.0, -1.0]
+max = [1.0, 1.0, 0.0]
+temperature = 400.0
+"""
+    text_n = 6
+    sol = held_block(tmp_path, text_n, c=1e-3, extra=extra, lo=[0.0, 0.0, 0.0],
+                     size=text_n * S, height=30 * S)
+    st = sol.state
+    t = run_heat(sol, 1.6)
+    z = st.x[2]
+    want = 400.0 - 100.0 * np.vectorize(math.erf)((z + 0.5 * S) / (2 * math.sqrt(1e-3 * t)))
+    err = np.abs(st.temperature - want).max() / 100.0
+    layer = [st.temperature[np.abs(z - (k + 0.5) * S) < 1e-6].mean() for k in range(6)]
+    ref = [want[np.abs(z - (k + 0.5) * S) < 1e-6].mean() for k in range(6)]
+    print(f"\nlayers {np.round(layer, 1)} K; erf {np.round(ref, 1)} K; max error "
+          f"{err * 100:.2f}% of the range")
+    assert err < 0.05
+
+
+def test_a_source_heats_only_while_it_is_on(tmp_path):
+    """A source on [0, 0.1 s] adds heat to the block; from 0.1 s on it is off and the
+    total heat stays constant to 1e-8 (the walls are adiabatic again)."""
+    extra = """
+[[heat_sources]]
+name = "hot_floor"
+min = [-1.0, -1.0, -1.0]
+max = [1.0, 1.0, 0.0]
+temperature = 400.0
+schedule = [[0.0, 0.1]]
+"""
+    sol = held_block(tmp_path, 8, c=1e-3, extra=extra, lo=[0.01, 0.01, 0.0])
+    st = sol.state
+    q0 = np.sum(st.mass * st.temperature)
+    t = run_heat(sol, 0.1)
+    q1 = np.sum(st.mass * st.temperature)
+    run_heat(sol, 0.3, t0=t)
+    q2 = np.sum(st.mass * st.temperature)
+    print(f"\nheat gained while on: {(q1 - q0):.3f} kg K; after: {abs(q2 / q1 - 1):.1e} relative")
+    assert q1 > q0 + 1e-3 * q0 * 1e-3
+    assert abs(q2 / q1 - 1.0) < 1e-8
+
+
+def test_ambient_cooling_acts_on_the_surface_only(tmp_path):
+    """With no diffusion (c = 0) and surface cooling of 5 /s towards 280 K, a 300 K block's
+    inside keeps its temperature exactly while its faces cool (their number-density
+    deficit weights the rate); corners, with the largest deficit, cool the most."""
+    sol = held_block(tmp_path, 8, c=0.0, cooling=5.0)
+    st = sol.state
+    dt = 1e-3
+    for k in range(100):
+        sol.heat.step(st, sol.walls, sol.grid, sol.sorter.cell_start, dt, (k + 1) * dt)
+    depth = np.min(np.minimum(st.x - 0.01, 0.09 - st.x), axis=0) / S
+    inner = depth > 2.0
+    face = depth < 0.6
+    print(f"\ninside {st.temperature[inner].min():.3f}..{st.temperature[inner].max():.3f} K; "
+          f"surface {st.temperature[face].min():.2f}..{st.temperature[face].max():.2f} K")
+    assert np.all(st.temperature[inner] == 300.0)
+    assert st.temperature[face].max() < 299.0
+    assert st.temperature.min() > 280.0
+
+
+def test_heat_sets_the_time_step(tmp_path):
+    """dt <= 0.1 s^2 / c: a large diffusion constant shortens the step (the explicit
+    Euler bound, sim/heat.py)."""
+    sol = held_block(tmp_path, 4, c=1.0)
+    assert sol.choose_dt() <= 0.1 * S * S / 1.0 * (1 + 1e-12)
