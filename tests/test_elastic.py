@@ -235,6 +235,8 @@ def test_a_bar_stretched_past_the_fracture_limit_breaks_in_two():
     st = State(m)
     st.x[:] = X
     st.mass[:] = RHO * S**3
+    st.phase[:] = 1  # elastic
+    st.stiff[:] = 1.0
     lam, g = elastic.lame(E_MOD, NU)
 
     def arr(v, dtype=float):

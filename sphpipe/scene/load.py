@@ -158,6 +158,19 @@ def _cross_check(scene, path):
                     raise SceneError(f"{path}: objects[{i}]: expected min < max on every axis, "
                                      f"got min={list(obj.min)} max={list(obj.max)}")
     for name, mat in scene.materials.items():
+        if mat.solidification_point is not None and mat.melting_point is None:
+            raise SceneError(f"{path}: materials.{name}.solidification_point: expected "
+                             "melting_point too")
+        if mat.melting_point is not None:
+            if mat.phase == "liquid":
+                raise SceneError(f"{path}: materials.{name}.phase: expected 'elastic' or "
+                                 "'rigid' (the state below the solidification point) for a "
+                                 "material with a melting_point")
+            t_solid = (mat.solidification_point if mat.solidification_point is not None
+                       else mat.melting_point)
+            if t_solid > mat.melting_point:
+                raise SceneError(f"{path}: materials.{name}.solidification_point: expected at "
+                                 f"most melting_point ({mat.melting_point}), got {t_solid}")
         for field in ("rest_density", "gas_constant"):
             if not math.isfinite(getattr(mat, field)):
                 raise SceneError(f"{path}: materials.{name}.{field}: expected a finite number")

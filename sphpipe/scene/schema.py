@@ -96,6 +96,16 @@ class Material(_Strict):
         description="Heat diffusion constant c of Solenthaler 2007 Eq. 21 (m^2/s); 0: the "
                     "material neither takes nor gives heat. Real materials are 1e-7 to 1e-4; "
                     "animations use more so that melting happens within seconds.")
+    melting_point: Float | None = Field(
+        None, gt=0, le=1e5,
+        description="t_melt (K): above it a particle is liquid (Solenthaler 2007 §Phase "
+                    "Changes, Fig. 5). With it, `phase` is the state below "
+                    "`solidification_point` (elastic or rigid); default: no phase change.")
+    solidification_point: Float | None = Field(
+        None, gt=0, le=1e5,
+        description="t_solid (K), at most t_melt: below it a particle is solid (`phase`); in "
+                    "between it is elastic with E falling linearly to 0 at t_melt. Equal to "
+                    "t_melt: straight from solid to liquid. Default: t_melt.")
     gradient_correction: Annotated[bool, Strict()] = Field(
         True, description="Bonet-Lok kernel-gradient correction of grad u (beyond the paper: "
                           "exact for affine deformation at surfaces too; measured in tests).")

@@ -46,140 +46,16 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .bonds import Bonds, bond_table, components  # noqa: F401  (the bond table's home)
 from .kernels import elastic_dr
 
 
-# ----------------------------------------------------------------------------- bonds
+# ------------------------------------------------------------------ reference geometry
 
-@njit(cache=True)
-def _count_pairs(x, key, cell_of, cell_start, order, dims, h, counts):
-    n = x.shape[1]
-    h2 = h * h
-    nx, ny, nz = dims[0], dims[1], dims[2]
-    for i in range(n):
-        if key[i] < 0:
-            continue
-        c = cell_of[i]
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
-        for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    cc = xx + nx * (yy + ny * zz)
-                    for s in range(cell_start[cc], cell_start[cc + 1]):
-                        j = order[s]
-                        if j == i or key[j] != key[i]:
-                            continue
-                        d2 = ((x[0, i] - x[0, j]) ** 2 + (x[1, i] - x[1, j]) ** 2
-                              + (x[2, i] - x[2, j]) ** 2)
-                        if d2 < h2:
-                            counts[i] += 1
-
-
-@njit(cache=True)
-def _fill_pairs(x, key, cell_of, cell_start, order, dims, h, offsets, nbr, x0):
-    n = x.shape[1]
-    h2 = h * h
-    nx, ny, nz = dims[0], dims[1], dims[2]
-    for i in range(n):
-        if key[i] < 0:
-            continue
-        k = offsets[i]
-        c = cell_of[i]
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
-        for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    cc = xx + nx * (yy + ny * zz)
-                    for s in range(cell_start[cc], cell_start[cc + 1]):
-                        j = order[s]
-                        if j == i or key[j] != key[i]:
-                            continue
-                        d0 = x[0, i] - x[0, j]
-                        d1 = x[1, i] - x[1, j]
-                        d2 = x[2, i] - x[2, j]
-                        if d0 * d0 + d1 * d1 + d2 * d2 < h2:
-                            nbr[k] = j
-                            x0[0, k] = d0
-                            x0[1, k] = d1
-                            x0[2, k] = d2
-                            k += 1
-
-
-@njit(cache=True)
-def _reverse(offsets, nbr, rev):
-    """rev[b] = index of the bond j -> i for bond b = i -> j (bonds are symmetric)."""
-    n = offsets.shape[0] - 1
-    for i in range(n):
-        for b in range(offsets[i], offsets[i + 1]):
-            j = nbr[b]
-            for c in range(offsets[j], offsets[j + 1]):
-                if nbr[c] == i:
-                    rev[b] = c
-                    break
-
-
-class Bonds:
-    """The bond table, CSR over pid (all arrays contiguous).
-
-    offsets : (N+1,) int64; bonds of particle p are offsets[p]:offsets[p+1].
-    nbr : (B,) int64, pid of the neighbour.
-    rev : (B,) int64, index of the reverse bond.
-    x0 : (3, B) float64, reference vector x_ij = r_i - r_j (m).
-    active : (B,) bool, False once broken (fracture).
-    vol : (N,) float64, body volume (m^3), 0 for particles without bonds.
-    d : (3, B) float64, v_j K_i grad W(x_ij) (1/m).
-    vd, vd_rev : (3, B) float64, v_i d_ij and v_j d_ji (m^2): the force's two factors of
-        bond b laid out along b, so that the force loop reads them in sequence.
-    """
-
-    def __init__(self, offsets, nbr, x0):
-        self.offsets = offsets
-        self.nbr = nbr
-        self.x0 = x0
-        self.rev = np.full(len(nbr), -1, dtype=np.int64)
-        _reverse(offsets, nbr, self.rev)
-        self.active = np.ones(len(nbr), dtype=np.bool_)
-        n = len(offsets) - 1
-        self.vol = np.zeros(n)
-        self.d = np.zeros_like(x0)
-        self.vd = np.zeros_like(x0)
-        self.vd_rev = np.zeros_like(x0)
-
-    @property
-    def count(self):
-        return int(self.active.sum())
-
-
-def bond_table(x, key, h):
-    """Bonds between particles with equal ``key`` >= 0 closer than ``h``.
-
-    x : (3, N) positions in pid order (m); key : (N,) int, the body a particle may bond
-    within (its object id for elastic particles, -1 for the rest).
-    """
-    from .neighbours import Grid, SortedGrid
-
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    n = x.shape[1]
-    key = np.ascontiguousarray(key, dtype=np.int64)
-    if n == 0 or not np.any(key >= 0):
-        return Bonds(np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64),
-                     np.zeros((3, 0)))
-    g = Grid(x.min(axis=1) - h, x.max(axis=1) + h, h)
-    sg = SortedGrid(g, n)
-    sg.sort(x)
-    counts = np.zeros(n, dtype=np.int64)
-    _count_pairs(x, key, sg.cells, sg.cell_start, sg.order, g.dims, h, counts)
-    offsets = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    nbr = np.zeros(offsets[-1], dtype=np.int64)
-    x0 = np.zeros((3, offsets[-1]))
-    _fill_pairs(x, key, sg.cells, sg.cell_start, sg.order, g.dims, h, offsets, nbr, x0)
-    return Bonds(offsets, nbr, x0)
-
+# the Bonet-Lok correction is used where the smallest eigenvalue of -M is at least this
+# share of the largest (measured: 0.44 at the corners of lattice blocks two or more
+# layers thick, 0 in a one-layer sheet)
+CONDITION = 0.05
 
 @njit(cache=True, parallel=True)
 def _geometry(offsets, nbr, x0, active, rest_volume, h, correct, vol, d, kmat):
@@ -202,9 +78,11 @@ def _geometry(offsets, nbr, x0, active, rest_volume, h, correct, vol, d, kmat):
                         m[p, q] += g * x0[p, b] * x0[q, b]
         k = np.eye(3)
         if correct[i]:
-            det = np.linalg.det(m)
-            # a flat or linear bond set has a singular M: keep the plain gradient there
-            if abs(det) > 1e-6 * abs(np.trace(m) / 3.0) ** 3:
+            # a flat or linear bond set (a refrozen film one or two particles thick) has
+            # a singular or ill-conditioned M, whose inverse would multiply the forces
+            # without bound: keep the plain gradient there
+            ev = np.linalg.eigvalsh(-m)
+            if ev[0] > CONDITION * ev[2]:
                 k = -np.linalg.inv(m)
         for p in range(3):
             for q in range(3):
@@ -442,29 +320,6 @@ def stretched_bonds(x, where, elastic_pids, offsets, nbr, x0, active, limit, bro
             lim = min(limit[p], limit[nbr[b]])
             broken[b] = r2 > lim * lim * r02
     return 0
-
-
-def components(bonds, members):
-    """Connected components of the active bond graph among ``members`` (N,) bool (bonds
-    with an end outside are ignored): an id per pid (-1 outside), numbered 0.. in order
-    of the smallest pid."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    n = len(bonds.offsets) - 1
-    rows = np.repeat(np.arange(n), np.diff(bonds.offsets))
-    cols = bonds.nbr
-    keep = bonds.active & members[rows] & members[cols]
-    g = coo_matrix((np.ones(int(keep.sum())), (rows[keep], cols[keep])), shape=(n, n))
-    _, label = connected_components(g, directed=False)
-    out = np.full(n, -1, dtype=np.int32)
-    el = np.flatnonzero(members)
-    if len(el):
-        lab = label[el]
-        uniq, first = np.unique(lab, return_index=True)
-        rank = np.argsort(np.argsort(first))  # numbered by first appearance in pid order
-        out[el] = rank[np.searchsorted(uniq, lab)]
-    return out
 
 
 def lame(young, poisson):

@@ -14,9 +14,21 @@ stress is zero, so each bond pair stays antisymmetric).
 """
 
 import numpy as np
+from numba import njit, prange
 
 from . import elastic
 from .rigid import RigidBodies
+
+PHASE_ELASTIC, PHASE_RIGID = 1, 2
+
+
+@njit(cache=True, parallel=True)
+def scale_moduli(pid, stiff, lam_max, shear_max, lam, shear):
+    """lam, shear (by pid) = the material's values times each particle's stiffness."""
+    for i in prange(pid.shape[0]):
+        p = pid[i]
+        lam[p] = lam_max[p] * stiff[i]
+        shear[p] = shear_max[p] * stiff[i]
 
 
 class ElasticBodies:
@@ -35,39 +47,40 @@ class ElasticBodies:
     rigid : RigidBodies.
     """
 
+    # bond slots per particle when phase change can add bonds: a particle has 26 bond
+    # neighbours on the lattice, about 34 in a disordered liquid at rest density
+    CAPACITY = 44
+
     def __init__(self, model, state):
         mats = model.materials
         n = state.n
         mat = state.in_output_order("material")
+        self.model = model
         self.h = model.h
         self.mass = np.ascontiguousarray(state.in_output_order("mass"), dtype=np.float64)
-        none = np.zeros(n, dtype=bool)
-        el = mats.elastic[mat] if mats.elastic is not None else none
-        rg = mats.rigid[mat] if mats.rigid is not None else none
-        self.is_elastic = el
-        self.is_rigid = rg
-        self.is_solid = el | rg
-        self.has_solids = bool(self.is_solid.any())
-        self.pids = np.flatnonzero(el).astype(np.int64)
+        self.material = np.ascontiguousarray(mat, dtype=np.int64)
+        self._set_masks(state.in_output_order("phase"))
         obj = state.in_output_order("object_id")
         group = (np.asarray(model.object_group)[obj] if model.object_group is not None
                  else obj)
         key = np.where(self.is_solid, group, -1)
-        self.bonds = elastic.bond_table(state.in_output_order("x").T, key, model.h)
-        self.correct = np.zeros(n, dtype=bool)
-        if len(self.pids):
-            self.correct = el & mats.correction[mat]
+        capacity = None
+        if mats.changes_phase:
+            capacity = np.where(mats.solid_kind[mat] > 0, self.CAPACITY, 0)
+        self.bonds = elastic.bond_table(state.in_output_order("x").T, key, model.h, capacity)
+        self.correct_table = (np.zeros(n, dtype=bool) if mats.correction is None
+                              else mats.correction[mat])
         self.rest_volume = self.mass / mats.rest_density[mat]
-        self.kmat = elastic.reference_geometry(self.bonds, self.rest_volume, model.h,
-                                               self.correct)
 
         def table(name, fill):
             t = getattr(mats, name)
             return np.ascontiguousarray(t[mat] if t is not None else np.full(n, fill),
                                         dtype=np.float64)
 
-        self.lam = table("lame_lambda", 0.0)
-        self.shear = table("shear_modulus", 0.0)
+        self.lam_max = table("lame_lambda", 0.0)
+        self.shear_max = table("shear_modulus", 0.0)
+        self.lam = self.lam_max.copy()
+        self.shear = self.shear_max.copy()
         self.yield_strain = table("elastic_limit", np.inf)
         self.plastic_limit = table("plastic_limit", np.inf)
         self.creep = table("creep", 0.0)
@@ -80,15 +93,45 @@ class ElasticBodies:
         self.energy = np.zeros(n)
         self.where = np.arange(n, dtype=np.int64)
         self.broken = np.zeros(len(self.bonds.nbr), dtype=np.bool_)
-        self.can_break = bool(np.isfinite(self.fracture_limit[self.pids]).any()) if len(
-            self.pids) else False
         self.rigid = RigidBodies(n, model.spacing)
         self._paths = model.object_paths
         self._object_of_pid = obj
-        # rigid particles move with their body, not one by one; held (fixed, clamped)
-        # rigid particles stay out of the bodies and stay put
-        held = ~state.in_output_order("movable")
-        self._rigid_free = rg & ~held
+        # held (fixed, clamped) particles stay put and out of rigid bodies
+        self.held = ~state.in_output_order("movable")
+        self.update_moduli(state)
+        self._geometry()
+        self.recount(state)
+
+    def _set_masks(self, phase_by_pid):
+        self.is_elastic = phase_by_pid == PHASE_ELASTIC
+        self.is_rigid = phase_by_pid == PHASE_RIGID
+        self.is_solid = self.is_elastic | self.is_rigid
+        self.has_solids = bool(self.is_solid.any()) or self.model.materials.changes_phase
+        self.pids = np.flatnonzero(self.is_elastic).astype(np.int64)
+        self.can_break = bool(len(self.pids)) and bool(
+            np.isfinite(self.model.materials.fracture_limit[self.material[self.pids]]).any()
+            if self.model.materials.fracture_limit is not None else False)
+
+    def _geometry(self):
+        self.correct = self.is_elastic & self.correct_table
+        self.kmat = elastic.reference_geometry(self.bonds, self.rest_volume, self.h,
+                                               self.correct)
+
+    def update_moduli(self, state):
+        """E (through lambda and G) of every particle scaled by its stiffness (phase.py)."""
+        scale_moduli(state.pid, state.stiff, self.lam_max, self.shear_max, self.lam,
+                     self.shear)
+
+    def reclassify(self, state):
+        """After a phase change: masks from the new phases, gradients of the new bond
+        table, bodies and rigid bodies recounted; new solids start unstrained."""
+        self._set_masks(state.in_output_order("phase"))
+        fresh = ~self.is_elastic
+        self.eps_p[:, fresh] = 0.0
+        self.eps_prev[:, fresh] = 0.0
+        self.strain[fresh] = 0.0
+        self.piola[fresh] = 0.0
+        self._geometry()
         self.recount(state)
 
     @property
@@ -101,14 +144,18 @@ class ElasticBodies:
         b = self.bonds
         self.body = elastic.components(b, self.is_solid)
         state.body_id[:] = self.body[state.pid]
-        labels = elastic.components(b, self._rigid_free)
+        was_rigid = state.rigid_id >= 0
+        labels = elastic.components(b, self.is_rigid & ~self.held)
         paths = []
         for r in range(int(labels.max()) + 1 if labels.size else 0):
             first = int(np.flatnonzero(labels == r)[0])
             paths.append(None if self._paths is None else self._paths[self._object_of_pid[first]])
         self.rigid.rebuild(state, labels, paths)
         self.rigid.prime(state)
-        state.movable[:] = np.where(state.rigid_id >= 0, False, state.movable)
+        # rigid particles move with their body; particles that left one move on their own
+        now_rigid = state.rigid_id >= 0
+        state.movable[now_rigid] = False
+        state.movable[was_rigid & ~now_rigid & ~self.held[state.pid]] = True
         # rigid particles bonded to an elastic one receive its elastic forces
         rows = np.repeat(np.arange(len(b.offsets) - 1), np.diff(b.offsets))
         joined = np.zeros(len(self.is_rigid), dtype=bool)
@@ -146,6 +193,6 @@ class ElasticBodies:
             return 0
         b.active &= ~self.broken
         self.broken[:] = False
-        self.kmat = elastic.reference_geometry(b, self.rest_volume, self.h, self.correct)
+        self._geometry()
         self.recount(state)
         return k // 2

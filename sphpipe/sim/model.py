@@ -46,6 +46,13 @@ class Materials:
     fracture_limit: np.ndarray = None  # (M,) stretch ratio, inf = none
     correction: np.ndarray = None     # (M,) bool, Bonet-Lok gradient correction
     rigid: np.ndarray = None          # (M,) bool: rigid-body material (sim/rigid.py)
+    solid_kind: np.ndarray = None     # (M,) int8: PHASE_ELASTIC/RIGID below t_solid, 0 never
+    t_melt: np.ndarray = None         # (M,) K, +inf: never melts
+    t_solid: np.ndarray = None        # (M,) K, +inf: always its solid kind (if any)
+
+    @property
+    def changes_phase(self):
+        return self.t_melt is not None and bool(np.isfinite(self.t_melt).any())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,6 +177,9 @@ class State:
     rest_rho : (N,) float64, rest density of the equation of state (kg/m^3), the
         material's (per particle, so that a phase change can move it with the particle).
     diffusivity : (N,) float64, heat diffusion constant c of the material (m^2/s).
+    stiff : (N,) float64 in [0, 1], share of the material's E a solid particle has (1 below
+        t_solid, falling to 0 at t_melt; 0 for liquid): pairs of one body exert pressure
+        on each other in proportion to 1 - stiff (fluid.forces).
     heat_source : (N,) int32, index of the heat source box a held particle lies in, -1.
     """
 
@@ -178,7 +188,7 @@ class State:
     DERIVED = ("rho", "delta", "p", "pd", "vol", "contact")
     SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
               "body_id", "rigid_id", "pid", "movable", "escaped", "rest_rho", "diffusivity",
-              "heat_source")
+              "heat_source", "stiff")
 
     def __init__(self, n):
         self.x = np.zeros((3, n))
@@ -205,6 +215,7 @@ class State:
         self.rest_rho = np.zeros(n)
         self.diffusivity = np.zeros(n)
         self.heat_source = np.full(n, -1, dtype=np.int32)
+        self.stiff = np.zeros(n)
 
     @property
     def n(self):
@@ -264,6 +275,13 @@ def build(loaded):
         fracture_limit=np.array([sc.materials[k].fracture_limit for k in names]),
         correction=np.array([sc.materials[k].gradient_correction for k in names]),
         rigid=np.array([sc.materials[k].phase == "rigid" for k in names]),
+        solid_kind=np.array([{"liquid": 0, "elastic": PHASE_ELASTIC, "rigid": PHASE_RIGID}[
+            sc.materials[k].phase] for k in names], dtype=np.int8),
+        t_melt=np.array([np.inf if sc.materials[k].melting_point is None
+                         else sc.materials[k].melting_point for k in names]),
+        t_solid=np.array([np.inf if sc.materials[k].melting_point is None else (
+            sc.materials[k].solidification_point if sc.materials[k].solidification_point
+            is not None else sc.materials[k].melting_point) for k in names]),
     )
     # bond groups: objects joined by bonded_to (either direction) share one
     group = list(range(len(sc.objects)))
@@ -355,8 +373,9 @@ def build(loaded):
     for k_src, src in enumerate(sources):  # held particles take a source's temperature
         inside = np.all((st.x >= src.lo[:, None]) & (st.x <= src.hi[:, None]), axis=0)
         st.heat_source[inside & ~st.movable] = k_src
-    st.phase[:] = np.where(mats.elastic[st.material], PHASE_ELASTIC,
-                           np.where(mats.rigid[st.material], PHASE_RIGID, PHASE_LIQUID))
+    from .phase import classify
+    classify(st.temperature, st.material, mats.t_melt, mats.t_solid, mats.solid_kind,
+             st.phase, st.stiff)
     bx = wall_particles(lo, hi, s, wall_layers(s, h), sc.container.open_top)
     return model, st, bx
 

@@ -256,6 +256,9 @@ class RigidBodies:
         self.r_body[:] = 0.0
         self.r_body[:, sel] = r
         state.rigid_id[:] = labels[state.pid]
+        # the particles now move as their body: v = P/M + omega x r (same P and L)
+        place_particles(state.x, state.v, state.rigid_id, state.pid, self.r_body, self.mass,
+                        self.com, self.quat, self.mom, self.omega)
 
     def rotation(self, b):
         """World rotation matrix (3, 3) of body b."""

@@ -1,7 +1,7 @@
 """The time step: a short ordered list of named calls over the particle state.
 
 neighbours -> density -> pressure -> forces (fluid, elastic) -> heat
--> phase change (later) -> integrate -> fracture -> rigid bodies -> boundaries.
+-> phase change -> integrate -> fracture -> rigid bodies -> boundaries.
 
 Leap-frog kick-drift-kick for particles and rigid bodies alike: both drift before the
 force pass (rigid bodies with their last force and torque) and take the closing half
@@ -14,6 +14,7 @@ import numpy as np
 
 from . import boundary, fluid, integrate
 from .heat import Heat
+from .phase import PhaseChange
 from .elastic_bodies import ElasticBodies
 from .boundary import wall_layers
 from .neighbours import Grid, SortedGrid, gather, gather_vec
@@ -46,6 +47,7 @@ class Solver:
         self.elastic = ElasticBodies(model, state)
         self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
         self.heat = Heat(model, self.walls, state.n)
+        self.phase_change = PhaseChange(model, state)
         self._scratch = {name: np.empty_like(getattr(state, name))
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
@@ -82,19 +84,19 @@ class Solver:
                       st.rho, st.delta)
         # which body particles touch anything but their own body (all fluid does)
         if self.elastic.has_solids:
-            fluid.contacts(st.cells, st.body_id, cs, dims, self._cell_body, st.contact)
+            fluid.contacts(st.cells, st.body_id, st.stiff, cs, dims, self._cell_body,
+                           st.contact)
         # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
         fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, mats.gas_constant,
                        st.p, st.pd, st.vol)
         w.update(st.x, cs, dims, m)
         # forces: pressure, viscosity, gravity (Eqs. 7-8)
         fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id,
-                     st.contact, cs, w.x,
+                     st.stiff, st.contact, cs, w.x,
                      w.cell_start, w.vol, w.pd, w.near, dims, m.h, m.v0, m.wall_friction,
                      m.gravity, st.a)
         # forces: elastic bodies (Solenthaler 2007 §Elastic Bodies)
         self.elastic.forces(st, dt)
-        # (phase change joins here in a later issue)
 
     def prime(self):
         """Forces of the initial state, needed by the first half kick."""
@@ -135,6 +137,8 @@ class Solver:
         self.compute_forces(dt)
         # heat: diffusion, sources, ambient cooling (explicit Euler, Eq. 21)
         self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, self.time + dt)
+        # phase change: phases from temperature; melt/solidify bonds; bodies recounted
+        self.phase_change.step(st, self.elastic, self.grid, self.sorter.cell_start)
         # integrate (second half): v += a dt/2
         integrate.kick(st.v, st.a, dt, st.movable)
         # rigid bodies (second half): sum F, tau over each body; P, L += (F, tau) dt/2

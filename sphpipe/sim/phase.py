@@ -1,0 +1,133 @@
+"""Phase change: Solenthaler et al. 2007 §Phase Changes (Fig. 5) and "Phase Changes of
+Elastic and Rigid Bodies".
+
+Each particle's phase follows its temperature and its material's t_solid <= t_melt:
+liquid above t_melt, the material's solid kind (elastic or rigid) below t_solid, and in
+between elastic with E = E_max (t_melt - T) / (t_melt - t_solid) (``stiff``, Poisson's
+ratio fixed). Equal points skip the elastic stage. The bond table follows in one place,
+every step, touching only the particles that changed:
+
+- melting (solid -> liquid): every bond of the particle is removed, both directions;
+- solidification (liquid -> solid): the particle is bonded to every solid particle within
+  h, whatever object it came from, with x_ij from the current positions. Bonding across
+  objects is what merges bodies; touching bodies that never melt stay distinct, since
+  bonds are made only here and at the start.
+
+Then (sim/elastic_bodies.py) the gradients of the particles whose bonds changed are
+recomputed, bodies are recounted (connected components), and rigid bodies are rebuilt
+from their particles' positions and velocities, which conserves linear and angular
+momentum through merges and splits (sim/rigid.py).
+
+Beyond the paper: pairs inside one body exert pressure on each other in proportion to
+1 - stiff (fluid.forces), so an almost molten particle, whose E is almost 0, is held by
+pressure as the liquid it is becoming is, rather than by nothing.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from .bonds import add_bonds, remove_bonds_of
+from .neighbours import cell_coords
+
+LIQUID = 0
+
+
+@njit(cache=True, parallel=True)
+def classify(temperature, material, t_melt, t_solid, solid_kind, phase, stiff):
+    """Phase and stiffness of every particle from its temperature (in place).
+
+    temperature : (N,) K; material : (N,) int32; t_melt, t_solid : (M,) K (+inf: never
+    melts); solid_kind : (M,) int8, the phase below t_solid (0 for a material that is
+    always liquid). phase : (N,) int8 (phase 3, retired splashes, is left alone);
+    stiff : (N,) share of E_max in [0, 1]. Returns nothing; compare phases to see changes.
+    """
+    for i in prange(temperature.shape[0]):
+        if phase[i] == 3:
+            continue
+        m = material[i]
+        kind = solid_kind[m]
+        t = temperature[i]
+        if kind == 0 or t >= t_melt[m]:
+            phase[i] = LIQUID
+            stiff[i] = 0.0
+        elif t <= t_solid[m]:
+            phase[i] = kind
+            stiff[i] = 1.0
+        else:
+            phase[i] = 1  # elastic, softening towards t_melt
+            stiff[i] = (t_melt[m] - t) / (t_melt[m] - t_solid[m])
+
+
+@njit(cache=True)
+def solid_pairs(x, phase, pid, cells, cell_start, dims, h, new, pi, pj, dx):
+    """Bonds to make for the newly solid particles (solver indices ``new``): every solid
+    particle within h. Fills pi, pj (pids) and dx = x_i - x_j; returns the count (both
+    orders of a pair of new solids appear; add_bonds skips the second)."""
+    h2 = h * h
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    k = 0
+    for a in range(new.shape[0]):
+        i = new[a]
+        cx, cy, cz = cell_coords(cells[i], dims)
+        for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
+            for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    c = xx + nx * (yy + ny * zz)
+                    for j in range(cell_start[c], cell_start[c + 1]):
+                        if j == i or not (phase[j] == 1 or phase[j] == 2):
+                            continue
+                        d0 = x[0, i] - x[0, j]
+                        d1 = x[1, i] - x[1, j]
+                        d2 = x[2, i] - x[2, j]
+                        if d0 * d0 + d1 * d1 + d2 * d2 < h2 and k < pi.shape[0]:
+                            pi[k], pj[k] = pid[i], pid[j]
+                            dx[0, k], dx[1, k], dx[2, k] = d0, d1, d2
+                            k += 1
+    return k
+
+
+class PhaseChange:
+    """Phase change of one run: the per-step classification and the bond edits."""
+
+    def __init__(self, model, state):
+        self.model = model
+        self.enabled = model.materials.changes_phase
+        self.old = state.phase.copy()
+        self.melted = 0
+        self.frozen = 0
+        self.left_out = 0  # bonds that found no free slot (the table's capacity)
+
+    def step(self, state, solids, grid, cell_start):
+        """Reclassify every particle; on any change edit the bonds and recount bodies.
+        Returns True when bodies were recounted."""
+        if not self.enabled:
+            return False
+        mats = self.model.materials
+        np.copyto(self.old, state.phase)
+        classify(state.temperature, state.material, mats.t_melt, mats.t_solid,
+                 mats.solid_kind, state.phase, state.stiff)
+        solids.update_moduli(state)
+        changed = np.flatnonzero(self.old != state.phase)
+        if len(changed) == 0:
+            return False
+        was_solid = (self.old[changed] == 1) | (self.old[changed] == 2)
+        now_solid = (state.phase[changed] == 1) | (state.phase[changed] == 2)
+        b = solids.bonds
+        melt = changed[was_solid & ~now_solid]
+        if len(melt):
+            remove_bonds_of(b.offsets, b.rev, b.active, state.pid[melt])
+            self.melted += len(melt)
+        freeze = changed[~was_solid & now_solid].astype(np.int64)
+        if len(freeze):
+            cap = 64 * len(freeze)
+            pi = np.empty(cap, dtype=np.int64)
+            pj = np.empty(cap, dtype=np.int64)
+            dx = np.empty((3, cap))
+            k = solid_pairs(state.x, state.phase, state.pid, state.cells, cell_start,
+                            grid.dims, self.model.h, freeze, pi, pj, dx)
+            _, full = add_bonds(b.offsets, b.nbr, b.rev, b.x0, b.active, pi[:k], pj[:k],
+                                np.ascontiguousarray(dx[:, :k]))
+            self.left_out += full
+            self.frozen += len(freeze)
+        solids.reclassify(state)
+        return True
