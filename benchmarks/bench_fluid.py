@@ -60,14 +60,16 @@ def run_child(cache_dir, scale, steps, repeats, scene=SCENE):
     return runs, startup
 
 
-def measure(scene, scale, steps, repeats, cold=True):
+def measure(scene, scale, steps, repeats, cold=True, cold_steps=1):
     """Time ``scene`` in fresh subprocesses on an empty Numba cache.
 
+    The cold run (``cold_steps`` steps) fills the cache; code first reached later in a
+    run (phase change, say) would otherwise be compiled inside the timed steps.
     Returns (moving particles, wall particles, median seconds per step, cold start-up s
     or None, warm start-up s)."""
     cache = Path(tempfile.mkdtemp(prefix="sphpipe-numba-"))
     try:
-        t_cold = run_child(cache, scale, 1, 1, scene)[1] if cold else None
+        t_cold = run_child(cache, scale, cold_steps, 1, scene)[1] if cold else None
         runs, warm = run_child(cache, scale, steps, repeats, scene)
     finally:
         shutil.rmtree(cache, ignore_errors=True)
@@ -76,7 +78,7 @@ def measure(scene, scale, steps, repeats, cold=True):
     return n, nb, per_step, t_cold, warm
 
 
-def compare(cases, argv=None):
+def compare(cases, argv=None, cold_steps=1):
     """Time each (label, scene, target million particle-steps/s or None) with
     :func:`measure` and print the rates and their ratio to the last case (the yardstick
     of the same run). Command-line options --steps, --repeats, --scale."""
@@ -88,7 +90,8 @@ def compare(cases, argv=None):
     print(f"threads: {os.environ.get('NUMBA_NUM_THREADS', 'all cores')} ({os.cpu_count()} cpus)")
     rates = {}
     for label, scene, target in cases:
-        n, nb, per_step, cold, warm = measure(scene, args.scale, args.steps, args.repeats)
+        n, nb, per_step, cold, warm = measure(scene, args.scale, args.steps, args.repeats,
+                                              cold_steps=cold_steps)
         rates[label] = n / per_step / 1e6
         verdict = ("" if target is None else
                    f"  target {target:.1f}: {'met' if rates[label] >= target else 'MISSED'}")

@@ -86,7 +86,7 @@ def test_the_laplacian_of_a_quadratic_is_exact_inside():
     st = sol.state
     x, y, z = st.x
     st.temperature[:] = x**2 + 2 * y**2 - z**2
-    sol.heat.step(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0)
+    sol.heat.step(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0, force=True)
     depth = np.min(np.minimum(st.x - 0.01, 0.11 - st.x), axis=0) / S
     inner = depth > 2.0
     lap = sol.heat.rate[inner]
@@ -190,8 +190,23 @@ def test_ambient_cooling_acts_on_the_surface_only(tmp_path):
     assert st.temperature.min() > 280.0
 
 
-def test_heat_sets_the_time_step(tmp_path):
-    """dt <= 0.1 s^2 / c: a large diffusion constant shortens the step (the explicit
-    Euler bound, sim/heat.py)."""
-    sol = held_block(tmp_path, 4, c=1.0)
-    assert sol.choose_dt() <= 0.1 * S * S / 1.0 * (1 + 1e-12)
+def test_heat_is_sub_cycled_within_its_bound(tmp_path):
+    """The heat pass runs every few flow steps with their summed time step, never more
+    than its bound 0.1 s^2 / c (sim/heat.py); a frame time catches up (advance_to)."""
+    sol = held_block(tmp_path, 4, c=1e-3)
+    heat = sol.heat
+    assert heat.interval == pytest.approx(0.1 * S * S / 1e-3)
+    runs, longest = 0, 0.0
+    for _ in range(200):
+        before = heat.pending
+        dt = sol.choose_dt()
+        sol.step(dt)
+        if heat.ran:
+            runs += 1
+            longest = max(longest, before + dt)
+        assert heat.pending <= heat.interval
+    print(f"\n200 flow steps of {dt * 1e3:.3f} ms: {runs} heat steps, longest "
+          f"{longest * 1e3:.3f} ms (bound {heat.interval * 1e3:.3f} ms)")
+    assert 0 < runs < 200 and longest <= heat.interval * (1 + 1e-12)
+    sol.advance_to(sol.time + 0.0105)
+    assert heat.pending == 0.0

@@ -29,8 +29,8 @@ the ambient temperature, weighted by each particle's number-density deficit.
 
 Stability (explicit Euler): by Gershgorin the largest decay rate is at most
 2 max_i sum_j K_ij / m_i ~ 56 c / h^2 on a lattice (the integral of F over the support is
-14 / h^2 for Wendland C2), so dt < h^2 / (28 c) = s^2 / (7 c) for h = 2 s; the solver keeps
-dt <= 0.1 s^2 / c (Model.nu_max counts 1.25 c beside the viscosities' 0.125 s^2 / nu).
+14 / h^2 for Wendland C2), so dt < h^2 / (28 c) = s^2 / (7 c) for h = 2 s; heat steps are
+at most 0.1 s^2 / c, taken every few flow steps (:class:`Heat`).
 """
 
 import math
@@ -62,7 +62,7 @@ def laplacian_factor(s, h):
 
 
 @njit(cache=True, parallel=True)
-def heat_rates(x, cells, mass, vol, temperature, diffusivity, cell_start, bx, bcell_start,
+def heat_rates(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bcell_start,
                bvol, btemp, bsource, wall_near, dims, h, kappa, rate):
     """rate[i] = dT_i/dt (K/s) from diffusion among particles and from active wall sources.
 
@@ -70,11 +70,12 @@ def heat_rates(x, cells, mass, vol, temperature, diffusivity, cell_start, bx, bc
     ----------
     x : (3, N) float64, m, sorted by cell; cells : (N,) int64.
     mass : (N,) kg; vol : (N,) 1/delta (m^3), from fluid.pressure.
-    temperature : (N,) K; diffusivity : (N,) the material's c (m^2/s), >= 0.
+    temperature : (N,) K; inv_c : (N,) 1 / c of the particle's material (s/m^2; 1e300
+        for c = 0), so the harmonic mean 2 / (1/c_i + 1/c_j) needs no branch.
     bx, bcell_start, bvol : wall particles (positions, cell ranges, 1/delta).
     kappa : float, :func:`laplacian_factor` of the lattice.
-    btemp : (Nb,) K, temperature of each wall particle's source; bsource : (Nb,) bool,
-        True while the wall particle belongs to an active source.
+    btemp : (Nb,) K, temperature of each wall particle's source; bsource : (Nb,) float64,
+        1 while the wall particle belongs to an active source, else 0.
     rate : (N,) output, K/s.
     """
     cw = kappa * 210.0 / (PI * h**5)   # Wendland C2: F = -(dW/dr)/r = cw (1 - r/h)^3
@@ -82,8 +83,8 @@ def heat_rates(x, cells, mass, vol, temperature, diffusivity, cell_start, bx, bc
     px, py, pz = x[0], x[1], x[2]
     bpx, bpy, bpz = bx[0], bx[1], bx[2]
     for i in prange(px.shape[0]):
-        ci_ = diffusivity[i]
-        if ci_ <= 0.0:
+        ici = inv_c[i]
+        if ici > 1e299:
             rate[i] = 0.0
             continue
         xi, yi, zi = px[i], py[i], pz[i]
@@ -101,22 +102,19 @@ def heat_rates(x, cells, mass, vol, temperature, diffusivity, cell_start, bx, bc
                     d1 = yi - py[j]
                     d2 = zi - pz[j]
                     q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
-                    cj = diffusivity[j]
-                    cij = 2.0 * ci_ * cj / (ci_ + cj) if cj > 0.0 else 0.0
-                    s += cij * (mi * vol[j] + mass[j] * vi) * cw * q * q * q * (
+                    # harmonic mean of the two c (0 if either is 0): series conductance
+                    s += 2.0 / (ici + inv_c[j]) * (mi * vol[j] + mass[j] * vi) * q * q * q * (
                         temperature[j] - ti)
                 if not near:
                     continue
                 a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(np.uint64(a), np.uint64(b)):
-                    if not bsource[j]:
-                        continue
                     d0 = xi - bpx[j]
                     d1 = yi - bpy[j]
                     d2 = zi - bpz[j]
                     q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
-                    s += ci_ * 2.0 * mi * bvol[j] * cw * q * q * q * (btemp[j] - ti)
-        rate[i] = s / mi
+                    s += bsource[j] * 2.0 * mi * bvol[j] * q * q * q * (btemp[j] - ti) / ici
+        rate[i] = cw * s / mi
 
 
 @njit(cache=True, parallel=True)
@@ -148,10 +146,19 @@ def set_held(temperature, heat_source, source_temperature, source_on):
 class Heat:
     """Heat diffusion, sources and ambient cooling of one run (allocates at start only).
 
+    Sub-cycled: temperature changes slowly next to the flow, so the heat pass runs once
+    the steps since its last run add up to its own stability interval (dt_heat = 0.1 s^2
+    / c_max, and 0.5 / lambda for ambient cooling), with that accumulated time step. Each
+    run is still one explicit Euler step within its bound, and conserves heat exactly; the
+    flow's step no longer has to respect the heat bound. Temperatures lag the particles
+    by at most dt_heat; :meth:`flush` catches up (before a frame is written).
+
     Attributes
     ----------
-    btemp, bsource : (Nb,) the wall particles' source temperature and active flag.
-    rate : (N,) dT/dt of the last step (K/s).
+    btemp, bsource : (Nb,) the wall particles' source temperature and active flag (1/0).
+    rate : (N,) dT/dt of the last heat pass (K/s).
+    interval : float, dt_heat (s).
+    ran : bool, whether the last :meth:`step` changed temperatures.
     """
 
     def __init__(self, model, walls, n):
@@ -161,13 +168,21 @@ class Heat:
         self.sources = () if hs is None else hs.sources
         nb = walls.x.shape[1]
         self.btemp = np.zeros(nb)
-        self.bsource = np.zeros(nb, dtype=np.bool_)
+        self.bsource = np.zeros(nb)
         self._wall_in = [np.all((walls.x >= src.lo[:, None]) & (walls.x <= src.hi[:, None]),
                                 axis=0) for src in self.sources]
         self._src_temp = np.array([src.temperature for src in self.sources], dtype=np.float64)
         self._src_on = np.zeros(len(self.sources), dtype=np.bool_)
         self.rate = np.zeros(n)
         self.kappa = laplacian_factor(model.spacing, model.h)
+        self.interval = np.inf
+        if self.enabled:
+            if hs.diffusivity_max > 0:
+                self.interval = 0.1 * model.spacing ** 2 / hs.diffusivity_max
+            if hs.surface_cooling > 0:
+                self.interval = min(self.interval, 0.5 / hs.surface_cooling)
+        self.pending = 0.0
+        self.ran = False
 
     @staticmethod
     def on(intervals, t):
@@ -178,27 +193,34 @@ class Heat:
 
     def apply_sources(self, state, t):
         """Mark the walls of active sources and set the held particles inside them."""
-        self.bsource[:] = False
+        self.bsource[:] = 0.0
         for k, (src, inside) in enumerate(zip(self.sources, self._wall_in)):
             self._src_on[k] = self.on(src.intervals, t)
             if self._src_on[k]:
-                np.logical_or(self.bsource, inside, out=self.bsource)
+                np.copyto(self.bsource, 1.0, where=inside)
                 np.copyto(self.btemp, src.temperature, where=inside)
         if len(self.sources):
             set_held(state.temperature, state.heat_source, self._src_temp, self._src_on)
 
-    def step(self, state, walls, grid, cell_start, dt, t):
-        """Advance every temperature by dt (explicit Euler at the current positions)."""
+    def step(self, state, walls, grid, cell_start, dt, t, force=False):
+        """Count dt; when the pending time reaches the heat interval (or ``force``), advance
+        every temperature by it (explicit Euler at the current positions)."""
+        self.ran = False
         if not self.enabled:
+            return
+        self.pending += dt
+        if not force and self.pending + dt <= self.interval:
             return
         m = self.model
         hs = m.heat
         self.apply_sources(state, t)
         heat_rates(state.x, state.cells, state.mass, state.vol, state.temperature,
-                   state.diffusivity, cell_start, walls.x, walls.cell_start, walls.vol,
+                   state.inv_diffusivity, cell_start, walls.x, walls.cell_start, walls.vol,
                    self.btemp, self.bsource, walls.near, grid.dims, m.h, self.kappa,
                    self.rate)
         if hs.surface_cooling > 0.0 and self.on(hs.cooling_intervals, t):
             ambient_cooling(state.delta, state.temperature, 1.0 / m.v0, hs.surface_cooling,
                             hs.ambient_temperature, self.rate)
-        euler(state.temperature, self.rate, dt)
+        euler(state.temperature, self.rate, self.pending)
+        self.pending = 0.0
+        self.ran = True

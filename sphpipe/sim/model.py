@@ -138,14 +138,13 @@ class Model:
     @property
     def nu_max(self):
         """Largest kinematic viscosity (mu, or an elastic material's damping) / rho0
-        (m^2/s), or 1.25 times the largest heat diffusion constant (so that dt <=
-        0.1 s^2 / c, sim/heat.py): the explicit diffusion bound of the time step."""
+        (m^2/s): the explicit diffusion bound of the time step (heat keeps its own bound by
+        sub-cycling, sim/heat.py)."""
         m = self.materials
         nu = m.viscosity / m.rest_density
         if m.damping is not None:
             nu = np.maximum(nu, np.where(m.elastic, m.damping, 0.0) / m.rest_density)
-        heat = 0.0 if self.heat is None else 1.25 * self.heat.diffusivity_max
-        return float(max(np.max(nu), heat))
+        return float(np.max(nu))
 
 
 class State:
@@ -176,7 +175,8 @@ class State:
     cells : (N,) int64, grid cell of each particle after the last sort.
     rest_rho : (N,) float64, rest density of the equation of state (kg/m^3), the
         material's (per particle, so that a phase change can move it with the particle).
-    diffusivity : (N,) float64, heat diffusion constant c of the material (m^2/s).
+    inv_diffusivity : (N,) float64, 1 / c of the material's heat diffusion constant
+        (s/m^2), 1e300 where c = 0.
     stiff : (N,) float64 in [0, 1], share of the material's E a solid particle has (1 below
         t_solid, falling to 0 at t_melt; 0 for liquid): pairs of one body exert pressure
         on each other in proportion to 1 - stiff (fluid.forces).
@@ -187,8 +187,8 @@ class State:
     # carried through the cell sort; DERIVED arrays are recomputed after every sort
     DERIVED = ("rho", "delta", "p", "pd", "vol", "contact")
     SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
-              "body_id", "rigid_id", "pid", "movable", "escaped", "rest_rho", "diffusivity",
-              "heat_source", "stiff")
+              "body_id", "rigid_id", "pid", "movable", "escaped", "rest_rho",
+              "heat_source", "stiff", "inv_diffusivity")
 
     def __init__(self, n):
         self.x = np.zeros((3, n))
@@ -213,7 +213,7 @@ class State:
         self.escaped = np.zeros(n, dtype=np.bool_)
         self.cells = np.zeros(n, dtype=np.int64)
         self.rest_rho = np.zeros(n)
-        self.diffusivity = np.zeros(n)
+        self.inv_diffusivity = np.full(n, 1e300)
         self.heat_source = np.full(n, -1, dtype=np.int32)
         self.stiff = np.zeros(n)
 
@@ -361,7 +361,7 @@ def build(loaded):
         st.material[sl] = m
         st.mass[sl] = mats.rest_density[m] * v0
         st.rest_rho[sl] = mats.rest_density[m]
-        st.diffusivity[sl] = diff[m]
+        st.inv_diffusivity[sl] = 1.0 / diff[m] if diff[m] > 0 else 1e300
         st.mu[sl] = mats.viscosity[m]
         st.object_id[sl] = oid
         if obj.fixed:

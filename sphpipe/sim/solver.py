@@ -135,10 +135,8 @@ class Solver:
         self.sort_particles()
         # density -> pressure -> forces (fluid, elastic)
         self.compute_forces(dt)
-        # heat: diffusion, sources, ambient cooling (explicit Euler, Eq. 21)
-        self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, self.time + dt)
-        # phase change: phases from temperature; melt/solidify bonds; bodies recounted
-        self.phase_change.step(st, self.elastic, self.grid, self.sorter.cell_start)
+        # heat (sub-cycled: diffusion, sources, cooling, Eq. 21) -> phase change
+        self.heat_and_phase(dt, self.time + dt)
         # integrate (second half): v += a dt/2
         integrate.kick(st.v, st.a, dt, st.movable)
         # rigid bodies (second half): sum F, tau over each body; P, L += (F, tau) dt/2
@@ -153,6 +151,15 @@ class Solver:
         self.steps += 1
         self.dt = dt
 
+    def heat_and_phase(self, dt, t, force=False):
+        """Heat: diffusion, sources and ambient cooling, run once its pending time fills
+        its own stability interval (or when ``force``d); then phase change: phases from
+        the new temperatures, bonds of melted and frozen particles, bodies recounted."""
+        st = self.state
+        self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, t, force)
+        if self.heat.ran:
+            self.phase_change.step(st, self.elastic, self.grid, self.sorter.cell_start)
+
     def advance_to(self, t_end, on_step=None):
         """Step until ``self.time`` reaches ``t_end`` exactly (the last step is shortened)."""
         if not self._primed:
@@ -165,3 +172,6 @@ class Solver:
             self.step(dt)
             if on_step is not None:
                 on_step(self)
+        # temperatures and phases catch up with the frame time
+        if self.heat.pending > 0.0:
+            self.heat_and_phase(0.0, self.time, force=True)
