@@ -307,7 +307,7 @@ max = [0.3, 0.3, 0.06]
     st.a[:] = 0.0
     from sphpipe.sim import fluid
     m, w = model, sol.walls
-    fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id, st.stiff,
+    fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
                  st.contact,
                  sol.sorter.cell_start, w.x, w.cell_start, w.vol, w.pd, w.near, sol.grid.dims,
                  m.h, m.v0, m.wall_friction, m.gravity, st.a)

@@ -125,11 +125,7 @@ def two_blocks(tmp_path, heat, kind="elastic"):
         # heat under a only, then cool the whole floor (Fig. 1 top)
         src = (source("under_a", [-1.0, -1.0, -1.0], [0.05, 1.0, 0.0], 400.0, [[0.0, 0.5]])
                + source("cold", [-1.0, -1.0, -1.0], [1.0, 1.0, 0.0], 250.0, [[0.5, 100.0]]))
-    return scene(tmp_path, objs, src, kind=kind, t_melt=310.0, t_solid=305.0, size=0.1,
-                 damping=DAMPING)
-
-
-DAMPING = 20.0
+    return scene(tmp_path, objs, src, kind=kind, t_melt=310.0, t_solid=305.0, size=0.1)
 
 
 def bodies_of(st):
@@ -140,7 +136,9 @@ def bodies_of(st):
 def test_touching_blocks_merge_only_through_melt_and_refreeze(tmp_path, heat):
     """Fig. 1 top (issue): two touching elastic blocks stay two bodies when nothing melts
     (bonds are never made by contact); when the one is heated until it partly melts and
-    the floor is then cooled, the refrozen matter bonds to both and they are one body."""
+    the floor is then cooled, the refrozen matter bonds to both and they are one body,
+    which comes to rest (all speeds under 5 cm/s at 1.5 s; without the pressure inside
+    bodies that phase-change materials keep, the refrozen body shook at 1-4 m/s)."""
     sol = two_blocks(tmp_path, heat)
     st = sol.state
     assert len(bodies_of(st)) == 2
@@ -150,12 +148,13 @@ def test_touching_blocks_merge_only_through_melt_and_refreeze(tmp_path, heat):
         most_melted = max(most_melted, float(np.mean(st.phase == 0)))
     n = len(bodies_of(st))
     print(f"\nheat={heat}: most melted {most_melted * 100:.0f}%; at the end "
-          f"{np.mean(st.phase == 0) * 100:.0f}% liquid, {n} bodies; bonds left out "
-          f"{sol.phase_change.left_out}")
+          f"{np.mean(st.phase == 0) * 100:.0f}% liquid, {n} bodies, fastest particle "
+          f"{np.abs(st.v).max() * 100:.2f} cm/s; bonds left out {sol.phase_change.left_out}")
     if heat:
         assert most_melted > 0.05
         assert np.mean(st.phase == 0) == 0.0
         assert n == 1
+        assert np.abs(st.v).max() < 0.05
     else:
         assert most_melted == 0.0 and n == 2
 

@@ -106,6 +106,13 @@ class Material(_Strict):
         description="t_solid (K), at most t_melt: below it a particle is solid (`phase`); in "
                     "between it is elastic with E falling linearly to 0 at t_melt. Equal to "
                     "t_melt: straight from solid to liquid. Default: t_melt.")
+    body_pressure: Float | None = Field(
+        None, ge=0, le=1,
+        description="Share of the SPH pressure acting between particles of one body (-). "
+                    "The paper applies it in full; then the body is stiffer than E by about "
+                    "k rho0. Default: 1 for a material with a melting_point (measured: a body "
+                    "refrozen from a liquid without it sags and shakes through the SPH "
+                    "gradient's zero-energy modes), else 0 (the stiffness is E alone).")
     gradient_correction: Annotated[bool, Strict()] = Field(
         True, description="Bonet-Lok kernel-gradient correction of grad u (beyond the paper: "
                           "exact for affine deformation at surfaces too; measured in tests).")

@@ -119,7 +119,7 @@ EMPTY = -2  # cell_body value of a cell without particles (-1: fluid or mixed)
 
 
 @njit(cache=True, parallel=True)
-def contacts(cells, body, stiff, cell_start, dims, cell_body, contact):
+def contacts(cells, body, shield, cell_start, dims, cell_body, contact):
     """contact[i] = False for a body particle whose 27 surrounding cells hold only its own
     body's particles: then every neighbour within h is its own, its pressure and viscosity
     pairs are all masked (see :func:`forces`), and the force pass skips its row (the inside
@@ -143,7 +143,7 @@ def contacts(cells, body, stiff, cell_start, dims, cell_body, contact):
     nx, ny, nz = dims[0], dims[1], dims[2]
     for i in prange(cells.shape[0]):
         bi = body[i]
-        touch = bi < 0 or stiff[i] < 1.0  # a softened particle's own pairs carry pressure
+        touch = bi < 0 or shield[i] < 1.0  # its own body's pairs carry some pressure
         if not touch:
             cx, cy, cz = cell_coords(cells[i], dims)
             for z in range(cz - 1, cz + 2):
@@ -177,7 +177,7 @@ def pressure(rho, delta, material, rest_rho, gas_constant, p, pd, vol):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def forces(x, v, cells, mass, vol, pd, mu, body, stiff, contact, cell_start, bx, bcell_start,
+def forces(x, v, cells, mass, vol, pd, mu, body, shield, contact, cell_start, bx, bcell_start,
            bvol, bpd, wall_near, dims, h, v0, wall_friction, gravity, acc):
     """Pressure, viscosity and gravity acceleration of every particle.
 
@@ -190,9 +190,10 @@ def forces(x, v, cells, mass, vol, pd, mu, body, stiff, contact, cell_start, bx,
         exert no pressure or viscosity on each other: the body's internal response is its
         elasticity alone (sim/elastic.py), so its stiffness is E and not E plus the EOS
         modulus k rho0; pressure still acts between bodies and with fluid and walls.
-    stiff : (N,) float64 in [0, 1], the particles' share of E (sim/phase.py): a pair in one
-        body keeps the share 1 - min(stiff_i, stiff_j) of its pressure and viscosity, all
-        of it between softening particles near t_melt, none between full solids.
+    shield : (N,) float64 in [0, 1], State.shield (sim/phase.py): a pair in one body keeps
+        the share 1 - min(shield_i, shield_j) of its pressure and viscosity: all of it near
+        t_melt or with the material's body_pressure = 1, none between full solids that
+        have body_pressure = 0 (the default for materials that never melt).
     contact : (N,) bool, from :func:`contacts`; rows of particles without it are skipped.
     bvol, bpd : (Nb,) float64, the same for the wall particles (:mod:`sphpipe.sim.boundary`).
     wall_near : (ncell,) bool, cells with wall particles within reach.
@@ -219,7 +220,7 @@ def forces(x, v, cells, mass, vol, pd, mu, body, stiff, contact, cell_start, bx,
         pdi = pd[i]
         mui = mu[i]
         bi = body[i]
-        si = stiff[i]
+        si = shield[i]
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
@@ -242,8 +243,8 @@ def forces(x, v, cells, mass, vol, pd, mu, body, stiff, contact, cell_start, bx,
                     q = hr * ih
                     # pressure: -(p_i/delta_i^2 + p_j/delta_j^2) grad W, repulsive along d
                     # (q = 1 - r/h here)
-                    # inside one body only the share 1 - stiff (a select, not a branch)
-                    keep = 1.0 if (bi < 0 or body[j] != bi) else 1.0 - min(si, stiff[j])
+                    # inside one body only the share 1 - shield (a select, not a branch)
+                    keep = 1.0 if (bi < 0 or body[j] != bi) else 1.0 - min(si, shield[j])
                     fp = (pdi + pd[j]) * cw * q * q * q * keep
                     # viscosity: mu_ij V_i V_j (v_j - v_i) lap W_visc
                     fv = 0.5 * (mui + mu[j]) * idi * vol[j] * clap * hr * keep

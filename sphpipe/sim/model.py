@@ -49,6 +49,7 @@ class Materials:
     solid_kind: np.ndarray = None     # (M,) int8: PHASE_ELASTIC/RIGID below t_solid, 0 never
     t_melt: np.ndarray = None         # (M,) K, +inf: never melts
     t_solid: np.ndarray = None        # (M,) K, +inf: always its solid kind (if any)
+    body_pressure: np.ndarray = None  # (M,) share of pressure inside one body, 0..1
 
     @property
     def changes_phase(self):
@@ -178,8 +179,9 @@ class State:
     inv_diffusivity : (N,) float64, 1 / c of the material's heat diffusion constant
         (s/m^2), 1e300 where c = 0.
     stiff : (N,) float64 in [0, 1], share of the material's E a solid particle has (1 below
-        t_solid, falling to 0 at t_melt; 0 for liquid): pairs of one body exert pressure
-        on each other in proportion to 1 - stiff (fluid.forces).
+        t_solid, falling to 0 at t_melt; 0 for liquid).
+    shield : (N,) float64 in [0, 1], stiff (1 - body_pressure): pairs of one body exert the
+        share 1 - min(shield_i, shield_j) of their pressure on each other (fluid.forces).
     heat_source : (N,) int32, index of the heat source box a held particle lies in, -1.
     """
 
@@ -188,7 +190,7 @@ class State:
     DERIVED = ("rho", "delta", "p", "pd", "vol", "contact")
     SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
               "body_id", "rigid_id", "pid", "movable", "escaped", "rest_rho",
-              "heat_source", "stiff", "inv_diffusivity")
+              "heat_source", "stiff", "shield", "inv_diffusivity")
 
     def __init__(self, n):
         self.x = np.zeros((3, n))
@@ -216,6 +218,7 @@ class State:
         self.inv_diffusivity = np.full(n, 1e300)
         self.heat_source = np.full(n, -1, dtype=np.int32)
         self.stiff = np.zeros(n)
+        self.shield = np.zeros(n)
 
     @property
     def n(self):
@@ -275,6 +278,9 @@ def build(loaded):
         fracture_limit=np.array([sc.materials[k].fracture_limit for k in names]),
         correction=np.array([sc.materials[k].gradient_correction for k in names]),
         rigid=np.array([sc.materials[k].phase == "rigid" for k in names]),
+        body_pressure=np.array([
+            sc.materials[k].body_pressure if sc.materials[k].body_pressure is not None
+            else (1.0 if sc.materials[k].melting_point is not None else 0.0) for k in names]),
         solid_kind=np.array([{"liquid": 0, "elastic": PHASE_ELASTIC, "rigid": PHASE_RIGID}[
             sc.materials[k].phase] for k in names], dtype=np.int8),
         t_melt=np.array([np.inf if sc.materials[k].melting_point is None
@@ -375,7 +381,7 @@ def build(loaded):
         st.heat_source[inside & ~st.movable] = k_src
     from .phase import classify
     classify(st.temperature, st.material, mats.t_melt, mats.t_solid, mats.solid_kind,
-             st.phase, st.stiff)
+             mats.body_pressure, st.phase, st.stiff, st.shield)
     bx = wall_particles(lo, hi, s, wall_layers(s, h), sc.container.open_top)
     return model, st, bx
 

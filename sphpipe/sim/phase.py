@@ -18,9 +18,16 @@ recomputed, bodies are recounted (connected components), and rigid bodies are re
 from their particles' positions and velocities, which conserves linear and angular
 momentum through merges and splits (sim/rigid.py).
 
-Beyond the paper: pairs inside one body exert pressure on each other in proportion to
-1 - stiff (fluid.forces), so an almost molten particle, whose E is almost 0, is held by
-pressure as the liquid it is becoming is, rather than by nothing.
+Pressure inside a body: the paper applies the SPH pressure between all particles. For
+bodies that never melt we leave it out by default (the body's stiffness is then E, as
+measured in tests/test_elastic*.py); materials with a melting point keep it (the
+material's ``body_pressure``, default 1 for them): a body refrozen from a disordered
+liquid without it sagged and shook under its own weight (particle speeds of 1-4 m/s in a
+resting 8 cm block, measured; with it 0.01 m/s), because the SPH strain of a disordered
+bond set has zero-energy modes that only the pressure's volumetric stiffness resists
+(hourglass control after Ganzenmüller 2015 was tried and did not help). In any case an
+almost molten particle (E near 0) feels the pressure of its body in the share
+1 - min(shield_i, shield_j), shield = stiff (1 - body_pressure).
 """
 
 import numpy as np
@@ -33,13 +40,15 @@ LIQUID = 0
 
 
 @njit(cache=True, parallel=True)
-def classify(temperature, material, t_melt, t_solid, solid_kind, phase, stiff):
+def classify(temperature, material, t_melt, t_solid, solid_kind, body_pressure, phase, stiff,
+             shield):
     """Phase and stiffness of every particle from its temperature (in place).
 
     temperature : (N,) K; material : (N,) int32; t_melt, t_solid : (M,) K (+inf: never
     melts); solid_kind : (M,) int8, the phase below t_solid (0 for a material that is
-    always liquid). phase : (N,) int8 (phase 3, retired splashes, is left alone);
-    stiff : (N,) share of E_max in [0, 1]. Returns nothing; compare phases to see changes.
+    always liquid); body_pressure : (M,) share of pressure inside a body. phase : (N,) int8
+    (phase 3, retired splashes, is left alone); stiff : (N,) share of E_max in [0, 1];
+    shield : (N,) stiff (1 - body_pressure). Compare phases to see the changes.
     """
     for i in prange(temperature.shape[0]):
         if phase[i] == 3:
@@ -56,6 +65,7 @@ def classify(temperature, material, t_melt, t_solid, solid_kind, phase, stiff):
         else:
             phase[i] = 1  # elastic, softening towards t_melt
             stiff[i] = (t_melt[m] - t) / (t_melt[m] - t_solid[m])
+        shield[i] = stiff[i] * (1.0 - body_pressure[m])
 
 
 @njit(cache=True)
@@ -105,7 +115,7 @@ class PhaseChange:
         mats = self.model.materials
         np.copyto(self.old, state.phase)
         classify(state.temperature, state.material, mats.t_melt, mats.t_solid,
-                 mats.solid_kind, state.phase, state.stiff)
+                 mats.solid_kind, mats.body_pressure, state.phase, state.stiff, state.shield)
         solids.update_moduli(state)
         changed = np.flatnonzero(self.old != state.phase)
         if len(changed) == 0:

@@ -84,7 +84,7 @@ class Solver:
                       st.rho, st.delta)
         # which body particles touch anything but their own body (all fluid does)
         if self.elastic.has_solids:
-            fluid.contacts(st.cells, st.body_id, st.stiff, cs, dims, self._cell_body,
+            fluid.contacts(st.cells, st.body_id, st.shield, cs, dims, self._cell_body,
                            st.contact)
         # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
         fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, mats.gas_constant,
@@ -92,7 +92,7 @@ class Solver:
         w.update(st.x, cs, dims, m)
         # forces: pressure, viscosity, gravity (Eqs. 7-8)
         fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id,
-                     st.stiff, st.contact, cs, w.x,
+                     st.shield, st.contact, cs, w.x,
                      w.cell_start, w.vol, w.pd, w.near, dims, m.h, m.v0, m.wall_friction,
                      m.gravity, st.a)
         # forces: elastic bodies (Solenthaler 2007 §Elastic Bodies)
