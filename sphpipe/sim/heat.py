@@ -134,15 +134,6 @@ def euler(temperature, rate, dt):
         temperature[i] += rate[i] * dt
 
 
-@njit(cache=True)
-def set_held(temperature, heat_source, source_temperature, source_on):
-    """Held particles inside an active source box take its temperature."""
-    for i in range(temperature.shape[0]):
-        k = heat_source[i]
-        if k >= 0 and source_on[k]:
-            temperature[i] = source_temperature[k]
-
-
 class Heat:
     """Heat diffusion, sources and ambient cooling of one run (allocates at start only).
 
@@ -161,7 +152,8 @@ class Heat:
     ran : bool, whether the last :meth:`step` changed temperatures.
     """
 
-    def __init__(self, model, walls, n):
+    def __init__(self, model, walls, state):
+        n = state.n
         self.model = model
         hs = model.heat
         self.enabled = bool(hs is not None and hs.enabled)
@@ -171,8 +163,13 @@ class Heat:
         self.bsource = np.zeros(nb)
         self._wall_in = [np.all((walls.x >= src.lo[:, None]) & (walls.x <= src.hi[:, None]),
                                 axis=0) for src in self.sources]
-        self._src_temp = np.array([src.temperature for src in self.sources], dtype=np.float64)
-        self._src_on = np.zeros(len(self.sources), dtype=np.bool_)
+        # held particles (they never move) inside each source box, by pid
+        held = ~state.movable
+        self._held_in = [np.flatnonzero(held & np.all((state.x >= src.lo[:, None])
+                                                      & (state.x <= src.hi[:, None]), axis=0))
+                         for src in self.sources]
+        self._held_in = [state.pid[k] for k in self._held_in]
+        self._where = np.empty(n, dtype=np.int64)
         self.rate = np.zeros(n)
         self.kappa = laplacian_factor(model.spacing, model.h)
         self.interval = np.inf
@@ -194,13 +191,14 @@ class Heat:
     def apply_sources(self, state, t):
         """Mark the walls of active sources and set the held particles inside them."""
         self.bsource[:] = 0.0
-        for k, (src, inside) in enumerate(zip(self.sources, self._wall_in)):
-            self._src_on[k] = self.on(src.intervals, t)
-            if self._src_on[k]:
+        if any(len(h) for h in self._held_in):
+            self._where[state.pid] = np.arange(state.n)
+        for src, inside, held in zip(self.sources, self._wall_in, self._held_in):
+            if self.on(src.intervals, t):
                 np.copyto(self.bsource, 1.0, where=inside)
                 np.copyto(self.btemp, src.temperature, where=inside)
-        if len(self.sources):
-            set_held(state.temperature, state.heat_source, self._src_temp, self._src_on)
+                if len(held):
+                    state.temperature[self._where[held]] = src.temperature
 
     def step(self, state, walls, grid, cell_start, dt, t, force=False):
         """Count dt; when the pending time reaches the heat interval (or ``force``), advance

@@ -182,7 +182,6 @@ class State:
         t_solid, falling to 0 at t_melt; 0 for liquid).
     shield : (N,) float64 in [0, 1], stiff (1 - body_pressure): pairs of one body exert the
         share 1 - min(shield_i, shield_j) of their pressure on each other (fluid.forces).
-    heat_source : (N,) int32, index of the heat source box a held particle lies in, -1.
     """
 
     VEC = ("x", "v", "a")
@@ -190,7 +189,7 @@ class State:
     DERIVED = ("rho", "delta", "p", "pd", "vol", "contact")
     SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
               "body_id", "rigid_id", "pid", "movable", "escaped", "rest_rho",
-              "heat_source", "stiff", "shield", "inv_diffusivity")
+              "stiff", "shield", "inv_diffusivity")
 
     def __init__(self, n):
         self.x = np.zeros((3, n))
@@ -216,7 +215,6 @@ class State:
         self.cells = np.zeros(n, dtype=np.int64)
         self.rest_rho = np.zeros(n)
         self.inv_diffusivity = np.full(n, 1e300)
-        self.heat_source = np.full(n, -1, dtype=np.int32)
         self.stiff = np.zeros(n)
         self.shield = np.zeros(n)
 
@@ -376,9 +374,6 @@ def build(loaded):
             c0, c1 = (np.asarray(c, dtype=np.float64) for c in obj.clamp)
             st.movable[sl] = ~np.all((X >= c0) & (X <= c1), axis=1)
         k += len(X)
-    for k_src, src in enumerate(sources):  # held particles take a source's temperature
-        inside = np.all((st.x >= src.lo[:, None]) & (st.x <= src.hi[:, None]), axis=0)
-        st.heat_source[inside & ~st.movable] = k_src
     from .phase import classify
     classify(st.temperature, st.material, mats.t_melt, mats.t_solid, mats.solid_kind,
              mats.body_pressure, st.phase, st.stiff, st.shield)

@@ -46,7 +46,7 @@ class Solver:
         # bonds from the initial (pid-ordered) state; sets state.body_id
         self.elastic = ElasticBodies(model, state)
         self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
-        self.heat = Heat(model, self.walls, state.n)
+        self.heat = Heat(model, self.walls, state)
         self.phase_change = PhaseChange(model, state)
         self._scratch = {name: np.empty_like(getattr(state, name))
                          for name in state.VEC + state.SCALAR}

@@ -1,0 +1,56 @@
+"""Solenthaler 2007, Fig. 1: merging and splitting through melting and refreezing, on the
+shipped scenes at --scale 0.25 (a few hundred particles); bodies are counted from
+body_id as the frames carry it (issue: heat and phase change)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sphpipe.scene import load_scene
+from sphpipe.sim.model import build
+from sphpipe.sim.solver import Solver
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+
+
+def run(name, t_end, overrides=()):
+    model, st, bx = build(load_scene(SCENES / f"{name}.toml", scale=0.25, overrides=overrides))
+    sol = Solver(model, st, bx)
+    sol.prime()
+
+    def bodies():
+        return len(set(st.body_id[(st.body_id >= 0) & (st.phase != 0)].tolist()))
+
+    start = bodies()
+    sol.advance_to(t_end)
+    return start, bodies(), float(np.mean(st.phase == 0)), sol
+
+
+@pytest.mark.parametrize("heated", [True, False], ids=["heated", "not_heated"])
+def test_fig01_merge(heated):
+    """Two touching blocks, the floor under one heated (0-1.2 s) then the floor cooled:
+    one body at 2.5 s, nothing liquid. Not heated (the hot plate set to 290 K): still two
+    bodies, since bonds are never made by contact."""
+    over = () if heated else ("heat_sources.hot_plate_under_left.temperature=290.0",)
+    start, end, liquid, sol = run("fig01_merge", 2.5, over)
+    print(f"\nheated={heated}: {start} bodies -> {end}, liquid at the end {liquid:.2f}, "
+          f"melted {sol.phase_change.melted} and froze {sol.phase_change.frozen} times")
+    assert start == 2
+    assert liquid == 0.0
+    assert end == (1 if heated else 2)
+    if heated:
+        assert sol.phase_change.melted > 0 and sol.phase_change.frozen > 0
+
+
+def test_fig01_split():
+    """A block hanging from a heated clamp drops when the wax in the clamp melts; after
+    cooling, the clamp's wax and the fallen block are two bodies."""
+    start, end, liquid, sol = run("fig01_split", 2.5)
+    st = sol.state
+    print(f"\n{start} body -> {end}, liquid at the end {liquid:.2f}; lowest particle "
+          f"{st.x[2].min():.3f} m")
+    assert start == 1
+    assert liquid == 0.0
+    assert end == 2
+    assert st.x[2].min() < 0.02, "the block must have fallen to the floor"
