@@ -141,6 +141,9 @@ def _cross_check(scene, path):
             if mat.phase == "liquid" or scene.materials[o.material].phase == "liquid":
                 raise SceneError(f"{path}: objects[{i}].bonded_to: expected solid (elastic or "
                                  f"rigid) objects on both sides, '{obj.name}' and '{other}'")
+        if obj.release_time > 0 and (obj.fixed or obj.clamp is not None or obj.path is not None):
+            raise SceneError(f"{path}: objects[{i}].release_time: expected an object that is "
+                             "free after its release, not fixed, clamped or on a path")
         if obj.path is not None:
             if mat.phase != "rigid":
                 raise SceneError(f"{path}: objects[{i}].path: expected a rigid material for a "

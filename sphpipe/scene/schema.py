@@ -128,6 +128,12 @@ class _ObjectBase(_Strict):
     temperature: Float = Field(293.15, gt=0, le=1e5, description="Initial temperature (K).")
     fixed: Annotated[bool, Strict()] = Field(
         False, description="Hold all of the object's particles in place (a static obstacle).")
+    release_time: Float = Field(
+        0.0, ge=0, le=1e4,
+        description="Time (s) at which the object is let go: until then it hangs where it is, "
+                    "held; then it moves with its `velocity` and `angular_velocity`. A simple "
+                    "emitter: blobs of hot liquid dropped one after another (Solenthaler 2007, "
+                    "Figs. 12-13).")
     clamp: tuple[Vec3, Vec3] | None = Field(
         None, description="Box [min, max] (m): the object's particles inside it are held in "
                           "place, e.g. the clamped end of a cantilever (they stay bonded to "

@@ -101,6 +101,9 @@ class Model:
         ``bonded_to`` share one, so their particles bond at the start (None: own object).
     object_paths : tuple (per object) of (K, 4) keyframe arrays [t, dx, dy, dz] or None.
     heat : HeatModel or None.
+    object_release : tuple (per object) of release times (s), 0 for objects free at start.
+    object_velocity : (n_objects, 6) float64, each object's velocity and angular velocity
+        (m/s, rad/s), applied at its release.
     """
 
     spacing: float
@@ -118,6 +121,8 @@ class Model:
     object_group: np.ndarray = None
     object_paths: tuple = None
     heat: HeatModel = None
+    object_release: tuple = None
+    object_velocity: np.ndarray = None
 
     @property
     def sound_speed(self):
@@ -321,7 +326,10 @@ def build(loaded):
                   lo=lo, hi=hi, open_top=sc.container.open_top,
                   wall_friction=sc.container.wall_friction, cfl=sim.cfl,
                   dt_min=sim.dt_min, dt_max=sim.dt_max, materials=mats,
-                  object_group=groups, object_paths=paths, heat=heat)
+                  object_group=groups, object_paths=paths, heat=heat,
+                  object_release=tuple(float(o.release_time) for o in sc.objects),
+                  object_velocity=np.array([list(o.velocity) + list(o.angular_velocity)
+                                            for o in sc.objects], dtype=np.float64))
 
     taken = set()
     parts = []
@@ -370,6 +378,9 @@ def build(loaded):
         st.object_id[sl] = oid
         if obj.fixed:
             st.movable[sl] = False
+        elif obj.release_time > 0:
+            st.movable[sl] = False  # hangs until its release (Solver.release)
+            st.v[:, sl] = 0.0
         elif obj.clamp is not None:
             c0, c1 = (np.asarray(c, dtype=np.float64) for c in obj.clamp)
             st.movable[sl] = ~np.all((X >= c0) & (X <= c1), axis=1)

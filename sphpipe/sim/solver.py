@@ -48,6 +48,8 @@ class Solver:
         self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
         self.heat = Heat(model, self.walls, state)
         self.phase_change = PhaseChange(model, state)
+        rel = model.object_release or ()
+        self._releases = sorted((t, oid) for oid, t in enumerate(rel) if t > 0)
         self._scratch = {name: np.empty_like(getattr(state, name))
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
@@ -127,6 +129,9 @@ class Solver:
         m, st = self.model, self.state
         if not self._primed:
             self.prime()
+        # objects whose release time has come are let go (emitted)
+        while self._releases and self._releases[0][0] <= self.time + 1e-12:
+            self.release(self._releases.pop(0)[1])
         # integrate (first half): v += a dt/2, x += v dt
         integrate.kick_drift(st.x, st.v, st.a, dt, st.movable)
         # rigid bodies (first half): P, L += (F, tau) dt/2; move bodies and their particles
@@ -150,6 +155,18 @@ class Solver:
         self.time += dt
         self.steps += 1
         self.dt = dt
+
+    def release(self, oid):
+        """Let object ``oid`` go: its particles move from now on with the object's velocity
+        and angular velocity (about their centre of mass); solid ones join their bodies."""
+        st = self.state
+        sel = st.object_id == oid
+        vel = self.model.object_velocity[oid]
+        arm = st.x[:, sel] - st.x[:, sel].mean(axis=1, keepdims=True)
+        st.v[:, sel] = vel[:3, None] + np.cross(vel[3:], arm.T).T
+        st.movable[sel] = True
+        self.elastic.held[st.pid[sel]] = False
+        self.elastic.recount(st)
 
     def heat_and_phase(self, dt, t, force=False):
         """Heat: diffusion, sources and ambient cooling, run once its pending time fills
