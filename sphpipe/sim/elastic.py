@@ -56,6 +56,10 @@ from .kernels import elastic_dr
 # share of the largest (measured: 0.44 at the corners of lattice blocks two or more
 # layers thick, 0 in a one-layer sheet)
 CONDITION = 0.05
+# ... and where it is at least this (a full neighbourhood has -M = I): a particle refrozen
+# with a few bonds had 0.035 and |K| = 29, which blew the bond forces up (measured);
+# every particle of a lattice block, corners included, has 0.206 or more
+WEAKEST = 0.15
 
 @njit(cache=True, parallel=True)
 def _geometry(offsets, nbr, x0, active, rest_volume, h, correct, vol, d, kmat):
@@ -82,7 +86,7 @@ def _geometry(offsets, nbr, x0, active, rest_volume, h, correct, vol, d, kmat):
             # a singular or ill-conditioned M, whose inverse would multiply the forces
             # without bound: keep the plain gradient there
             ev = np.linalg.eigvalsh(-m)
-            if ev[0] > CONDITION * ev[2]:
+            if ev[0] > CONDITION * ev[2] and ev[0] > WEAKEST:
                 k = -np.linalg.inv(m)
         for p in range(3):
             for q in range(3):

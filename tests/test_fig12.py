@@ -1,0 +1,51 @@
+"""Solenthaler 2007, Figs. 12-13: hot liquid chocolate meets cold cream and freezes to a
+shell (scenes/fig12_shell.toml) or a partial shell (scenes/fig13_partial_shell.toml),
+run to their end at --scale 0.5 (about 220 chocolate particles in 4,000 of cream)."""
+
+from pathlib import Path
+
+import numpy as np
+
+from sphpipe.scene import load_scene
+from sphpipe.sim.model import build
+from sphpipe.sim.solver import Solver
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+
+
+def run_to_end(name):
+    loaded = load_scene(SCENES / f"{name}.toml", scale=0.5)
+    model, st, bx = build(loaded)
+    sol = Solver(model, st, bx)
+    sol.advance_to(loaded.scene.simulation.duration)
+    drop = st.object_id == 0
+    x = st.x[:, drop]
+    solid = st.phase[drop] != 0
+    r = np.sqrt(((x - x.mean(axis=1, keepdims=True)) ** 2).sum(axis=0))
+    bodies = set(st.body_id[drop][solid].tolist())
+    return model.spacing, x, solid, r, bodies
+
+
+def test_fig12_hot_liquid_ends_as_a_solid_shell_around_liquid():
+    """The chocolate is partly solid and partly liquid at the end, in one solid body, and
+    the liquid is inside: its mean distance from the drop's centre is less than 0.6 of
+    the solid's (measured 0.43)."""
+    s, x, solid, r, bodies = run_to_end("fig12_shell")
+    ratio = r[~solid].mean() / r[solid].mean()
+    print(f"\nsolid share {solid.mean():.2f}; liquid at {r[~solid].mean() / s:.2f} S from the "
+          f"centre, solid at {r[solid].mean() / s:.2f} S (ratio {ratio:.2f}); bodies {len(bodies)}")
+    assert 0.3 < solid.mean() < 0.97
+    assert ratio < 0.6
+    assert len(bodies) == 1
+
+
+def test_fig13_floating_hot_liquid_freezes_to_a_partial_shell():
+    """The chocolate floats on the cream; at the end its lower part (in the cream) is
+    solid and its upper part (in the air) liquid: the liquid's mean height is above the
+    solid's by more than a quarter spacing, and both are present."""
+    s, x, solid, r, bodies = run_to_end("fig13_partial_shell")
+    lift = x[2, ~solid].mean() - x[2, solid].mean()
+    print(f"\nsolid share {solid.mean():.2f}; the liquid is {lift / s:.2f} S above the solid; "
+          f"bodies {len(bodies)}")
+    assert 0.2 < solid.mean() < 0.9
+    assert lift > 0.25 * s
