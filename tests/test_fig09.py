@@ -1,0 +1,40 @@
+"""Solenthaler 2007, Fig. 9: rigid and elastic blocks on a heated ground melt at the foot
+and, once cooling is on, freeze into one object with rigid and elastic parts
+(scenes/fig09_melt_merge.toml at --scale 0.25; issue: heat and phase change)."""
+
+from pathlib import Path
+
+import numpy as np
+
+from sphpipe.scene import load_scene
+from sphpipe.sim.model import PHASE_ELASTIC, PHASE_RIGID, build
+from sphpipe.sim.solver import Solver
+
+SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig09_melt_merge.toml"
+
+
+def test_rigid_and_elastic_blocks_refreeze_as_one_mixed_object():
+    """Three bodies (rigid, elastic, rigid) at the start; at the end nothing is liquid and
+    one body remains, holding rigid and elastic particles, with the rigid parts moving
+    as rigid bodies inside it."""
+    loaded = load_scene(SCENE, scale=0.25)
+    model, st, bx = build(loaded)
+    sol = Solver(model, st, bx)
+    start = len(set(st.body_id[st.body_id >= 0].tolist()))
+    most_liquid = 0.0
+    t = 0.0
+    while t < loaded.scene.simulation.duration - 1e-9:
+        t += 0.1
+        sol.advance_to(t)
+        most_liquid = max(most_liquid, float(np.mean(st.phase == 0)))
+    solid = st.phase != 0
+    bodies = set(st.body_id[solid].tolist())
+    kinds = set(st.phase[solid].tolist())
+    print(f"\n{start} bodies -> {len(bodies)}; most liquid {most_liquid:.2f}; phases in it "
+          f"{sorted(kinds)}; rigid bodies {sol.elastic.rigid.count}")
+    assert start == 3
+    assert most_liquid > 0.1
+    assert np.all(solid)
+    assert len(bodies) == 1
+    assert kinds == {PHASE_ELASTIC, PHASE_RIGID}
+    assert sol.elastic.rigid.count >= 1
