@@ -200,7 +200,6 @@ class RigidBodies:
         self.force, self.torque = z((3, 0)), z((3, 0))
         self.driven = np.zeros(0, dtype=np.bool_)
         self.paths = []
-        self.start_com = z((3, 0))
 
     @property
     def count(self):
@@ -250,7 +249,6 @@ class RigidBodies:
         self.omega = np.zeros((3, nb))
         self.paths = list(paths) if paths is not None else [None] * nb
         self.driven = np.array([p is not None for p in self.paths], dtype=np.bool_)
-        self.start_com = self.com.copy()
         for b in range(nb):
             self.omega[:, b] = self.world_inverse_inertia(b) @ self.ang[:, b]
         self.r_body[:] = 0.0
@@ -283,9 +281,12 @@ class RigidBodies:
         drift_bodies(self.mass, self.com, self.quat, self.mom, self.ang, self.inv_inertia_body,
                      self.force, self.torque, self.driven, dt, self.omega)
         for b in np.flatnonzero(self.driven):
-            new = self.start_com[:, b] + path_displacement(self.paths[b], t_end)
-            self.mom[:, b] = self.mass[b] * (new - self.com[:, b]) / dt
-            self.com[:, b] = new
+            # the path's increment over the step (not start + displacement: a rebuild,
+            # when matter freezes onto the body or melts off it, moves its centre of mass)
+            step = (path_displacement(self.paths[b], t_end)
+                    - path_displacement(self.paths[b], t_end - dt))
+            self.mom[:, b] = self.mass[b] * step / dt
+            self.com[:, b] += step
             self.ang[:, b] = 0.0
             self.omega[:, b] = 0.0
         place_particles(state.x, state.v, state.rigid_id, state.pid, self.r_body, self.mass,

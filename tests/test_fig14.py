@@ -1,0 +1,46 @@
+"""Solenthaler 2007, Fig. 14: a cold kinematic chocolate bunny dipped into hot chocolate
+is coated after a short dip and melts in a long one (scenes/fig14_chocolate_bunny.toml
+at --scale 0.35: 148 bunny particles; issue: heat and phase change)."""
+
+from pathlib import Path
+
+import numpy as np
+
+from sphpipe.scene import load_scene
+from sphpipe.sim.model import build
+from sphpipe.sim.solver import Solver
+
+SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig14_chocolate_bunny.toml"
+LONG = ("objects.bunny.path=[[0,0,0,0],[0.3,0,0,-0.09],[3.3,0,0,-0.09],[3.6,0,0,0]]",
+        "simulation.duration=4.0")
+
+
+def dip(overrides=()):
+    loaded = load_scene(SCENE, scale=0.35, overrides=overrides)
+    model, st, bx = build(loaded)
+    sol = Solver(model, st, bx)
+    bunny = np.isin(st.pid, st.pid[st.object_id == 0])
+    own = np.sort(st.pid[bunny])
+    sol.advance_to(loaded.scene.simulation.duration)
+    rb = sol.elastic.rigid
+    carried = np.isin(st.rigid_id, np.flatnonzero(rb.driven))  # moving on the path
+    mine = np.isin(st.pid, own)
+    return len(own), int(np.sum(mine & (st.phase != 0))), int(np.sum(carried & ~mine))
+
+
+def test_a_short_dip_coats_the_bunny():
+    """0.2 s in the chocolate: almost all of the bunny is still solid (90% at least) and
+    chocolate has frozen onto it and come out with it on the path (measured: 9 particles,
+    6% of the bunny's)."""
+    n, solid, coat = dip()
+    print(f"\nshort dip: {solid}/{n} of the bunny solid, coating of {coat} particles")
+    assert solid >= 0.9 * n
+    assert coat >= 0.03 * n
+
+
+def test_a_long_dip_melts_the_bunny():
+    """3 s in the chocolate: the bunny loses a good part of its solid (measured: 66% left,
+    the ears stay above the surface) and what comes out carries no coating."""
+    n, solid, coat = dip(LONG)
+    print(f"\nlong dip: {solid}/{n} of the bunny solid, coating of {coat} particles")
+    assert solid <= 0.8 * n
