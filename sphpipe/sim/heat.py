@@ -164,7 +164,7 @@ class Heat:
         self._wall_in = [np.all((walls.x >= src.lo[:, None]) & (walls.x <= src.hi[:, None]),
                                 axis=0) for src in self.sources]
         # held particles (they never move) inside each source box, by pid
-        held = ~state.movable
+        held = ~state.movable & (state.rigid_id < 0)  # rigid bodies' particles move
         self._held_in = [np.flatnonzero(held & np.all((state.x >= src.lo[:, None])
                                                       & (state.x <= src.hi[:, None]), axis=0))
                          for src in self.sources]
