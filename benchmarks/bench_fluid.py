@@ -111,10 +111,10 @@ def main():
     ap.add_argument("--scale", type=float, default=1.0)
     args = ap.parse_args()
     n, nb, per_step, cold, warm = measure(SCENE, args.scale, args.steps, args.repeats)
-    steps, runs = args.steps, range(args.repeats)
     print(f"scene: {SCENE.name} scale {args.scale}: {n} fluid + {nb} wall particles")
     print(f"threads: {os.environ.get('NUMBA_NUM_THREADS', 'all cores')} ({os.cpu_count()} cpus)")
-    print(f"seconds per step (median of {len(runs)} x {steps} steps): {per_step * 1e3:.2f} ms")
+    print(f"seconds per step (median of {args.repeats} x {args.steps} steps): "
+          f"{per_step * 1e3:.2f} ms")
     print(f"fluid particle-steps per second: {n / per_step / 1e6:.2f} million")
     print(f"start-up to first step, cold JIT: {cold:.1f} s; from Numba cache: {warm:.1f} s")
 

@@ -126,8 +126,8 @@ def contacts(cells, body, shield, cell_start, dims, cell_body, contact):
     of a big body). True for every other particle (conservative near the surface).
 
     cell_body : (ncell,) int32 scratch: the one body filling each cell, EMPTY, or -1.
-    Cells rather than pairs: a pass over pairs cost half the density pass, while this
-    costs 27 lookups per particle (measured on the 40k block: 3.4 ms -> see README).
+    Cells rather than pairs: on the 40k elastic block a pass over pairs took 3.4 ms (half
+    the density pass), this one 1.4 ms (27 lookups per particle).
     """
     for c in prange(cell_body.shape[0]):
         a, b = cell_start[c], cell_start[c + 1]

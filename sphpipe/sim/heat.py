@@ -134,6 +134,11 @@ def euler(temperature, rate, dt):
         temperature[i] += rate[i] * dt
 
 
+def _inside(x, src):
+    """(N,) bool: points x (3, N) inside the heat source's box."""
+    return np.all((x >= src.lo[:, None]) & (x <= src.hi[:, None]), axis=0)
+
+
 class Heat:
     """Heat diffusion, sources and ambient cooling of one run (allocates at start only).
 
@@ -161,14 +166,10 @@ class Heat:
         nb = walls.x.shape[1]
         self.btemp = np.zeros(nb)
         self.bsource = np.zeros(nb)
-        self._wall_in = [np.all((walls.x >= src.lo[:, None]) & (walls.x <= src.hi[:, None]),
-                                axis=0) for src in self.sources]
+        self._wall_in = [_inside(walls.x, src) for src in self.sources]
         # held particles (they never move) inside each source box, by pid
         held = ~state.movable & (state.rigid_id < 0)  # rigid bodies' particles move
-        self._held_in = [np.flatnonzero(held & np.all((state.x >= src.lo[:, None])
-                                                      & (state.x <= src.hi[:, None]), axis=0))
-                         for src in self.sources]
-        self._held_in = [state.pid[k] for k in self._held_in]
+        self._held_in = [state.pid[held & _inside(state.x, src)] for src in self.sources]
         self._where = np.empty(n, dtype=np.int64)
         self.rate = np.zeros(n)
         self.kappa = laplacian_factor(model.spacing, model.h)

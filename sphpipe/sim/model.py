@@ -240,6 +240,16 @@ class State:
         return out
 
 
+def object_motion(x, velocity, angular_velocity):
+    """(3, N) velocities of an object's particles at x (3, N): its velocity plus its
+    angular velocity about the centre of mass (the centroid: an object's particles have
+    equal masses). Used at the start and at an object's release."""
+    x = np.asarray(x, dtype=np.float64)
+    arm = x - x.mean(axis=1, keepdims=True)
+    w = np.asarray(angular_velocity, dtype=np.float64)
+    return np.asarray(velocity, dtype=np.float64)[:, None] + np.cross(w, arm.T).T
+
+
 def lattice_volume(s, h):
     """1 / sum_j W(|x_j|, h) over an infinite cubic lattice of spacing s (m^3), with the
     density kernel W (Wendland C2, see fluid.py)."""
@@ -364,11 +374,7 @@ def build(loaded):
         m = names.index(obj.material)
         sl = slice(k, k + len(X))
         st.x[:, sl] = X.T
-        st.v[:, sl] = np.asarray(obj.velocity, dtype=np.float64)[:, None]
-        if any(obj.angular_velocity):
-            # about the centre of mass (equal masses within an object: the centroid)
-            arm = X - X.mean(axis=0)
-            st.v[:, sl] += np.cross(np.asarray(obj.angular_velocity, dtype=np.float64), arm).T
+        st.v[:, sl] = object_motion(X.T, obj.velocity, obj.angular_velocity)
         st.temperature[sl] = obj.temperature
         st.material[sl] = m
         st.mass[sl] = mats.rest_density[m] * v0

@@ -5,7 +5,8 @@ Each particle's phase follows its temperature and its material's t_solid <= t_me
 liquid above t_melt, the material's solid kind (elastic or rigid) below t_solid, and in
 between elastic with E = E_max (t_melt - T) / (t_melt - t_solid) (``stiff``, Poisson's
 ratio fixed). Equal points skip the elastic stage. The bond table follows in one place,
-every step, touching only the particles that changed:
+after every heat pass (temperatures change nowhere else), touching only the particles
+that changed:
 
 - melting (solid -> liquid): every bond of the particle is removed, both directions;
 - solidification (liquid -> solid): the particle is bonded to every solid particle within

@@ -14,6 +14,7 @@ import numpy as np
 
 from . import boundary, fluid, integrate
 from .heat import Heat
+from .model import object_motion
 from .phase import PhaseChange
 from .elastic_bodies import ElasticBodies
 from .boundary import wall_layers
@@ -162,8 +163,7 @@ class Solver:
         st = self.state
         sel = st.object_id == oid
         vel = self.model.object_velocity[oid]
-        arm = st.x[:, sel] - st.x[:, sel].mean(axis=1, keepdims=True)
-        st.v[:, sel] = vel[:3, None] + np.cross(vel[3:], arm.T).T
+        st.v[:, sel] = object_motion(st.x[:, sel], vel[:3], vel[3:])
         st.movable[sel] = True
         self.elastic.held[st.pid[sel]] = False
         self.elastic.recount(st)
