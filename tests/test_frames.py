@@ -117,7 +117,7 @@ def test_root_attributes(run, h5):
     scene, _, _ = run
     a = h5.attrs
     assert a["format"] == "sphpipe-frames"
-    assert a["format_version"] == FORMAT_VERSION == 1
+    assert a["format_version"] == FORMAT_VERSION == 2
     assert a["sphpipe_version"] == sphpipe.__version__
     assert a["scene"] == scene.read_text(encoding="utf-8") == SCENE  # verbatim, not overridden
     assert a["scene_name"] == "two_boxes"

@@ -9,7 +9,8 @@ root attributes
 /frames/NNNNNN (six digits, from 000000)
     attributes time (s), step, dt (s);
     datasets position (N,3), velocity (N,3), density (N), pressure (N),
-    temperature (N), phase (N, int8: 0 liquid, 1 elastic, 2 rigid, 3 boundary),
+    temperature (N), phase (N, int8: 0 liquid, 1 elastic, 2 rigid, 3 boundary,
+    4 waiting in an emitter: not yet in the scene, shown at its outlet),
     object_id (N, int32), body_id (N, int32, -1 for liquid), strain (N, von Mises
     equivalent Green strain of elastic particles, 0 elsewhere).
 /boundary
@@ -32,9 +33,11 @@ import numpy as np
 from .. import __version__
 
 FORMAT = "sphpipe-frames"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: phase 4 (waiting in an emitter)
 FRAME_FIELDS = ("position", "velocity", "density", "pressure", "temperature", "phase",
                 "object_id", "body_id", "strain")
+# phase code of particles still waiting in an emitter (sim/emitter.py); readers skip them
+PHASE_WAITING = 4
 # per rigid body, in /frames/NNNNNN/bodies/ (only in frames that have rigid bodies)
 BODY_FIELDS = ("body_id", "mass", "center_of_mass", "orientation", "velocity",
                "angular_velocity", "angular_momentum", "kinematic")

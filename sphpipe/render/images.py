@@ -307,7 +307,7 @@ def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **
 
 def render_particles(frames_path, out_dir, movie=False, force=False, progress=None, **options):
     """PNG per frame of a frame file's particles drawn as spheres of the particle spacing."""
-    from ..io.frames import FormatError, frame_names, open_frames
+    from ..io.frames import PHASE_WAITING, FormatError, frame_names, open_frames
 
     try:
         f = open_frames(frames_path)
@@ -333,6 +333,9 @@ def render_particles(frames_path, out_dir, movie=False, force=False, progress=No
             g = f["frames"][f"{k:06d}"]
             data = {n: g[n][()] for n in ("temperature", "phase", "object_id")}
             pts = g["position"][()].astype(float)
+            shown = data["phase"] != PHASE_WAITING  # not yet out of an emitter
+            data = {n: a[shown] for n, a in data.items()}
+            pts = pts[shown]
         data["size"] = max(size, 1.0)
         return [(pts, None, data, "points")]
 

@@ -160,6 +160,32 @@ def _cross_check(scene, path):
                 if not obj.min[k] < obj.max[k]:
                     raise SceneError(f"{path}: objects[{i}]: expected min < max on every axis, "
                                      f"got min={list(obj.min)} max={list(obj.max)}")
+    for i, em in enumerate(scene.emitters):
+        where = f"{path}: emitters[{i}]"
+        if em.name in seen:
+            raise SceneError(f"{where}.name: expected a name unique among objects and "
+                             f"emitters, '{em.name}' is used twice")
+        seen.add(em.name)
+        if em.material not in scene.materials:
+            raise SceneError(f"{where}.material: expected one of {sorted(scene.materials)}, "
+                             f"got '{em.material}'")
+        mat = scene.materials[em.material]
+        if math.hypot(*em.velocity) <= 0.0:
+            raise SceneError(f"{where}.velocity: expected a non-zero jet velocity")
+        if not em.start < em.stop:
+            raise SceneError(f"{where}.stop: expected later than start ({em.start}), "
+                             f"got {em.stop}")
+        if mat.phase != "liquid" and mat.melting_point is None:
+            raise SceneError(f"{where}.material: expected a liquid, or a material with a "
+                             f"melting_point; '{em.material}' is always {mat.phase}")
+        if mat.melting_point is not None and em.temperature < mat.melting_point:
+            raise SceneError(f"{where}.temperature: expected liquid, at least the melting "
+                             f"point of '{em.material}' ({mat.melting_point} K), got "
+                             f"{em.temperature}")
+        for k in range(3):
+            if not c.min[k] < em.center[k] < c.max[k]:
+                raise SceneError(f"{where}.center: expected inside the container "
+                                 f"{list(c.min)}..{list(c.max)}, got {list(em.center)}")
     for name, mat in scene.materials.items():
         if mat.solidification_point is not None and mat.melting_point is None:
             raise SceneError(f"{path}: materials.{name}.solidification_point: expected "

@@ -241,6 +241,30 @@ class HeatSource(_Strict):
                           "cold one on [t, 1e9] over the same box.")
 
 
+class Emitter(_Strict):
+    """`[[emitters]]`: a nozzle that pours liquid into the scene over time. Its outlet is a
+    disc across the jet; every time the last layer has moved one particle spacing away, a
+    new layer of particles on the lattice of the disc enters with the jet velocity
+    (SPlisHSPlasH's emitters work the same way). Its particles exist from the start and
+    wait, out of the simulation, until their layer is due; in the frames they have phase
+    4 and sit at their place in the outlet."""
+
+    name: str = Field(min_length=1, description="Name of the emitter, unique among objects "
+                                                "and emitters.")
+    material: str = Field(min_length=1, description="Key of an entry in `[materials]`.")
+    center: Vec3 = Field(description="Centre of the outlet disc (m); inside the container.")
+    radius: Float = Field(gt=0, description="Radius of the outlet disc (m); a disc smaller "
+                                            "than half a spacing emits one particle a layer.")
+    velocity: Vec3 = Field(description="Jet velocity (m/s), also the jet direction (not zero).")
+    temperature: Float = Field(293.15, gt=0, le=1e5,
+                               description="Temperature of the emitted liquid (K); at least "
+                                           "the material's melting point, if it has one.")
+    start: Float = Field(0.0, ge=0, le=1e4, description="Time the first layer leaves (s).")
+    stop: Float = Field(gt=0, le=1e4, description="Time after which no layer leaves (s); "
+                                                  "layers leave at start + k spacing / |velocity| "
+                                                  "up to and including stop.")
+
+
 class HeatSettings(_Strict):
     """`[heat]`: ambient cooling of the free surface (heat sources are `[[heat_sources]]`,
     diffusion constants are per material)."""
@@ -265,8 +289,9 @@ class Scene(_Strict):
     objects: list[SceneObject] = Field(min_length=1, description="Objects, sampled in order.")
     heat: HeatSettings = Field(default_factory=HeatSettings, description="Ambient cooling.")
     heat_sources: list[HeatSource] = Field([], description="Heated or cooled boxes.")
+    emitters: list[Emitter] = Field([], description="Nozzles pouring liquid over time.")
     render: Render = Field(default_factory=Render, description="Image settings.")
 
 
 SECTIONS = [Scene, Simulation, Container, Material, BoxObject, SphereObject, CylinderObject,
-            MeshObject, HeatSettings, HeatSource, Render]
+            MeshObject, Emitter, HeatSettings, HeatSource, Render]

@@ -168,7 +168,7 @@ class Heat:
         self.bsource = np.zeros(nb)
         self._wall_in = [_inside(walls.x, src) for src in self.sources]
         # held particles (they never move) inside each source box, by pid
-        held = ~state.movable & (state.rigid_id < 0)  # rigid bodies' particles move
+        held = ~state.movable & (state.rigid_id < 0) & ~state.waiting  # rigid ones move
         self._held_in = [state.pid[held & _inside(state.x, src)] for src in self.sources]
         self._where = np.empty(n, dtype=np.int64)
         self.rate = np.zeros(n)
@@ -218,8 +218,11 @@ class Heat:
                    self.btemp, self.bsource, walls.near, grid.dims, m.h, self.kappa,
                    self.rate)
         if hs.surface_cooling > 0.0 and self.on(hs.cooling_intervals, t):
-            ambient_cooling(state.delta, state.temperature, 1.0 / m.v0, hs.surface_cooling,
-                            hs.ambient_temperature, self.rate)
+            # particles waiting in an emitter (the first slots after a sort) keep their
+            # temperature: they are not in the air
+            w = 0 if m.emitters is None else int(np.count_nonzero(state.waiting))
+            ambient_cooling(state.delta[w:], state.temperature[w:], 1.0 / m.v0,
+                            hs.surface_cooling, hs.ambient_temperature, self.rate[w:])
         euler(state.temperature, self.rate, self.pending)
         self.pending = 0.0
         self.ran = True

@@ -33,13 +33,14 @@ def kick(v, a, dt, movable):
 
 
 @njit(cache=True)
-def motion_extremes(x, v, a, lo, hi, margin, open_top, escaped):
+def motion_extremes(x, v, a, lo, hi, margin, open_top, escaped, waiting):
     """Largest |v|^2, |a|^2, a non-finite flag and the first particle outside the box.
 
     Returns (vmax2, amax2, bad, outside): ``bad`` is True when any value is not
     finite, ``outside`` the index of a particle farther than ``margin`` outside
     [lo, hi] (the top is unbounded for an open container; particles that went over
-    the walls, ``escaped``, are exempt), or -1.
+    the walls, ``escaped``, and those parked in an emitter, ``waiting``, are exempt),
+    or -1.
     """
     vmax2 = 0.0
     amax2 = 0.0
@@ -54,7 +55,7 @@ def motion_extremes(x, v, a, lo, hi, margin, open_top, escaped):
             return vmax2, amax2, bad, i
         vmax2 = max(vmax2, v2)
         amax2 = max(amax2, a2)
-        if outside < 0 and not escaped[i]:
+        if outside < 0 and not escaped[i] and not waiting[i]:
             for k in range(3):
                 if x[k, i] < lo[k] - margin:
                     outside = i

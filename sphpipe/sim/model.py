@@ -12,6 +12,7 @@ from ..scene.load import SceneError
 from ..scene.sampling import sample_object, wall_particles
 from .boundary import wall_layers
 from .elastic import lame
+from .emitter import EmitterModel, emitter_particles
 from .kernels import wendland
 
 PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = 0, 1, 2, 3
@@ -104,6 +105,7 @@ class Model:
     object_release : tuple (per object) of release times (s), 0 for objects free at start.
     object_velocity : (n_objects, 6) float64, each object's velocity and angular velocity
         (m/s, rad/s), applied at its release.
+    emitters : sim.emitter.EmitterModel or None, the particles poured in by nozzles.
     """
 
     spacing: float
@@ -123,6 +125,7 @@ class Model:
     heat: HeatModel = None
     object_release: tuple = None
     object_velocity: np.ndarray = None
+    emitters: EmitterModel = None
 
     @property
     def sound_speed(self):
@@ -178,6 +181,8 @@ class State:
     rigid_id : (N,) int32, index of the particle's rigid body (sim/rigid.py), -1 for none.
     escaped : (N,) bool, True for splashes that went over the walls of an open tank
         (boundary.retire_escaped).
+    waiting : (N,) bool, True for particles still waiting in an emitter (sim/emitter.py),
+        parked outside the simulation.
     cells : (N,) int64, grid cell of each particle after the last sort.
     rest_rho : (N,) float64, rest density of the equation of state (kg/m^3), the
         material's (per particle, so that a phase change can move it with the particle).
@@ -193,7 +198,7 @@ class State:
     # carried through the cell sort; DERIVED arrays are recomputed after every sort
     DERIVED = ("rho", "delta", "p", "pd", "vol", "contact")
     SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
-              "body_id", "rigid_id", "pid", "movable", "escaped", "rest_rho",
+              "body_id", "rigid_id", "pid", "movable", "escaped", "waiting", "rest_rho",
               "stiff", "shield", "inv_diffusivity")
 
     def __init__(self, n):
@@ -217,6 +222,7 @@ class State:
         self.pid = np.arange(n, dtype=np.int64)
         self.movable = np.ones(n, dtype=np.bool_)
         self.escaped = np.zeros(n, dtype=np.bool_)
+        self.waiting = np.zeros(n, dtype=np.bool_)
         self.cells = np.zeros(n, dtype=np.int64)
         self.rest_rho = np.zeros(n)
         self.inv_diffusivity = np.full(n, 1e300)
@@ -367,21 +373,35 @@ def build(loaded):
                 f"particle spacing {s:g} m (too small, or covered by earlier objects)")
         parts.append((oid, obj, X))
 
-    n = sum(len(X) for _, _, X in parts)
-    st = State(n)
-    k = 0
-    for oid, obj, X in parts:
-        m = names.index(obj.material)
-        sl = slice(k, k + len(X))
-        st.x[:, sl] = X.T
-        st.v[:, sl] = object_motion(X.T, obj.velocity, obj.angular_velocity)
-        st.temperature[sl] = obj.temperature
+    n_obj = sum(len(X) for _, _, X in parts)
+    emitted = emitter_particles(sc.emitters, s, n_obj)
+    if emitted is not None:
+        # emitters count as objects after the scene's (object ids, bond groups, ...)
+        ne, no = len(sc.emitters), len(sc.objects)
+        model = dataclasses.replace(
+            model, emitters=emitted,
+            object_group=np.concatenate([groups, no + np.arange(ne)]),
+            object_paths=paths + (None,) * ne,
+            object_release=model.object_release + (0.0,) * ne,
+            object_velocity=np.vstack([model.object_velocity, np.zeros((ne, 6))]))
+    st = State(n_obj + (0 if emitted is None else emitted.n))
+
+    def fill(sl, m, temperature, oid):
+        st.temperature[sl] = temperature
         st.material[sl] = m
         st.mass[sl] = mats.rest_density[m] * v0
         st.rest_rho[sl] = mats.rest_density[m]
         st.inv_diffusivity[sl] = 1.0 / diff[m] if diff[m] > 0 else 1e300
         st.mu[sl] = mats.viscosity[m]
         st.object_id[sl] = oid
+
+    k = 0
+    for oid, obj, X in parts:
+        m = names.index(obj.material)
+        sl = slice(k, k + len(X))
+        st.x[:, sl] = X.T
+        st.v[:, sl] = object_motion(X.T, obj.velocity, obj.angular_velocity)
+        fill(sl, m, obj.temperature, oid)
         if obj.fixed:
             st.movable[sl] = False
         elif obj.release_time > 0:
@@ -391,6 +411,22 @@ def build(loaded):
             c0, c1 = (np.asarray(c, dtype=np.float64) for c in obj.clamp)
             st.movable[sl] = ~np.all((X >= c0) & (X <= c1), axis=1)
         k += len(X)
+    if emitted is not None:
+        # emitters' particles, object ids after the objects'; Emitters parks them
+        for e, em in enumerate(sc.emitters):
+            sl = n_obj + np.flatnonzero(emitted.emitter == e)
+            fill(sl, names.index(em.material), em.temperature, len(sc.objects) + e)
+        st.x[:, n_obj:] = emitted.site
+        st.movable[n_obj:] = False
+        st.waiting[n_obj:] = True
+        ext = 0.5 * s - tol
+        bad = np.flatnonzero(np.any(emitted.site.T < lo + ext, axis=1)
+                             | np.any(emitted.site.T > hi - ext, axis=1))
+        if len(bad):
+            e = int(emitted.emitter[bad[0]])
+            raise SceneError(f"{loaded.path}: emitters[{e}] ('{sc.emitters[e].name}'): "
+                             "expected its outlet disc inside the container, at least half a "
+                             "spacing from the walls")
     from .phase import classify
     classify(st.temperature, st.material, mats.t_melt, mats.t_solid, mats.solid_kind,
              mats.body_pressure, st.phase, st.stiff, st.shield)

@@ -27,7 +27,7 @@ class RunResult:
 def frame_data(solver):
     """The per-frame datasets of the contract, in output (pid) order."""
     st = solver.state
-    return {
+    return solver.emitters.patch_output({
         "position": st.in_output_order("x"),
         "velocity": st.in_output_order("v"),
         "density": st.in_output_order("rho"),
@@ -38,7 +38,7 @@ def frame_data(solver):
         "body_id": st.in_output_order("body_id"),
         "strain": solver.elastic.strain.copy(),
         "bodies": solver.elastic.rigid.frame_data(solver.elastic.body),
-    }
+    })
 
 
 def simulate(loaded, out_path, progress=None):

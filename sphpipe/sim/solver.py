@@ -18,6 +18,7 @@ from .model import object_motion
 from .phase import PhaseChange
 from .elastic_bodies import ElasticBodies
 from .boundary import wall_layers
+from .emitter import Emitters, parking_layers
 from .neighbours import Grid, SortedGrid, gather, gather_vec
 
 
@@ -41,11 +42,17 @@ class Solver:
         if model.open_top:
             hi = hi.copy()
             hi[2] += model.hi[2] - model.lo[2]  # room above an open tank; beyond, cells clamp
+        n_wait = 0 if model.emitters is None else model.emitters.n
+        if n_wait:  # cell layers below the floor where emitters' particles wait
+            lo = lo.copy()
+            lo[2] -= parking_layers(n_wait, Grid(lo, hi, h).dims) * h * (1.0 + 1e-9)
         self.grid = Grid(lo, hi, h)
         self.sorter = SortedGrid(self.grid, state.n)
         self.walls = boundary.Walls(boundary_x, self.grid, model)
         # bonds from the initial (pid-ordered) state; sets state.body_id
         self.elastic = ElasticBodies(model, state)
+        self.emitters = Emitters(model.emitters, state, self.grid, self.elastic.held,
+                                model.gravity)
         self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
         self.heat = Heat(model, self.walls, state)
         self.phase_change = PhaseChange(model, state)
@@ -112,12 +119,14 @@ class Solver:
         """Adaptive dt from the current velocities and accelerations; checks for blow-up."""
         m, st = self.model, self.state
         vmax2, amax2, bad, idx = integrate.motion_extremes(
-            st.x, st.v, st.a, m.lo, m.hi, m.h, m.open_top, st.escaped)
+            st.x, st.v, st.a, m.lo, m.hi, m.h, m.open_top, st.escaped, st.waiting)
         if bad:
             raise BlowUp(f"non-finite position, velocity or acceleration (particle {st.pid[idx]})")
         if idx >= 0:
             raise BlowUp(f"particle {st.pid[idx]} left the container at "
                          f"{np.round(st.x[:, idx], 4).tolist()}")
+        # particles about to leave an emitter enter at the jet speed
+        vmax2 = max(vmax2, self.emitters.speed(self.time, m.dt_max) ** 2)
         dt = integrate.stable_dt(math.sqrt(vmax2), math.sqrt(amax2), m.sound_speed, m.nu_max,
                                  m.spacing, m.cfl, m.dt_min, m.dt_max)
         if dt < m.dt_min:
@@ -133,6 +142,8 @@ class Solver:
         # objects whose release time has come are let go (emitted)
         while self._releases and self._releases[0][0] <= self.time + 1e-12:
             self.release(self._releases.pop(0)[1])
+        # emitters: layers due by now leave their outlets
+        self.emitters.emit(st, self.time)
         # integrate (first half): v += a dt/2, x += v dt
         integrate.kick_drift(st.x, st.v, st.a, dt, st.movable)
         # rigid bodies (first half): P, L += (F, tau) dt/2; move bodies and their particles

@@ -35,7 +35,8 @@ def parse_frames(spec, count):
 
 # --by phase: which particle phases (frames.py codes) form each surface. Phase 3 in a
 # frame is fluid that left an open tank and lies fixed on the ground: it is liquid.
-PARTS = {None: (("", None),),
+# Phase 4 (waiting in an emitter, not yet in the scene) is never part of a surface.
+PARTS = {None: (("", (0, 1, 2, 3)),),
          "phase": (("_liquid", (0, 3)), ("_solid", (1, 2)))}
 
 
@@ -160,7 +161,7 @@ def _one_frame(job, k, digest):
     attrs = {"temperature": data["temperature"], "phase": data["phase"],
              "object_id": data["object_id"]}
     for tag, phases in PARTS[job["by"]]:
-        keep = slice(None) if phases is None else np.isin(data["phase"], phases)
+        keep = np.isin(data["phase"], phases)
         mesh = reconstruct(pos[keep], job["params"], {n: a[keep] for n, a in attrs.items()})
         path = os.path.join(job["out_dir"], mesh_name(k, job["fmt"], tag))
         write_mesh(path, mesh, job["fmt"], metadata=dict(job["meta"], frame=k,
