@@ -1,6 +1,7 @@
 """Solenthaler 2007, Figs. 12-13: hot liquid chocolate meets cold cream and freezes to a
 shell (scenes/fig12_shell.toml) or a partial shell (scenes/fig13_partial_shell.toml),
-run to their end at --scale 0.5 (about 220 chocolate particles in 4,000 of cream)."""
+both poured in by a nozzle (sim/emitter.py), run to their end at --scale 0.5 (225-273
+chocolate particles in 4,000 of cream)."""
 
 from pathlib import Path
 
@@ -18,7 +19,9 @@ def run_to_end(name):
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)
     sol.advance_to(loaded.scene.simulation.duration)
-    drop = st.object_id == 0
+    # the chocolate: the emitter's particles (object ids after the objects'), all poured
+    drop = st.object_id == len(loaded.scene.objects)
+    assert not st.waiting[drop].any()
     x = st.x[:, drop]
     solid = st.phase[drop] != 0
     r = np.sqrt(((x - x.mean(axis=1, keepdims=True)) ** 2).sum(axis=0))
@@ -28,8 +31,8 @@ def run_to_end(name):
 
 def test_fig12_hot_liquid_ends_as_a_solid_shell_around_liquid():
     """The chocolate is partly solid and partly liquid at the end, in one solid body, and
-    the liquid is inside: its mean distance from the drop's centre is less than 0.6 of
-    the solid's (measured 0.43)."""
+    the liquid is inside: its mean distance from the lump's centre is less than 0.6 of
+    the solid's (measured 0.50)."""
     s, x, solid, r, bodies = run_to_end("fig12_shell")
     ratio = r[~solid].mean() / r[solid].mean()
     print(f"\nsolid share {solid.mean():.2f}; liquid at {r[~solid].mean() / s:.2f} S from the "
