@@ -199,3 +199,52 @@ def test_rigid_merge_and_split_conserve_momentum(tmp_path):
               np.abs(l1 - l0).max() / scale_l, np.abs(l2 - l0).max() / scale_l)
     print(f"\nmomentum through merge and split: {err:.1e} relative")
     assert err < 1e-6
+
+
+def test_local_geometry_updates_equal_a_full_recomputation(tmp_path):
+    """Phase change recomputes volumes, corrected gradients and force factors only around
+    the particles whose bonds it edited (elastic.reference_geometry). Through the melt
+    and refreeze of Fig. 1 top, after every edit the tables equal a full recomputation
+    bit for bit (on active bonds: free slots hold no bond), and the union-find bodies
+    equal scipy's connected components."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from sphpipe.sim import elastic
+
+    sol = two_blocks(tmp_path, heat=True)
+    E = sol.elastic
+    events = 0
+    edits = sol.phase_change.melted + sol.phase_change.frozen
+    while sol.time < 1.0:
+        sol.step(sol.choose_dt())
+        now = sol.phase_change.melted + sol.phase_change.frozen
+        if now == edits:
+            continue
+        edits = now
+        events += 1
+        b = E.bonds
+        keep = {k: getattr(b, k).copy() for k in ("vol", "d", "vd", "vd_rev")}
+        kmat = E.kmat.copy()
+        full = elastic.reference_geometry(b, E.rest_volume, E.h, E.correct)
+        act = b.active
+        assert np.array_equal(keep["vol"], b.vol)
+        for k in ("d", "vd", "vd_rev"):
+            assert np.array_equal(keep[k][:, act], getattr(b, k)[:, act]), k
+        assert np.array_equal(kmat, full)
+        # bodies: numbered by their smallest pid, as scipy's components renumbered
+        n = len(b.offsets) - 1
+        rows = np.repeat(np.arange(n), np.diff(b.offsets))
+        m = act & E.is_solid[rows] & E.is_solid[b.nbr]
+        _, lab = connected_components(coo_matrix((np.ones(m.sum()), (rows[m], b.nbr[m])),
+                                                 shape=(n, n)), directed=False)
+        solid = np.flatnonzero(E.is_solid)
+        _, first = np.unique(lab[solid], return_index=True)
+        want = np.full(n, -1)
+        order = np.argsort(first)
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        want[solid] = rank[np.searchsorted(np.unique(lab[solid]), lab[solid])]
+        assert np.array_equal(E.body, want)
+    print(f"\n{events} phase-change edits, each equal to a full recomputation")
+    assert events >= 10

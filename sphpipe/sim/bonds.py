@@ -203,24 +203,74 @@ def remove_bonds_of(offsets, rev, active, pids):
     return removed
 
 
+@njit(cache=True)
+def partners(offsets, nbr, active, pids):
+    """The pids ``pids`` and the pids bonded to them (active bonds), with repeats."""
+    k = pids.shape[0]
+    for a in range(pids.shape[0]):
+        p = pids[a]
+        for b in range(offsets[p], offsets[p + 1]):
+            if active[b]:
+                k += 1
+    out = np.empty(k, dtype=np.int64)
+    k = 0
+    for a in range(pids.shape[0]):
+        p = pids[a]
+        out[k] = p
+        k += 1
+        for b in range(offsets[p], offsets[p + 1]):
+            if active[b]:
+                out[k] = nbr[b]
+                k += 1
+    return out
+
+
+@njit(cache=True)
+def _find(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]  # path halving
+        i = parent[i]
+    return i
+
+
+@njit(cache=True)
+def _components(offsets, nbr, active, members, out):
+    """Union-find over the active bonds between members; the smaller pid becomes the
+    root, so numbering roots in pid order numbers components by their smallest pid."""
+    n = offsets.shape[0] - 1
+    parent = np.arange(n)
+    for i in range(n):
+        if not members[i]:
+            continue
+        for b in range(offsets[i], offsets[i + 1]):
+            if active[b]:
+                j = nbr[b]
+                if members[j]:
+                    ri, rj = _find(parent, i), _find(parent, j)
+                    if ri < rj:
+                        parent[rj] = ri
+                    elif rj < ri:
+                        parent[ri] = rj
+    count = 0
+    for i in range(n):
+        if members[i]:
+            r = _find(parent, i)
+            if r == i:
+                out[i] = count
+                count += 1
+            else:
+                out[i] = out[r]  # r < i: already numbered
+        else:
+            out[i] = -1
+    return count
+
+
 def components(bonds, members):
     """Connected components of the active bond graph among ``members`` (N,) bool (bonds
     with an end outside are ignored): an id per pid (-1 outside), numbered 0.. in order
     of the smallest pid."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     n = len(bonds.offsets) - 1
-    rows = np.repeat(np.arange(n), np.diff(bonds.offsets))
-    cols = bonds.nbr
-    keep = bonds.active & members[rows] & members[cols]
-    g = coo_matrix((np.ones(int(keep.sum())), (rows[keep], cols[keep])), shape=(n, n))
-    _, label = connected_components(g, directed=False)
-    out = np.full(n, -1, dtype=np.int32)
-    el = np.flatnonzero(members)
-    if len(el):
-        lab = label[el]
-        uniq, first = np.unique(lab, return_index=True)
-        rank = np.argsort(np.argsort(first))  # numbered by first appearance in pid order
-        out[el] = rank[np.searchsorted(uniq, lab)]
+    out = np.empty(n, dtype=np.int32)
+    _components(bonds.offsets, bonds.nbr, bonds.active,
+                np.ascontiguousarray(members, dtype=np.bool_), out)
     return out

@@ -62,15 +62,22 @@ CONDITION = 0.05
 WEAKEST = 0.15
 
 @njit(cache=True, parallel=True)
-def _geometry(offsets, nbr, x0, active, rest_volume, h, correct, vol, d, kmat):
-    n = offsets.shape[0] - 1
-    for i in prange(n):
+def _volumes(rows, offsets, active, rest_volume, vol):
+    """Body volume of the particles ``rows``: the rest volume with a bond, else 0."""
+    for a in prange(rows.shape[0]):
+        i = rows[a]
         nb = 0
         for b in range(offsets[i], offsets[i + 1]):
             if active[b]:
                 nb += 1
         vol[i] = rest_volume[i] if nb > 0 else 0.0
-    for i in prange(n):
+
+
+@njit(cache=True, parallel=True)
+def _gradients(rows, offsets, nbr, x0, active, h, correct, vol, d, kmat):
+    """Correction matrix K_i and bond gradients d_ij of the particles ``rows``."""
+    for a in prange(rows.shape[0]):
+        i = rows[a]
         # M = sum_j v_j grad W(x_ij) x_ij^T; K = -M^-1 (Bonet & Lok 1999), else I
         m = np.zeros((3, 3))
         for b in range(offsets[i], offsets[i + 1]):
@@ -102,31 +109,63 @@ def _geometry(offsets, nbr, x0, active, rest_volume, h, correct, vol, d, kmat):
                     d[p, b] = 0.0
 
 
-def reference_geometry(bonds, rest_volume, h, correct):
-    """Body volumes and the bond gradients d_ij of the current bond table (in place).
-
-    rest_volume : (N,) m^3 in pid order, m / rho0; correct : (N,) bool, Bonet-Lok
-    correction per particle. Returns K (3, 3, N), the correction matrices (identity
-    where off).
-    """
-    n = len(bonds.offsets) - 1
-    kmat = np.zeros((3, 3, n))
-    _geometry(bonds.offsets, bonds.nbr, bonds.x0, bonds.active,
-              np.ascontiguousarray(rest_volume, dtype=np.float64), float(h),
-              np.ascontiguousarray(correct, dtype=np.bool_), bonds.vol, bonds.d, kmat)
-    _force_factors(bonds.offsets, bonds.nbr, bonds.rev, bonds.vol, bonds.d, bonds.vd,
-                   bonds.vd_rev)
-    return kmat
-
-
 @njit(cache=True, parallel=True)
-def _force_factors(offsets, nbr, rev, vol, d, vd, vd_rev):
-    for i in prange(offsets.shape[0] - 1):
+def _force_factors(rows, offsets, nbr, rev, vol, d, vd, vd_rev):
+    for a in prange(rows.shape[0]):
+        i = rows[a]
         for b in range(offsets[i], offsets[i + 1]):
             j, c = nbr[b], rev[b]
             for k in range(3):
                 vd[k, b] = vol[i] * d[k, b]
                 vd_rev[k, b] = vol[j] * d[k, c]
+
+
+@njit(cache=True)
+def _grow(rows, offsets, nbr, active, mark):
+    """Mark the active bond partners of ``rows``; returns rows plus them (sorted)."""
+    for a in range(rows.shape[0]):
+        mark[rows[a]] = True
+    for a in range(rows.shape[0]):
+        i = rows[a]
+        for b in range(offsets[i], offsets[i + 1]):
+            if active[b]:
+                mark[nbr[b]] = True
+    out = np.flatnonzero(mark)
+    mark[:] = False
+    return out
+
+
+def reference_geometry(bonds, rest_volume, h, correct, kmat=None, changed=None):
+    """Body volumes and the bond gradients d_ij of the current bond table (in place).
+
+    rest_volume : (N,) m^3 in pid order, m / rho0; correct : (N,) bool, Bonet-Lok
+    correction per particle. Returns K (3, 3, N), the correction matrices (identity
+    where off).
+
+    ``changed`` (pids whose bonds were added or removed, with the partners of removed
+    bonds) and the previous ``kmat`` recompute only what a bond edit can reach: volumes
+    of ``changed``, gradients one bond further (they read the neighbours' volumes),
+    force factors one more (they read the partner's gradient); the result is the same
+    as a full recomputation, bit for bit (tests/test_phase.py), at the cost of a few
+    hundred particles instead of all.
+    """
+    n = len(bonds.offsets) - 1
+    rest_volume = np.ascontiguousarray(rest_volume, dtype=np.float64)
+    correct = np.ascontiguousarray(correct, dtype=np.bool_)
+    if changed is None or kmat is None:
+        kmat = np.zeros((3, 3, n))
+        ring1 = ring2 = ring3 = np.arange(n, dtype=np.int64)
+    else:
+        mark = np.zeros(n, dtype=np.bool_)
+        ring1 = np.unique(np.asarray(changed, dtype=np.int64))
+        ring2 = _grow(ring1, bonds.offsets, bonds.nbr, bonds.active, mark)
+        ring3 = _grow(ring2, bonds.offsets, bonds.nbr, bonds.active, mark)
+    _volumes(ring1, bonds.offsets, bonds.active, rest_volume, bonds.vol)
+    _gradients(ring2, bonds.offsets, bonds.nbr, bonds.x0, bonds.active, float(h), correct,
+               bonds.vol, bonds.d, kmat)
+    _force_factors(ring3, bonds.offsets, bonds.nbr, bonds.rev, bonds.vol, bonds.d, bonds.vd,
+                   bonds.vd_rev)
+    return kmat
 
 
 # ----------------------------------------------------------------------------- per step

@@ -31,6 +31,21 @@ def scale_moduli(pid, stiff, lam_max, shear_max, lam, shear):
         shear[p] = shear_max[p] * stiff[i]
 
 
+@njit(cache=True)
+def force_receivers(offsets, nbr, active, is_rigid, is_elastic):
+    """Pids that receive elastic forces: the elastic ones and the rigid ones bonded to an
+    elastic particle (a rigid-elastic join)."""
+    n = offsets.shape[0] - 1
+    take = is_elastic.copy()
+    for i in range(n):
+        if is_rigid[i]:
+            for b in range(offsets[i], offsets[i + 1]):
+                if active[b] and is_elastic[nbr[b]]:
+                    take[i] = True
+                    break
+    return np.flatnonzero(take).astype(np.int64)
+
+
 class ElasticBodies:
     """Everything bonded of one run (elastic bodies, and the membership of rigid ones).
 
@@ -112,26 +127,30 @@ class ElasticBodies:
             np.isfinite(self.model.materials.fracture_limit[self.material[self.pids]]).any()
             if self.model.materials.fracture_limit is not None else False)
 
-    def _geometry(self):
+    def _geometry(self, changed=None):
+        """Volumes and gradients of the bond table: all, or what a bond edit of the pids
+        ``changed`` reaches (elastic.reference_geometry)."""
         self.correct = self.is_elastic & self.correct_table
-        self.kmat = elastic.reference_geometry(self.bonds, self.rest_volume, self.h,
-                                               self.correct)
+        self.kmat = elastic.reference_geometry(
+            self.bonds, self.rest_volume, self.h, self.correct,
+            kmat=None if changed is None else self.kmat, changed=changed)
 
     def update_moduli(self, state):
         """E (through lambda and G) of every particle scaled by its stiffness (phase.py)."""
         scale_moduli(state.pid, state.stiff, self.lam_max, self.shear_max, self.lam,
                      self.shear)
 
-    def reclassify(self, state):
+    def reclassify(self, state, changed=None):
         """After a phase change: masks from the new phases, gradients of the new bond
-        table, bodies and rigid bodies recounted; new solids start unstrained."""
+        table (around the pids ``changed``: those whose bonds were edited, None for all),
+        bodies and rigid bodies recounted; new solids start unstrained."""
         self._set_masks(state.in_output_order("phase"))
         fresh = ~self.is_elastic
         self.eps_p[:, fresh] = 0.0
         self.eps_prev[:, fresh] = 0.0
         self.strain[fresh] = 0.0
         self.piola[fresh] = 0.0
-        self._geometry()
+        self._geometry(changed)
         self.recount(state)
 
     @property
@@ -146,22 +165,23 @@ class ElasticBodies:
         state.body_id[:] = self.body[state.pid]
         was_rigid = state.rigid_id >= 0
         labels = elastic.components(b, self.is_rigid & ~self.held)
-        paths = []
-        for r in range(int(labels.max()) + 1 if labels.size else 0):
-            first = int(np.flatnonzero(labels == r)[0])
-            paths.append(None if self._paths is None else self._paths[self._object_of_pid[first]])
-        self.rigid.rebuild(state, labels, paths)
-        self.rigid.prime(state)
+        if not np.array_equal(labels, self.rigid.body_of_pid):
+            # membership changed: rebuild (a merge or split conserves P and L); else
+            # the bodies go on as integrated
+            paths = []
+            for r in range(int(labels.max()) + 1 if labels.size else 0):
+                first = int(np.flatnonzero(labels == r)[0])
+                paths.append(None if self._paths is None
+                             else self._paths[self._object_of_pid[first]])
+            self.rigid.rebuild(state, labels, paths)
+            self.rigid.prime(state)
         # rigid particles move with their body; particles that left one move on their own
         now_rigid = state.rigid_id >= 0
         state.movable[now_rigid] = False
         state.movable[was_rigid & ~now_rigid & ~self.held[state.pid]] = True
         # rigid particles bonded to an elastic one receive its elastic forces
-        rows = np.repeat(np.arange(len(b.offsets) - 1), np.diff(b.offsets))
-        joined = np.zeros(len(self.is_rigid), dtype=bool)
-        link = b.active & self.is_rigid[rows] & self.is_elastic[b.nbr]
-        joined[rows[link]] = True
-        self.force_pids = np.flatnonzero(self.is_elastic | joined).astype(np.int64)
+        self.force_pids = force_receivers(b.offsets, b.nbr, b.active, self.is_rigid,
+                                          self.is_elastic)
 
     def _where(self, state):
         self.where[state.pid] = np.arange(state.n)

@@ -34,7 +34,7 @@ almost molten particle (E near 0) feels the pressure of its body in the share
 import numpy as np
 from numba import njit, prange
 
-from .bonds import add_bonds, remove_bonds_of
+from .bonds import add_bonds, partners, remove_bonds_of
 from .neighbours import cell_coords
 
 LIQUID = 0
@@ -124,8 +124,10 @@ class PhaseChange:
         was_solid = (self.old[changed] == 1) | (self.old[changed] == 2)
         now_solid = (state.phase[changed] == 1) | (state.phase[changed] == 2)
         b = solids.bonds
+        edited = [np.zeros(0, dtype=np.int64)]  # pids whose bonds change
         melt = changed[was_solid & ~now_solid]
         if len(melt):
+            edited.append(partners(b.offsets, b.nbr, b.active, state.pid[melt]))
             remove_bonds_of(b.offsets, b.rev, b.active, state.pid[melt])
             self.melted += len(melt)
         freeze = changed[~was_solid & now_solid].astype(np.int64)
@@ -140,5 +142,8 @@ class PhaseChange:
                                 np.ascontiguousarray(dx[:, :k]))
             self.left_out += full
             self.frozen += len(freeze)
-        solids.reclassify(state)
+            edited += [state.pid[freeze], pi[:k], pj[:k]]
+        # phases that changed without a bond edit (rigid <-> elastic) change masks only
+        edited.append(state.pid[changed].astype(np.int64))
+        solids.reclassify(state, np.concatenate(edited))
         return True
