@@ -131,9 +131,8 @@ class _ObjectBase(_Strict):
     release_time: Float = Field(
         0.0, ge=0, le=1e4,
         description="Time (s) at which the object is let go: until then it hangs where it is, "
-                    "held; then it moves with its `velocity` and `angular_velocity`. A simple "
-                    "emitter: blobs of hot liquid dropped one after another (Solenthaler 2007, "
-                    "Figs. 12-13).")
+                    "held; then it moves with its `velocity` and `angular_velocity`: blobs dropped "
+                    "one after another (a jet poured over time is an `[[emitters]]` nozzle).")
     clamp: tuple[Vec3, Vec3] | None = Field(
         None, description="Box [min, max] (m): the object's particles inside it are held in "
                           "place, e.g. the clamped end of a cantilever (they stay bonded to "
