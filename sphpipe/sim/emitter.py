@@ -131,6 +131,8 @@ class Emitters:
         state.movable[s] = False
         state.waiting[s] = True
         self._held = held
+        self._slots = np.empty(state.n, dtype=np.int64)
+        self._range = np.arange(state.n, dtype=np.int64)
 
     def due(self, t):
         """Number of particles whose layer leaves by time ``t`` (s)."""
@@ -159,9 +161,8 @@ class Emitters:
         em = self.model
         sel = slice(self.next, k)
         pids = em.first + np.arange(self.next, k)
-        slots = np.empty(state.n, dtype=np.int64)
-        slots[state.pid] = np.arange(state.n)
-        s = slots[pids]
+        self._slots[state.pid] = self._range  # slot of each pid (buffers made once)
+        s = self._slots[pids]
         # the part of a step the layer has flown since it left: a free fall (its
         # acceleration, from the last force pass where it was alone, is gravity)
         tau = t - em.time[sel]
