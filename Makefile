@@ -58,6 +58,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_elastic.py
 	$(BIN)/python benchmarks/bench_rigid.py
 	$(BIN)/python benchmarks/bench_phase.py
+	$(BIN)/python benchmarks/bench_phase_edit.py
 	$(BIN)/python benchmarks/bench_reconstruct.py
 
 docs: $(STAMP)

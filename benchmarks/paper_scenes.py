@@ -125,9 +125,14 @@ def main(folder):
         if not path.exists():
             print(f"{name}: no run at {path}")
             continue
-        a, b, info = frames(path)
-        with h5py.File(path, "r") as f:
-            spacing = float(f.attrs["particle_spacing"])
+        try:
+            a, b, info = frames(path)
+            with h5py.File(path, "r") as f:
+                spacing = float(f.attrs["particle_spacing"])
+        except OSError as e:  # HDF5 locks a file while a run writes it
+            print(f"{name}: cannot read {path} ({e.strerror or e}; still being written?)")
+            bad += 1
+            continue
         args = (a, b, spacing) if name == "fig13_partial_shell" else (a, b)
         text, ok = check(*args)
         ok = ok and info["complete"]
