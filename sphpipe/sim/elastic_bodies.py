@@ -145,7 +145,12 @@ class ElasticBodies:
         table (around the pids ``changed``: those whose bonds were edited, None for all),
         bodies and rigid bodies recounted; new solids start unstrained."""
         self._set_masks(state.in_output_order("phase"))
+        # what is not elastic holds no strain (a particle that freezes later starts
+        # unstrained): only the changed particles can hold any
         fresh = ~self.is_elastic
+        if changed is not None:
+            fresh = np.unique(changed)
+            fresh = fresh[~self.is_elastic[fresh]]
         self.eps_p[:, fresh] = 0.0
         self.eps_prev[:, fresh] = 0.0
         self.strain[fresh] = 0.0
