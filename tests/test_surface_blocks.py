@@ -86,3 +86,26 @@ def test_tiling_holds_every_block_and_stays_small(count):
     kx, ky, kz = _tiles(count)
     assert kx * ky * kz >= count
     assert max(kx, ky, kz) * 17 < 512
+
+
+def test_a_cube_meshed_with_an_inner_vertex_stays_closed():
+    """Lewiner's marching cubes resolves some ambiguous cubes with an extra vertex inside
+    the cube, on no lattice edge (met on full-scale paper frames, where it stopped the
+    reconstruction). The block mesh keeps that vertex where skimage put it: the same
+    triangles as skimage on the dense array, every edge shared by two faces."""
+    from sphpipe.surface.blocks import block_mesh
+
+    phi = np.ones((1, 5, 5, 5))
+    # an ambiguous cube found by a random search (skimage makes an inner vertex for it)
+    phi[0, 2:4, 2:4, 2:4] = [[[-0.614, -0.39], [0.635, 0.404]],
+                             [[-0.452, 0.901], [0.304, -0.661]]]
+    dv, df, _, _ = marching_cubes(phi[0], 0.0, gradient_direction="descent",
+                                  allow_degenerate=False)
+    frac = np.sort(np.abs(dv - np.rint(dv)), axis=1)
+    assert np.any(frac[:, 1] > 1e-3), "the case must make an inner vertex"
+    v, f = block_mesh(phi, np.zeros((1, 3), dtype=np.int64), 0.0, block=4)
+    assert len(v) == len(dv) and len(f) == len(df)
+    a, b = _canonical(v * S / 2, f), _canonical(dv.astype(np.float64) * S / 2, df)
+    assert np.abs(a - b).max() <= 2
+    counts, consistent = edge_report(f)
+    assert np.all(counts == 2) and consistent

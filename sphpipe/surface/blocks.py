@@ -169,6 +169,7 @@ def block_mesh(phi, blocks, level=0.0, block=BLOCK):
     for start in range(0, len(surf), TILE ** 3):
         part = surf[start:start + TILE ** 3]
         v, k, f = _mesh_tiles(phi, blocks, part, level, block)
+        k = np.where(k < 0, k - nv, k)  # inner vertices' ids unique over all calls
         verts_all.append(v)
         keys_all.append(k)
         faces_all.append(f + nv)
@@ -210,13 +211,21 @@ def _mesh_tiles(phi, blocks, part, level, block):
     pa = phi[b, base[:, 0], base[:, 1], base[:, 2]]
     far = base + step
     pb = phi[b, far[:, 0], far[:, 1], far[:, 2]]
-    if np.any((pa - level) * (pb - level) > 0):
-        raise RuntimeError("marching-cubes vertex on an edge without a sign change: "
-                           "skimage's vertex layout is not what blocks.py expects")
-    t = (level - pa) / (pb - pa)
+    # Lewiner's marching cubes adds a vertex inside the cube for some ambiguous cases
+    # (measured on full-scale frames where phi is ~1e-4 dx over a cube): such a vertex
+    # lies on no edge (two or three fractional coordinates, or no sign change on the
+    # edge guessed): it keeps skimage's position and is its own vertex
+    c = verts.astype(np.float64)
+    local = c - n * np.floor((c + 0.5) / n)
+    frac = np.sort(np.abs(local - np.rint(local)), axis=1)
+    inner = (frac[:, 1] > 1e-3) | ((pa - level) * (pb - level) > 0)
+    t = np.where(inner, 0.0, (level - pa) / np.where(inner, 1.0, pb - pa))
     gbase = base + blocks[b] * block
     coords = gbase.astype(np.float64)
     coords[rows, axis] += t
-    # the edge's global id from its base node and axis (MAX_NODES a side keeps it in int64)
+    coords[inner] = local[inner] + blocks[b[inner]] * block
+    # the edge's global id from its base node and axis (MAX_NODES a side keeps it in int64);
+    # inner vertices get ids below 0, one each (block_mesh keeps them apart across calls)
     key = ((gbase[:, 2] << 20 | gbase[:, 1]) << 20 | gbase[:, 0]) * 3 + axis
+    key[inner] = -1 - rows[inner]
     return coords, key, faces.astype(np.int64)
