@@ -28,7 +28,8 @@ def frames(path):
         info = dict(particles=len(first["phase"]), frames=len(names),
                     time=float(f["frames"][names[-1]].attrs["time"]),
                     steps=int(f["frames"][names[-1]].attrs["step"]),
-                    complete=bool(f.attrs["complete"]), objects=None)
+                    complete=bool(f.attrs["complete"]),
+                    spacing=float(f.attrs["particle_spacing"]))
     return first, last, info
 
 
@@ -127,13 +128,11 @@ def main(folder):
             continue
         try:
             a, b, info = frames(path)
-            with h5py.File(path, "r") as f:
-                spacing = float(f.attrs["particle_spacing"])
         except OSError as e:  # HDF5 locks a file while a run writes it
             print(f"{name}: cannot read {path} ({e.strerror or e}; still being written?)")
             bad += 1
             continue
-        args = (a, b, spacing) if name == "fig13_partial_shell" else (a, b)
+        args = (a, b, info["spacing"]) if name == "fig13_partial_shell" else (a, b)
         text, ok = check(*args)
         ok = ok and info["complete"]
         bad += not ok

@@ -112,6 +112,18 @@ def apply_override(data, assignment):
             node = node[part]
 
 
+def _check_name_and_material(scene, where, item, seen):
+    """An object's or emitter's name unique among both, and its material defined."""
+    if item.name in seen:
+        raise SceneError(f"{where}.name: expected a name unique among objects and "
+                         f"emitters, '{item.name}' is used twice")
+    seen.add(item.name)
+    if item.material not in scene.materials:
+        raise SceneError(f"{where}.material: expected one of {sorted(scene.materials)}, "
+                         f"got '{item.material}'")
+    return scene.materials[item.material]
+
+
 def _cross_check(scene, path):
     c = scene.container
     for k in range(3):
@@ -124,14 +136,7 @@ def _cross_check(scene, path):
                          f"got {sim.dt_min}")
     seen = set()
     for i, obj in enumerate(scene.objects):
-        if obj.name in seen:
-            raise SceneError(f"{path}: objects[{i}].name: expected a unique name, "
-                             f"'{obj.name}' is used twice")
-        seen.add(obj.name)
-        if obj.material not in scene.materials:
-            raise SceneError(f"{path}: objects[{i}].material: expected one of "
-                             f"{sorted(scene.materials)}, got '{obj.material}'")
-        mat = scene.materials[obj.material]
+        mat = _check_name_and_material(scene, f"{path}: objects[{i}]", obj, seen)
         names = [o.name for o in scene.objects]
         for other in obj.bonded_to:
             if other not in names or other == obj.name:
@@ -162,14 +167,7 @@ def _cross_check(scene, path):
                                      f"got min={list(obj.min)} max={list(obj.max)}")
     for i, em in enumerate(scene.emitters):
         where = f"{path}: emitters[{i}]"
-        if em.name in seen:
-            raise SceneError(f"{where}.name: expected a name unique among objects and "
-                             f"emitters, '{em.name}' is used twice")
-        seen.add(em.name)
-        if em.material not in scene.materials:
-            raise SceneError(f"{where}.material: expected one of {sorted(scene.materials)}, "
-                             f"got '{em.material}'")
-        mat = scene.materials[em.material]
+        mat = _check_name_and_material(scene, where, em, seen)
         if math.hypot(*em.velocity) <= 0.0:
             raise SceneError(f"{where}.velocity: expected a non-zero jet velocity")
         if not em.start < em.stop:

@@ -115,7 +115,6 @@ class Emitters:
         self.model = em_model
         self._g = np.asarray(gravity, dtype=np.float64)
         self.next = 0  # emitted so far (in leaving order)
-        self.count = 0 if em_model is None else em_model.n
         if em_model is None:
             return
         pids = em_model.first + np.arange(em_model.n)
@@ -133,6 +132,11 @@ class Emitters:
         self._held = held
         self._slots = np.empty(state.n, dtype=np.int64)
         self._range = np.arange(state.n, dtype=np.int64)
+
+    @property
+    def count(self):
+        """Particles still waiting."""
+        return 0 if self.model is None else self.model.n - self.next
 
     def due(self, t):
         """Number of particles whose layer leaves by time ``t`` (s)."""
@@ -173,7 +177,6 @@ class Emitters:
         self._held[pids] = False
         n = k - self.next
         self.next = k
-        self.count -= n
         return n
 
     def patch_output(self, data):

@@ -139,7 +139,8 @@ def _tiles(count):
 
 
 def _edges(verts, n, kx, ky):
-    """Tile, local lattice edge (base node and axis) of each float32 marching-cubes vertex.
+    """Tile, local lattice edge (base node and axis) and local coordinates (float64) of
+    each float32 marching-cubes vertex.
 
     A vertex lies on one edge: two coordinates are node indices and the third is a node
     index plus a fraction in (0, 1), kept away from 0 and 1 by NODE_GAP.
@@ -153,7 +154,7 @@ def _edges(verts, n, kx, ky):
     rows = np.arange(len(c))
     base[rows, axis] = np.floor(local[rows, axis]).astype(np.int64)
     which = tile[:, 0] + kx * (tile[:, 1] + ky * tile[:, 2])
-    return which, base, axis
+    return which, base, axis, local
 
 
 def block_mesh(phi, blocks, level=0.0, block=BLOCK):
@@ -203,7 +204,7 @@ def _mesh_tiles(phi, blocks, part, level, block):
                                         allow_degenerate=False, mask=mask)
     if len(faces) == 0:
         return np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 3), dtype=np.int64)
-    which, base, axis = _edges(verts, n, kx, ky)
+    which, base, axis, local = _edges(verts, n, kx, ky)
     b = part[which]
     rows = np.arange(len(b))
     step = np.zeros_like(base)
@@ -215,8 +216,6 @@ def _mesh_tiles(phi, blocks, part, level, block):
     # (measured on full-scale frames where phi is ~1e-4 dx over a cube): such a vertex
     # lies on no edge (two or three fractional coordinates, or no sign change on the
     # edge guessed): it keeps skimage's position and is its own vertex
-    c = verts.astype(np.float64)
-    local = c - n * np.floor((c + 0.5) / n)
     frac = np.sort(np.abs(local - np.rint(local)), axis=1)
     inner = (frac[:, 1] > 1e-3) | ((pa - level) * (pb - level) > 0)
     t = np.where(inner, 0.0, (level - pa) / np.where(inner, 1.0, pb - pa))
