@@ -106,6 +106,10 @@ class Model:
     object_velocity : (n_objects, 6) float64, each object's velocity and angular velocity
         (m/s, rad/s), applied at its release.
     emitters : sim.emitter.EmitterModel or None, the particles poured in by nozzles.
+    solver : str, the pressure solver (sim/solvers/): "wcsph" or "dfsph".
+    density_tolerance, divergence_tolerance : float, the incompressible solves' error
+        bounds (-), see the scene keys of the same names.
+    max_iterations : int, most iterations of either incompressible solve in one step.
     """
 
     spacing: float
@@ -126,6 +130,10 @@ class Model:
     object_release: tuple = None
     object_velocity: np.ndarray = None
     emitters: EmitterModel = None
+    solver: str = "wcsph"
+    density_tolerance: float = 1e-3
+    divergence_tolerance: float = 1e-2
+    max_iterations: int = 100
 
     @property
     def sound_speed(self):
@@ -192,42 +200,59 @@ class State:
         t_solid, falling to 0 at t_melt; 0 for liquid).
     shield : (N,) float64 in [0, 1], stiff (1 - body_pressure): pairs of one body exert the
         share 1 - min(shield_i, shield_j) of their pressure on each other (fluid.forces).
+    kappa, kappa_v : (N,) float64, the incompressible solver's last constant-density and
+        divergence-free pressure factors p / delta^2 (Pa m^6, solvers/dfsph.py), carried
+        through the sort as the next step's warm start; unused by WCSPH.
     """
 
-    VEC = ("x", "v", "a")
-    # carried through the cell sort; DERIVED arrays are recomputed after every sort
-    DERIVED = ("rho", "delta", "p", "pd", "vol", "contact")
-    SCALAR = ("mass", "mu", "temperature", "material", "phase", "object_id",
-              "body_id", "rigid_id", "pid", "movable", "escaped", "waiting", "rest_rho",
-              "stiff", "shield", "inv_diffusivity")
+    # The registry: every per-particle array, once. name: (components, dtype, fill, kind)
+    # with kind "carried" (follows the cell sort: reordering, checkpoints and frames
+    # iterate these) or "derived" (recomputed from the carried ones after every sort).
+    # Attributes are slots, so an array that is not registered here cannot be attached.
+    FIELDS = {
+        "x": (3, np.float64, 0.0, "carried"),
+        "v": (3, np.float64, 0.0, "carried"),
+        "a": (3, np.float64, 0.0, "carried"),
+        "mass": (1, np.float64, 0.0, "carried"),
+        "mu": (1, np.float64, 0.0, "carried"),
+        "temperature": (1, np.float64, 0.0, "carried"),
+        "material": (1, np.int32, 0, "carried"),
+        "phase": (1, np.int8, 0, "carried"),
+        "object_id": (1, np.int32, 0, "carried"),
+        "body_id": (1, np.int32, -1, "carried"),
+        "rigid_id": (1, np.int32, -1, "carried"),
+        "pid": (1, np.int64, None, "carried"),
+        "movable": (1, np.bool_, True, "carried"),
+        "escaped": (1, np.bool_, False, "carried"),
+        "waiting": (1, np.bool_, False, "carried"),
+        "rest_rho": (1, np.float64, 0.0, "carried"),
+        "stiff": (1, np.float64, 0.0, "carried"),
+        "shield": (1, np.float64, 0.0, "carried"),
+        "inv_diffusivity": (1, np.float64, 1e300, "carried"),
+        # pressure-solve warm starts (solvers/dfsph.py): last step's stiffness per particle
+        "kappa": (1, np.float64, 0.0, "carried"),
+        "kappa_v": (1, np.float64, 0.0, "carried"),
+        "rho": (1, np.float64, 0.0, "derived"),
+        "delta": (1, np.float64, 0.0, "derived"),
+        "p": (1, np.float64, 0.0, "derived"),
+        "pd": (1, np.float64, 0.0, "derived"),
+        "vol": (1, np.float64, 0.0, "derived"),
+        "contact": (1, np.bool_, True, "derived"),
+        "cells": (1, np.int64, 0, "derived"),
+    }
+    VEC = tuple(k for k, f in FIELDS.items() if f[0] == 3 and f[3] == "carried")
+    SCALAR = tuple(k for k, f in FIELDS.items() if f[0] == 1 and f[3] == "carried")
+    DERIVED = tuple(k for k, f in FIELDS.items() if f[3] == "derived")
+    __slots__ = tuple(FIELDS)
 
     def __init__(self, n):
-        self.x = np.zeros((3, n))
-        self.v = np.zeros((3, n))
-        self.a = np.zeros((3, n))
-        self.mass = np.zeros(n)
-        self.rho = np.zeros(n)
-        self.delta = np.zeros(n)
-        self.p = np.zeros(n)
-        self.mu = np.zeros(n)
-        self.pd = np.zeros(n)
-        self.vol = np.zeros(n)
-        self.contact = np.ones(n, dtype=np.bool_)
-        self.temperature = np.zeros(n)
-        self.material = np.zeros(n, dtype=np.int32)
-        self.phase = np.zeros(n, dtype=np.int8)
-        self.object_id = np.zeros(n, dtype=np.int32)
-        self.body_id = np.full(n, -1, dtype=np.int32)
-        self.rigid_id = np.full(n, -1, dtype=np.int32)
-        self.pid = np.arange(n, dtype=np.int64)
-        self.movable = np.ones(n, dtype=np.bool_)
-        self.escaped = np.zeros(n, dtype=np.bool_)
-        self.waiting = np.zeros(n, dtype=np.bool_)
-        self.cells = np.zeros(n, dtype=np.int64)
-        self.rest_rho = np.zeros(n)
-        self.inv_diffusivity = np.full(n, 1e300)
-        self.stiff = np.zeros(n)
-        self.shield = np.zeros(n)
+        for name, (comp, dtype, fill, _kind) in self.FIELDS.items():
+            shape = (3, n) if comp == 3 else (n,)
+            if name == "pid":
+                arr = np.arange(n, dtype=dtype)
+            else:
+                arr = np.full(shape, fill, dtype=dtype)
+            object.__setattr__(self, name, arr)
 
     @property
     def n(self):
@@ -342,6 +367,9 @@ def build(loaded):
                   lo=lo, hi=hi, open_top=sc.container.open_top,
                   wall_friction=sc.container.wall_friction, cfl=sim.cfl,
                   dt_min=sim.dt_min, dt_max=sim.dt_max, materials=mats,
+                  solver=sim.solver, density_tolerance=sim.density_tolerance,
+                  divergence_tolerance=sim.divergence_tolerance,
+                  max_iterations=sim.max_iterations,
                   object_group=groups, object_paths=paths, heat=heat,
                   object_release=tuple(float(o.release_time) for o in sc.objects),
                   object_velocity=np.array([list(o.velocity) + list(o.angular_velocity)

@@ -1,25 +1,25 @@
-"""The time step: a short ordered list of named calls over the particle state.
+"""The solver: the particle state, the effects that act on it, and the time step.
 
-neighbours -> density -> pressure -> forces (fluid, elastic) -> heat
--> phase change -> integrate -> fracture -> rigid bodies -> boundaries.
-
-Leap-frog kick-drift-kick for particles and rigid bodies alike: both drift before the
-force pass (rigid bodies with their last force and torque) and take the closing half
-kick after it.
+The effects are peers owned here (walls, elastic bodies and their bonds, rigid bodies,
+heat, phase change, emitters); the time step itself is a strategy behind one seam
+(:mod:`sphpipe.sim.solvers`: ``wcsph`` or ``dfsph``, the scene's
+``simulation.solver``). What every strategy shares lives here: the cell sort, releases
+and emitters, heat and phase change, the blow-up checks and landing on frame times.
 """
 
 import math
 
 import numpy as np
 
-from . import boundary, fluid, integrate
+from . import fluid, integrate
+from .boundary import Walls, wall_layers
+from .elastic_bodies import ElasticBodies
+from .emitter import Emitters, parking_layers
 from .heat import Heat
 from .model import object_motion
-from .phase import PhaseChange
-from .elastic_bodies import ElasticBodies
-from .boundary import wall_layers
-from .emitter import Emitters, parking_layers
 from .neighbours import Grid, SortedGrid, gather, gather_vec
+from .phase import PhaseChange
+from .solvers import time_step
 
 
 class BlowUp(RuntimeError):
@@ -48,11 +48,13 @@ class Solver:
             lo[2] -= parking_layers(n_wait, Grid(lo, hi, h).dims) * h * (1.0 + 1e-9)
         self.grid = Grid(lo, hi, h)
         self.sorter = SortedGrid(self.grid, state.n)
-        self.walls = boundary.Walls(boundary_x, self.grid, model)
+        # effects, peers of one another
+        self.walls = Walls(boundary_x, self.grid, model)
         # bonds from the initial (pid-ordered) state; sets state.body_id
         self.elastic = ElasticBodies(model, state)
+        self.rigid = self.elastic.rigid
         self.emitters = Emitters(model.emitters, state, self.grid, self.elastic.held,
-                                model.gravity)
+                                 model.gravity)
         self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
         self.heat = Heat(model, self.walls, state)
         self.phase_change = PhaseChange(model, state)
@@ -66,11 +68,13 @@ class Solver:
         self.broken_bonds = 0
         self.dt = 0.0
         self._primed = False
+        # the pressure solver
+        self.scheme = time_step(model.solver, self)
 
-    # -- pieces of the step ---------------------------------------------------------
+    # -- pieces every time step shares ------------------------------------------------
     def sort_particles(self):
         """Neighbours: bin particles into grid cells and reorder the carried arrays by cell
-        (State.DERIVED ones are recomputed by compute_forces, which always follows)."""
+        (State.DERIVED ones are recomputed by the force pass, which always follows)."""
         st = self.state
         self.sorter.sort(st.x)
         order = self.sorter.order
@@ -82,37 +86,23 @@ class Solver:
             self._scratch[name] = src
         gather(self.sorter.cells, order, st.cells)
 
-    def compute_forces(self, dt=0.0):
-        """Density, pressure and forces at the current positions (``dt``: the step being
-        taken, for plastic creep)."""
-        m, st = self.model, self.state
-        mats = m.materials
-        cs, dims = self.sorter.cell_start, self.grid.dims
-        w = self.walls
-        # density: fluid and wall particles (Mueller 2005 number density)
-        fluid.density(st.x, st.cells, st.mass, cs, w.x, w.cell_start, w.near, dims, m.h,
-                      st.rho, st.delta)
-        # which body particles touch anything but their own body (all fluid does)
+    def find_contacts(self):
+        """state.contact: which body particles touch anything but their own body."""
+        st = self.state
         if self.elastic.has_solids:
-            fluid.contacts(st.cells, st.body_id, st.shield, cs, dims, self._cell_body,
-                           st.contact)
-        # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
-        fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, mats.gas_constant,
-                       st.p, st.pd, st.vol)
-        w.update(st.x, cs, dims, m)
-        # forces: pressure, viscosity, gravity (Eqs. 7-8)
-        fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id,
-                     st.shield, st.contact, cs, w.x,
-                     w.cell_start, w.vol, w.pd, w.near, dims, m.h, m.v0, m.wall_friction,
-                     m.gravity, st.a)
-        # forces: elastic bodies (Solenthaler 2007 §Elastic Bodies)
-        self.elastic.forces(st, dt)
+            fluid.contacts(st.cells, st.body_id, st.shield, self.sorter.cell_start,
+                           self.grid.dims, self._cell_body, st.contact)
+
+    def release_and_emit(self):
+        """Objects whose release time has come are let go; emitters' layers due by now
+        leave their outlets."""
+        while self._releases and self._releases[0][0] <= self.time + 1e-12:
+            self.release(self._releases.pop(0)[1])
+        self.emitters.emit(self.state, self.time)
 
     def prime(self):
-        """Forces of the initial state, needed by the first half kick."""
-        self.sort_particles()
-        self.compute_forces()
-        self.elastic.rigid.prime(self.state)
+        """Forces of the initial state, needed by the first step."""
+        self.scheme.prime()
         self._primed = True
 
     def choose_dt(self):
@@ -127,43 +117,17 @@ class Solver:
                          f"{np.round(st.x[:, idx], 4).tolist()}")
         # particles about to leave an emitter enter at the jet speed
         vmax2 = max(vmax2, self.emitters.speed(self.time, m.dt_max) ** 2)
-        dt = integrate.stable_dt(math.sqrt(vmax2), math.sqrt(amax2), m.sound_speed, m.nu_max,
-                                 m.spacing, m.cfl, m.dt_min, m.dt_max)
+        dt = self.scheme.choose_dt(math.sqrt(vmax2), math.sqrt(amax2))
         if dt < m.dt_min:
             raise BlowUp(f"time step {dt:.6g} s fell below dt_min = {m.dt_min:.6g} s "
                          f"(max |v| = {math.sqrt(vmax2):.3g} m/s, max |a| = {math.sqrt(amax2):.3g} m/s^2)")
         return dt
 
     def step(self, dt):
-        """Advance by ``dt`` seconds with kick-drift-kick Leap-Frog."""
-        m, st = self.model, self.state
+        """Advance by ``dt`` seconds with the scene's pressure solver."""
         if not self._primed:
             self.prime()
-        # objects whose release time has come are let go (emitted)
-        while self._releases and self._releases[0][0] <= self.time + 1e-12:
-            self.release(self._releases.pop(0)[1])
-        # emitters: layers due by now leave their outlets
-        self.emitters.emit(st, self.time)
-        # integrate (first half): v += a dt/2, x += v dt
-        integrate.kick_drift(st.x, st.v, st.a, dt, st.movable)
-        # rigid bodies (first half): P, L += (F, tau) dt/2; move bodies and their particles
-        self.elastic.rigid.drift(st, dt, self.time + dt)
-        # neighbours: resort by grid cell
-        self.sort_particles()
-        # density -> pressure -> forces (fluid, elastic)
-        self.compute_forces(dt)
-        # heat (sub-cycled: diffusion, sources, cooling, Eq. 21) -> phase change
-        self.heat_and_phase(dt, self.time + dt)
-        # integrate (second half): v += a dt/2
-        integrate.kick(st.v, st.a, dt, st.movable)
-        # rigid bodies (second half): sum F, tau over each body; P, L += (F, tau) dt/2
-        self.elastic.rigid.kick(st, dt)
-        # fracture: over-stretched bonds break, bodies are recounted
-        self.broken_bonds += self.elastic.fracture(st)
-        # boundaries: splashes over the walls of an open tank settle outside it
-        self.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,
-                                              st.escaped, m.lo, m.hi, m.h, m.spacing,
-                                              m.open_top)
+        self.scheme.step(dt)
         self.time += dt
         self.steps += 1
         self.dt = dt
