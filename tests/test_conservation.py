@@ -17,9 +17,13 @@ from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
 
+# An energy of WCSPH: its equation of state is the internal energy and kick-drift-kick
+# Leap-Frog is symplectic; DFSPH (semi-implicit Euler, pressure as a constraint) has no
+# such energy to conserve.
 TANK = """
 name = "closed-tank"
 [simulation]
+solver = "wcsph"
 duration = 0.5
 particle_spacing = 0.02
 gravity = [0.0, 0.0, 0.0]

@@ -291,7 +291,8 @@ max = [0.3, 0.3, 0.06]
         ("b", [0.13, 0.05, 0.06], [0.21, 0.13, 0.14])))
     path = tmp_path / "contacts.toml"
     path.write_text(text, encoding="utf-8")
-    model, st, bx = build(load_scene(path))
+    # the cell-walk force pass of WCSPH skips rows (DFSPH walks its neighbour list)
+    model, st, bx = build(load_scene(path, overrides=['simulation.solver="wcsph"']))
     sol = Solver(model, st, bx)
     sol.prime()
     kept = st.contact.copy()

@@ -142,7 +142,10 @@ def test_a_jet_in_zero_gravity_keeps_its_velocity(tmp_path):
 
 
 def test_the_front_of_a_falling_jet_is_ballistic(tmp_path):
-    model, st, bx = build(load_scene(scene(tmp_path, alpha=0.0, mu=0.0, stop="0.04")))
+    # kick-drift-kick is exact for a constant acceleration: WCSPH's integrator (DFSPH's
+    # semi-implicit Euler is off by g/2 sum dt^2, tests/test_dfsph.py)
+    model, st, bx = build(load_scene(scene(tmp_path, alpha=0.0, mu=0.0, stop="0.04"),
+                                     overrides=['simulation.solver="wcsph"']))
     sol = Solver(model, st, bx)
     sol.advance_to(0.1)
     front = (st.pid >= model.emitters.first) & (st.pid < model.emitters.first + 13)

@@ -17,22 +17,39 @@ G = 9.81
 RHO0 = 1000.0
 
 
-@pytest.fixture(scope="module")
-def settled():
-    loaded = load_scene("scenes/hydrostatic.toml", scale=0.5)
+# DFSPH twice: at its default density tolerance (5e-4) and converged (1e-5). Its Jacobi
+# iterations stop as soon as the density error is below the tolerance; in a resting
+# column that leaves the long-wavelength part of the pressure unconverged (the column is
+# at rest and at density, but the weight is carried by a bottom layer pressed 5% of a
+# spacing closer to the floor), so the pressure profile is asserted on the converged run
+# (measured: slope 1.04 rho g at 1e-5, 0.53-1.4 rho g at 5e-4 depending on the warm start).
+SOLVES = {"wcsph": [], "dfsph": [], "dfsph-converged": ["simulation.density_tolerance=1e-5"]}
+
+
+@pytest.fixture(scope="module", params=list(SOLVES))
+def settled(request):
+    name = request.param.split("-")[0]
+    loaded = load_scene("scenes/hydrostatic.toml", scale=0.5,
+                        overrides=[f'simulation.solver="{name}"', *SOLVES[request.param]])
     model, state, walls = build(loaded)
     solver = Solver(model, state, walls)
     solver.advance_to(1.5)
     p_sum = np.zeros(state.n)
     rho_sum = np.zeros(state.n)
     samples = 20
+    comp = []
+
+    def density_error(sv):
+        comp.append((sv.scheme.last["compression_mean"], sv.scheme.last["compression_max"]))
+
     for k in range(samples):
-        solver.advance_to(1.5 + 0.01 * (k + 1))
+        solver.advance_to(1.5 + 0.01 * (k + 1),
+                          on_step=density_error if name == "dfsph" else None)
         p_sum += state.in_output_order("p")
         rho_sum += state.in_output_order("rho")
     x = state.in_output_order("x")
     v = state.in_output_order("v")
-    return model, x, v, p_sum / samples, rho_sum / samples
+    return model, x, v, p_sum / samples, rho_sum / samples, np.array(comp)
 
 
 def _depth_fit(model, x, field):
@@ -61,7 +78,9 @@ def _depth_fit(model, x, field):
 
 
 def test_pressure_rises_linearly_with_depth(settled):
-    model, x, v, p, rho = settled
+    model, x, v, p, rho, comp = settled
+    if model.solver == "dfsph" and model.density_tolerance > 1e-5:
+        pytest.skip("DFSPH's pressure profile is asserted converged (dfsph-converged)")
     slope, at_floor, r2, H = _depth_fit(model, x, p)
     # tolerance: 10% (issue), on both the gradient and the floor pressure
     assert -slope == pytest.approx(RHO0 * G, rel=0.10)
@@ -71,17 +90,31 @@ def test_pressure_rises_linearly_with_depth(settled):
 
 def test_density_rises_linearly_with_depth(settled):
     # p = k (rho - rho0) below the surface, so rho grows by rho0 g / k per metre of depth
-    model, x, v, p, rho = settled
+    model, x, v, p, rho, comp = settled
+    if model.solver != "wcsph":
+        pytest.skip("an equation of state of WCSPH; DFSPH holds rho0 (next test)")
     k = model.materials.gas_constant[0]
     slope, at_floor, r2, H = _depth_fit(model, x, rho)
     assert -slope == pytest.approx(RHO0 * G / k, rel=0.10)
     assert r2 > 0.97
 
 
+def test_incompressible_density_error(settled):
+    # issue 12: the incompressible solver keeps the density error (max(rho/rho0 - 1, 0)
+    # over the liquid, at the start of each step) at mean <= 0.1% and max <= 1%, every
+    # step of the last 0.2 s
+    model, x, v, p, rho, comp = settled
+    if model.solver != "dfsph":
+        pytest.skip("WCSPH compresses by rho0 g H / k by design")
+    print(f"density error: mean {comp[:, 0].mean():.2e}, max {comp[:, 1].max():.2e}")
+    assert comp[:, 0].max() <= 1e-3
+    assert comp[:, 1].max() <= 1e-2
+
+
 def test_velocities_decay(settled):
     # "near zero" against the column's free-fall speed sqrt(2 g H) ~ 2.4 m/s: the mean
     # speed is below 1% of it and no particle moves faster than 10% of it.
-    model, x, v, p, rho = settled
+    model, x, v, p, rho, comp = settled
     speed = np.linalg.norm(v, axis=1)
     u = np.sqrt(2 * G * 0.3)
     assert speed.mean() < 0.01 * u
@@ -91,7 +124,7 @@ def test_velocities_decay(settled):
 def test_no_particle_leaks(settled):
     # every particle stays inside the tank (walls from x = 0 to 0.2, floor z = 0); a
     # quarter spacing of give is allowed at the wall faces and corners
-    model, x, v, p, rho = settled
+    model, x, v, p, rho, comp = settled
     tol = 0.25 * model.spacing
     assert np.all(x[:, :2] > model.lo[:2] - tol)
     assert np.all(x[:, :2] < model.hi[:2] + tol)

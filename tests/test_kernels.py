@@ -245,3 +245,17 @@ def test_viscosity_laplacian_second_moment_is_six(h):
     # The integrand is a quintic polynomial, so Gauss-Legendre is exact to round-off.
     moment = _ball_integral(K.viscosity_lap, h, weight=lambda r: r * r)
     assert moment == pytest.approx(6.0, rel=1e-8)
+
+
+@pytest.mark.parametrize("h", H_VALUES)
+def test_wendland_gradient_factor_is_minus_dw_dr_over_r(h):
+    # K.wendland_gf(r, h) = -(dW/dr)/r, the factor the incompressible solver's pair list
+    # stores (the vector gradient is -gf (x_i - x_j)); compared with wendland_dr, itself
+    # checked against finite differences above, to round-off (1e-12 relative), and 0 at
+    # and beyond the support, finite at r = 0 (coincident particles).
+    r = _interior(h)
+    want = -_vec(K.wendland_dr, r, h) / r
+    got = _vec(K.wendland_gf, r, h)
+    assert np.allclose(got, want, rtol=1e-12, atol=0.0)
+    assert K.wendland_gf(h, h) == 0.0 and K.wendland_gf(1.5 * h, h) == 0.0
+    assert K.wendland_gf(0.0, h) == pytest.approx(210.0 / (math.pi * h**5), rel=1e-14)

@@ -38,7 +38,9 @@ velocity = [0.5, 0.0, 0.0]
 def test_a_blob_hangs_until_its_release_then_falls(tmp_path):
     path = tmp_path / "release.toml"
     path.write_text(SCENE.format(t0=0.05, extra=""), encoding="utf-8")
-    model, st, bx = build(load_scene(path))
+    # exact ballistic fall (to 1e-3): WCSPH's kick-drift-kick (tests/test_dfsph.py has
+    # DFSPH's semi-implicit Euler, exact to its own g/2 sum dt^2)
+    model, st, bx = build(load_scene(path, overrides=['simulation.solver="wcsph"']))
     sol = Solver(model, st, bx)
     c0 = st.x.mean(axis=1)
     sol.advance_to(0.05)

@@ -31,6 +31,7 @@ name = "tiny"
 duration = 0.1
 fps = 100
 particle_spacing = 0.02
+solver = "wcsph"   # the blow-up below is made by dt_min on WCSPH's step
 
 [container]
 min = [0.0, 0.0, 0.0]
@@ -52,7 +53,8 @@ N_PARTICLES = 125
 N_FRAMES = 11  # floor(0.1 * 100) + 1
 CFL, SPACING, SOUND = 0.4, 0.02, math.sqrt(100.0)
 DT_MIN = CFL * SPACING / (SOUND + 0.5)  # a step this short means max|v| > 0.5 m/s
-BLOW_UP = ["--set", f"simulation.dt_min={DT_MIN!r}", "--set", "simulation.duration=0.3"]
+BLOW_UP = ["--set", f"simulation.dt_min={DT_MIN!r}", "--set", "simulation.duration=0.3",
+           "--set", 'simulation.solver="wcsph"']
 
 
 def _cli(args, cwd):

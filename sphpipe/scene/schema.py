@@ -36,7 +36,7 @@ class Simulation(_Strict):
         2.0, ge=1.5, le=4.0,
         description="Kernel support radius h as a multiple of the particle spacing (-).")
     gravity: Vec3 = Field((0.0, 0.0, -9.81), description="Gravitational acceleration (m/s^2); z is up by default.")
-    solver: Literal["wcsph"] = Field(
+    solver: Literal["wcsph", "dfsph"] = Field(
         "wcsph",
         description="Pressure solver. `wcsph`: weakly compressible SPH, p = k (rho - rho0) "
                     "(Solenthaler 2007, Eq. 9), its step bound by the speed of sound sqrt(k). "
@@ -49,11 +49,11 @@ class Simulation(_Strict):
         description="CFL number: dt <= cfl * spacing / (sqrt(k) + max|v|) with `wcsph`, "
                     "dt <= cfl * spacing / max|v| with `dfsph` (-).")
     density_tolerance: Float = Field(
-        1e-3, gt=0, le=0.1,
+        5e-4, gt=0, le=0.1,
         description="`dfsph`: largest mean relative density error the constant-density solve "
                     "leaves, (rho - rho0) / rho0 averaged over the compressed particles (-).")
     divergence_tolerance: Float = Field(
-        1e-2, gt=0, le=10.0,
+        1e-3, gt=0, le=10.0,
         description="`dfsph`: largest mean relative density change rate the divergence-free "
                     "solve leaves, times dt: (D rho / Dt) dt / rho0 (-), as SPlisHSPlasH's "
                     "maxErrorV (in per cent of rho0 per second, times dt there).")

@@ -32,6 +32,16 @@ def kick(v, a, dt, movable):
                 v[k, i] += hdt * a[k, i]
 
 
+@njit(cache=True, parallel=True)
+def drift(x, v, dt, movable):
+    """x += v dt for particles with ``movable[i]`` (the incompressible solver's
+    semi-implicit Euler: velocities are final before positions move)."""
+    for i in prange(x.shape[1]):
+        if movable[i]:
+            for k in range(3):
+                x[k, i] += dt * v[k, i]
+
+
 @njit(cache=True)
 def motion_extremes(x, v, a, lo, hi, margin, open_top, escaped, waiting):
     """Largest |v|^2, |a|^2, a non-finite flag and the first particle outside the box.

@@ -118,3 +118,14 @@ def wendland_dr(r, h):
     q = r / h
     a = 1.0 - q
     return -210.0 / (PI * h**5) * r * a * a * a
+
+
+@njit(cache=True, inline="always")
+def wendland_gf(r, h):
+    """Wendland C2 gradient factor -(dW/dr) / r = 210 / (pi h^5) (1 - q)^3 (1/m^5), 0 for
+    r >= h: the vector gradient with respect to x_i is -wendland_gf(r, h) (x_i - x_j), with
+    no division by r (finite for coincident particles)."""
+    if r >= h:
+        return 0.0
+    a = 1.0 - r / h
+    return 210.0 / (PI * h**5) * a * a * a

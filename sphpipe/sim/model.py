@@ -131,8 +131,8 @@ class Model:
     object_velocity: np.ndarray = None
     emitters: EmitterModel = None
     solver: str = "wcsph"
-    density_tolerance: float = 1e-3
-    divergence_tolerance: float = 1e-2
+    density_tolerance: float = 5e-4
+    divergence_tolerance: float = 1e-3
     max_iterations: int = 100
 
     @property

@@ -303,6 +303,30 @@ class RigidBodies:
         place_particles(state.x, state.v, state.rigid_id, state.pid, self.r_body, self.mass,
                         self.com, self.quat, self.mom, self.omega)
 
+    # -- the semi-implicit Euler step of the incompressible solver (solvers/dfsph.py) --
+    def impulse(self, state, acc, dt):
+        """P, L += (F, tau) dt with the force and torque of the particle accelerations
+        ``acc`` (3, N) summed over each body; particle velocities follow (driven bodies
+        keep their path's)."""
+        if not self.count:
+            return
+        sum_forces(state.x, acc, state.mass, state.rigid_id, self.com, self.force,
+                   self.torque)
+        # kick_bodies adds (F, tau) dt/2: twice the half step is one whole kick
+        kick_bodies(self.mass, self.quat, self.mom, self.ang, self.inv_inertia_body,
+                    self.force, self.torque, self.driven, 2.0 * dt, self.omega)
+        place_particles(state.x, state.v, state.rigid_id, state.pid, self.r_body, self.mass,
+                        self.com, self.quat, self.mom, self.omega)
+
+    def move(self, state, dt, t_end):
+        """Move the bodies over dt with their present momenta (no kick), driven ones along
+        their path to ``t_end``, and place their particles."""
+        if not self.count:
+            return
+        self.force[:] = 0.0
+        self.torque[:] = 0.0
+        self.drift(state, dt, t_end)
+
     def prime(self, state):
         """Forces of the initial state (after the first force pass)."""
         if self.count:

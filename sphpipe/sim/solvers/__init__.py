@@ -8,9 +8,10 @@ emitters) and provides ``prime()``, ``choose_dt(vmax, amax)``, ``step(dt)`` and
 - ``dfsph``: divergence-free SPH (Bender & Koschier 2015, 2017), :mod:`.dfsph`.
 """
 
+from .dfsph import DFSPH
 from .wcsph import WCSPH
 
-TIME_STEPS = {"wcsph": WCSPH}
+TIME_STEPS = {"wcsph": WCSPH, "dfsph": DFSPH}
 
 
 def time_step(name, solver):
@@ -18,4 +19,4 @@ def time_step(name, solver):
     return TIME_STEPS[name](solver)
 
 
-__all__ = ["TIME_STEPS", "time_step", "WCSPH"]
+__all__ = ["TIME_STEPS", "time_step", "WCSPH", "DFSPH"]

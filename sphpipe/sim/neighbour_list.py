@@ -1,0 +1,144 @@
+"""A neighbour list built once per step: every pair within h, with its kernel gradient,
+for the passes that walk pairs many times (the incompressible solver's iterations,
+viscosity and contact; solvers/dfsph.py).
+
+Built from the cell walk of :mod:`sphpipe.sim.neighbours` (the cell-sorted particles, the
+9 contiguous x-rows of the 27 cells around a particle) in one parallel pass into rows of
+a fixed stride: particle i's neighbours are ``nbr[off[i]:end[i]]`` (i itself excluded),
+wall neighbours ``bnbr[boff[i]:bend[i]]`` likewise (a count-then-fill CSR build took
+twice as long: 37 of a 63 ms step on the 39k dam break). Per pair the list keeps the Wendland C2 gradient
+with respect to x_i, ``grad[:, k] = -gf(r) (x_i - x_j)`` (kernels.wendland_gf), so an
+iteration reads three numbers per pair instead of recomputing a distance and a kernel.
+The build also sums the number density delta_i = sum_j W_ij over particles and walls
+(Mueller 2005, as fluid.density).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .kernels import wendland, wendland_gf
+from .neighbours import cell_coords, row_range
+
+
+@njit(cache=True, parallel=True)
+def _fill(x, cells, cell_start, bx, bcell_start, wall_near, dims, h, skip, stride, bstride,
+          count, bcount, nbr, grad, bnbr, bgrad, delta):
+    """Rows of the list (particle i's at i * stride, walls' at i * bstride; a row that
+    would overflow is counted in full and written up to its stride, and the caller
+    builds again with a wider one) and the number density delta (1/m^3)."""
+    h2 = h * h
+    w0 = wendland(0.0, h)
+    px, py, pz = x[0], x[1], x[2]
+    bpx, bpy, bpz = bx[0], bx[1], bx[2]
+    for i in prange(px.shape[0]):
+        k0 = i * stride
+        kb0 = i * bstride
+        c = 0
+        cb = 0
+        s = w0
+        if not skip[i]:
+            cx, cy, cz = cell_coords(cells[i], dims)
+            near = wall_near[cells[i]]
+            for dz in range(-1, 2):
+                for dy in range(-1, 2):
+                    a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
+                    for j in range(a, b):
+                        d0 = px[i] - px[j]
+                        d1 = py[i] - py[j]
+                        d2 = pz[i] - pz[j]
+                        r2 = d0 * d0 + d1 * d1 + d2 * d2
+                        if r2 < h2 and j != i:
+                            r = math.sqrt(r2)
+                            if c < stride:
+                                g = wendland_gf(r, h)
+                                k = k0 + c
+                                nbr[k] = j
+                                grad[0, k] = -g * d0
+                                grad[1, k] = -g * d1
+                                grad[2, k] = -g * d2
+                            s += wendland(r, h)
+                            c += 1
+                    if near:
+                        a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
+                        for j in range(a, b):
+                            d0 = px[i] - bpx[j]
+                            d1 = py[i] - bpy[j]
+                            d2 = pz[i] - bpz[j]
+                            r2 = d0 * d0 + d1 * d1 + d2 * d2
+                            if r2 < h2:
+                                r = math.sqrt(r2)
+                                if cb < bstride:
+                                    g = wendland_gf(r, h)
+                                    k = kb0 + cb
+                                    bnbr[k] = j
+                                    bgrad[0, k] = -g * d0
+                                    bgrad[1, k] = -g * d1
+                                    bgrad[2, k] = -g * d2
+                                s += wendland(r, h)
+                                cb += 1
+        count[i] = c
+        bcount[i] = cb
+        delta[i] = s
+
+
+@njit(cache=True, parallel=True)
+def _bounds(stride, bstride, count, bcount, off, end, boff, bend):
+    for i in prange(count.shape[0]):
+        off[i] = i * stride
+        end[i] = i * stride + count[i]
+        boff[i] = i * bstride
+        bend[i] = i * bstride + bcount[i]
+
+
+class NeighbourList:
+    """Pairs within h of every particle of one step, in the cell-sorted order.
+
+    Attributes
+    ----------
+    off, end : (N,) int64, particle i's neighbours are nbr[off[i]:end[i]] (rows of a
+        fixed stride: one pass writes them, nothing is compacted).
+    boff, bend : (N,) int64, the same for its wall neighbours in bnbr.
+    nbr : int32 particle neighbours; grad : (3, K) float64 grad_i W_ij (1/m^4).
+    bnbr : int32 wall neighbours (indices into Walls.x); bgrad : (3, Kb).
+    count, bcount : (N,) int64 neighbours and wall neighbours of each particle.
+    """
+
+    def __init__(self, n, stride=48, bstride=48):
+        self.n = n
+        self.count = np.zeros(n, dtype=np.int64)
+        self.bcount = np.zeros(n, dtype=np.int64)
+        self.off = np.zeros(n, dtype=np.int64)
+        self.end = np.zeros(n, dtype=np.int64)
+        self.boff = np.zeros(n, dtype=np.int64)
+        self.bend = np.zeros(n, dtype=np.int64)
+        self._alloc(stride, bstride)
+
+    def _alloc(self, stride, bstride):
+        self.stride, self.bstride = stride, bstride
+        self.nbr = np.zeros(max(stride * self.n, 1), dtype=np.int32)
+        self.grad = np.zeros((3, max(stride * self.n, 1)))
+        self.bnbr = np.zeros(max(bstride * self.n, 1), dtype=np.int32)
+        self.bgrad = np.zeros((3, max(bstride * self.n, 1)))
+
+    @property
+    def pairs(self):
+        """Particle-particle entries in use (each unordered pair counted twice)."""
+        return int(self.count.sum())
+
+    def build(self, x, cells, cell_start, walls, dims, h, skip, delta):
+        """Fill the list for positions ``x`` (3, N) sorted by cell; particles with
+        ``skip`` (emitters' waiting ones) get empty rows. Writes delta (N,). A row
+        longer than the stride widens it (by half again) and the pass is repeated:
+        a steady run allocates nothing."""
+        while True:
+            _fill(x, cells, cell_start, walls.x, walls.cell_start, walls.near, dims, h, skip,
+                  self.stride, self.bstride, self.count, self.bcount, self.nbr, self.grad,
+                  self.bnbr, self.bgrad, delta)
+            c, cb = int(self.count.max(initial=0)), int(self.bcount.max(initial=0))
+            if c <= self.stride and cb <= self.bstride:
+                break
+            self._alloc(max(self.stride, c + c // 2), max(self.bstride, cb + cb // 2))
+        _bounds(self.stride, self.bstride, self.count, self.bcount, self.off, self.end,
+                self.boff, self.bend)

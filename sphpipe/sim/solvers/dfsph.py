@@ -1,0 +1,220 @@
+"""Divergence-free SPH (Bender & Koschier 2015, 2017): an incompressible pressure solver,
+so the step is bound by the flow speed, not by the speed of sound.
+
+The step (semi-implicit Euler, as SPlisHSPlasH's TimeStepDFSPH): neighbours and the
+number density at the new positions -> the divergence-free solve on the velocities ->
+non-pressure forces (gravity, viscosity, elastic, contact between bodies) -> predicted
+velocities -> the constant-density solve -> heat and phase change -> positions.
+The numerics are in :mod:`sphpipe.sim.incompressible`; liquid is the solves' unknown,
+walls and bodies their boundary, and the bodies take the reaction of the liquid's
+pressure (rigid ones as a force and torque on the body).
+
+Bodies still meet bodies and walls through the equation of state's contact pressure (k
+of their material) and carry their explicit elastic forces: while any body can move, the
+step also keeps the bound of those (the contact and P-wave speed, as WCSPH's).
+"""
+
+import math
+
+import numpy as np
+
+from .. import boundary, fluid, incompressible as inc, integrate
+from ..neighbour_list import NeighbourList
+
+
+def lattice_neighbours(s, h):
+    """Neighbours within h of a site of the cubic lattice of spacing s (itself excluded)."""
+    m = int(math.ceil(h / s)) + 1
+    r = np.arange(-m, m + 1) * s
+    d2 = r[:, None, None] ** 2 + r[None, :, None] ** 2 + r[None, None, :] ** 2
+    return int(np.count_nonzero(d2 < h * h)) - 1
+
+
+class DFSPH:
+    """The divergence-free time step over a :class:`~sphpipe.sim.solver.Solver`."""
+
+    name = "dfsph"
+    MIN_DENSITY_ITERATIONS = 2     # SPlisHSPlasH's minimum for the constant-density solve
+    MIN_DIVERGENCE_ITERATIONS = 1
+    # share of last step's pressure each solve starts from (SPlisHSPlasH's 0.5): the
+    # increments are never negative, so a carried pressure must fade to follow the flow
+    WARM_START = 0.5
+    WARM_START_V = 0.5
+    # largest start-of-step compression one constant-density solve removes (incompressible.
+    # errors): 1%, the density error the solver promises to stay within
+    COMPRESSION_CAP = 0.01
+    MAX_ERROR = 0.01
+
+    def __init__(self, solver):
+        self.solver = solver
+        m, n = solver.model, solver.state.n
+        self.list = NeighbourList(n)
+        self.solve = np.zeros(n, dtype=np.bool_)
+        self.bsum = np.zeros((3, n))
+        self.wsum = np.zeros((3, n))
+        self.inv_alpha = np.zeros(n)
+        self.bodies = False   # bodies that move take part in the solve this step
+        self.touch = np.zeros(n, dtype=np.bool_)
+        self.bound = "flow"   # what bounds the step: flow, contact or elastic
+        self.err = np.zeros(n)
+        self.P = np.zeros(n)
+        self.react = np.zeros((3, n))
+        # divergence-free solve only where a particle has 3/4 of a lattice's neighbours
+        self.nmin = int(0.75 * lattice_neighbours(m.spacing, m.h))
+        # signal speeds of bodies (they meet walls and bodies through the equation of
+        # state, and elastic ones carry explicit elastic waves): sqrt(k) of the materials
+        # that can be solid, the P-wave speed sqrt((lambda + 2G) / rho0) of elastic ones
+        mats = m.materials
+        can_solid = (mats.solid_kind > 0) if mats.solid_kind is not None else np.zeros(
+            len(mats.names), bool)
+        if mats.elastic is not None:
+            can_solid = can_solid | mats.elastic
+        self.contact_speed = float(np.sqrt(mats.gas_constant[can_solid]).max(initial=0.0))
+        self.wave_speed = 0.0
+        if mats.elastic is not None and mats.elastic.any():
+            wave = np.sqrt((mats.lame_lambda + 2.0 * mats.shear_modulus) / mats.rest_density)
+            self.wave_speed = float(wave[mats.elastic].max())
+        self.touching = False
+        self.last = {"density_iterations": 0, "divergence_iterations": 0,
+                     "density_error": 0.0, "divergence_error": 0.0,
+                     "compression_mean": 0.0, "compression_max": 0.0}
+
+    # -- pieces ------------------------------------------------------------------------
+    def neighbours(self):
+        """Sort by cell, build the pair list, number density, roles, EOS, factors."""
+        sv = self.solver
+        m, st = sv.model, sv.state
+        sv.sort_particles()
+        self.list.build(st.x, st.cells, sv.sorter.cell_start, sv.walls, sv.grid.dims, m.h,
+                        st.waiting, st.delta)
+        st.rho[:] = st.mass * st.delta
+        inc.roles(st.body_id, st.movable, st.waiting, self.solve)
+        # equation of state: the contact pressure of bodies against bodies and walls
+        fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, m.materials.gas_constant,
+                       st.p, st.pd, st.vol)
+        nl = self.list
+        inc.factors(nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bgrad, self.solve, st.movable,
+                    st.mass, self.bsum, self.wsum, self.inv_alpha)
+        self.bodies = inc.free_solids(st.body_id, st.movable, st.rigid_id)
+        self.touching = self.bodies and inc.body_contacts(
+            nl.off, nl.end, nl.nbr, nl.boff, nl.bend, st.body_id, st.movable, st.rigid_id,
+            self.solve, self.touch)
+
+    def apply(self, P, dt, total):
+        """One pressure update P: the liquid's velocities and the response of the
+        elastic particles around it; total += P (rigid bodies respond after the solve,
+        see :meth:`pressure_solve`)."""
+        sv = self.solver
+        st, nl = sv.state, self.list
+        inc.kick(nl.off, nl.end, nl.nbr, nl.grad, self.solve, self.bsum, st.mass, P, dt, st.v, total)
+        if self.bodies:
+            inc.reaction(nl.off, nl.end, nl.nbr, nl.grad, self.solve, st.mass, P, self.react)
+            integrate.kick(st.v, self.react, 2.0 * dt, st.movable)  # v += dt a (kick: dt/2)
+
+    def pressure_solve(self, dt, divergence, warm):
+        """One of the two solves on the velocities (liquid and bodies). Returns
+        (iterations, mean error reached)."""
+        sv = self.solver
+        m, st = sv.model, sv.state
+        nl = self.list
+        total = warm  # kappa or kappa_v: last step's P dt^2 (P dt), the warm start
+        share = self.WARM_START_V if divergence else self.WARM_START
+        self.P[:] = total * (share / (dt if divergence else dt * dt))
+        total[:] = 0.0
+        if share > 0.0:
+            self.apply(self.P, dt, total)
+        tol = m.divergence_tolerance if divergence else m.density_tolerance
+        least = self.MIN_DIVERGENCE_ITERATIONS if divergence else self.MIN_DENSITY_ITERATIONS
+        it = 0
+        while True:
+            e, worst = inc.errors(nl.off, nl.end, nl.nbr, nl.grad, st.v, self.solve, self.wsum, st.delta,
+                           self.inv_alpha, self.list.count, self.nmin, m.v0, dt,
+                           divergence, self.COMPRESSION_CAP, self.err, self.P)
+            if (it >= least and e <= tol and worst <= self.MAX_ERROR) or it >= m.max_iterations:
+                break
+            self.apply(self.P, dt, total)
+            it += 1
+        # rigid bodies: the reaction of the whole solve's pressure, as one force and
+        # torque per body (Akinci et al. 2012). Within the iterations every liquid
+        # particle would push a body as if it alone had to move it: the sum overshoots
+        # (measured: a wax cube on its own melt thrown 5 cm up at 2.6 m/s)
+        if self.bodies and sv.rigid.count:
+            inc.reaction(nl.off, nl.end, nl.nbr, nl.grad, self.solve, st.mass, total, self.react)
+            sv.rigid.impulse(st, self.react, dt)
+        if not divergence:
+            inc.solved_pressure(self.solve, total, st.delta, st.p, st.pd)
+        # kept as P dt^2 (P dt) for the next step's warm start
+        total *= dt if divergence else dt * dt
+        return it, e
+
+    def non_pressure_forces(self, dt):
+        """Gravity, viscosity, contact between bodies, elastic forces -> state.a."""
+        sv = self.solver
+        m, st = sv.model, sv.state
+        nl, w = self.list, sv.walls
+        inc.non_pressure(st.x, st.v, nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bnbr, nl.bgrad,
+                         w.x, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
+                         self.solve, m.h, m.v0, m.wall_friction, m.gravity, st.a)
+        sv.elastic.forces(st, dt)
+
+    # -- the strategy ------------------------------------------------------------------
+    def prime(self):
+        """Neighbours and non-pressure forces of the initial state (the first dt)."""
+        sv = self.solver
+        self.neighbours()
+        self.non_pressure_forces(0.0)
+        sv.rigid.prime(sv.state)
+
+    def choose_dt(self, vmax, amax):
+        """dt <= cfl s / |v|max (Bender & Koschier's CFL), the force and viscous bounds,
+        and WCSPH's bound on a signal speed c where one acts: the P-wave speed while an
+        elastic body moves, sqrt(k) of the solids while a moving body touches a wall or
+        another body (what bounded it: ``self.bound``)."""
+        sv = self.solver
+        m, st = sv.model, sv.state
+        c = 0.0
+        self.bound = "flow"
+        if self.wave_speed > 0.0 and inc.free_elastic(st.body_id, st.movable, st.waiting):
+            c, self.bound = max(self.wave_speed, self.contact_speed), "elastic"
+        elif self.touching:
+            c, self.bound = self.contact_speed, "contact"
+        if c == 0.0 and vmax == 0.0:
+            vmax = 1e-300
+        return integrate.stable_dt(vmax, amax, c, m.nu_max, m.spacing, m.cfl, m.dt_min,
+                                   m.dt_max)
+
+    def step(self, dt):
+        sv = self.solver
+        m, st = sv.model, sv.state
+        # objects due are released, emitters' layers due leave their outlets
+        sv.release_and_emit()
+        # neighbours: cell sort, pair list, number density, the solves' factors
+        self.neighbours()
+        self.last["compression_mean"], self.last["compression_max"] = inc.compression(
+            self.solve, st.delta, m.v0)
+        # divergence-free solve: D rho / Dt = 0 for the velocities at the new positions
+        iv, ev = self.pressure_solve(dt, True, st.kappa_v)
+        # non-pressure forces: gravity, viscosity, body contact, elastic
+        self.non_pressure_forces(dt)
+        # predicted velocities: v* = v + dt a (particles and rigid bodies)
+        integrate.kick(st.v, st.a, 2.0 * dt, st.movable)
+        sv.rigid.impulse(st, st.a, dt)
+        # constant-density solve on v*
+        idn, ed = self.pressure_solve(dt, False, st.kappa)
+        # heat (sub-cycled, Eq. 21) -> phase change
+        sv.heat_and_phase(dt, sv.time + dt)
+        # integrate positions: x += v dt; rigid bodies move with their momenta
+        integrate.drift(st.x, st.v, dt, st.movable)
+        sv.rigid.move(st, dt, sv.time + dt)
+        # fracture: over-stretched bonds break, bodies are recounted
+        sv.broken_bonds += sv.elastic.fracture(st)
+        # boundaries: splashes over the walls of an open tank settle outside it
+        sv.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,
+                                            st.escaped, m.lo, m.hi, m.h, m.spacing,
+                                            m.open_top)
+        self.last.update(density_iterations=idn, divergence_iterations=iv,
+                         density_error=ed, divergence_error=ev)
+
+    def stats(self):
+        """Iterations and errors of the last step (progress line, frame attributes)."""
+        return dict(self.last, bound=self.bound)

@@ -1,0 +1,157 @@
+"""The incompressible solver (sim/solvers/dfsph.py, sim/incompressible.py, Bender &
+Koschier 2015, 2017) and its neighbour list (sim/neighbour_list.py): facts that do not
+depend on a scene's tuning. The hydrostatic tank and the dam break against Martin &
+Moyce run on both solvers in their own test files, with the density error asserted.
+"""
+
+import numpy as np
+import pytest
+
+from sphpipe.scene import load_scene
+from sphpipe.sim.kernels import wendland, wendland_gf
+from sphpipe.sim.model import build
+from sphpipe.sim.solver import Solver
+
+G = 9.81
+
+BASE = """\
+name = "dfsph_test"
+
+[simulation]
+solver = "dfsph"
+duration = 1.0
+particle_spacing = 0.02
+gravity = {gravity}
+dt_max = 0.01
+
+[container]
+min = [0.0, 0.0, 0.0]
+max = [{size}, {size}, {size}]
+open_top = false
+
+[materials.water]
+rest_density = 1000.0
+gas_constant = 1000.0
+viscosity = 1.0
+
+[materials.rubber]
+rest_density = 1200.0
+gas_constant = 1000.0
+phase = "elastic"
+youngs_modulus = 2e4
+
+[materials.stone]
+rest_density = 2000.0
+gas_constant = 1000.0
+phase = "rigid"
+"""
+
+
+def solver_for(tmp_path, objects, gravity="[0.0, 0.0, -9.81]", size=0.6):
+    path = tmp_path / "dfsph.toml"
+    path.write_text(BASE.format(gravity=gravity, size=size) + objects, encoding="utf-8")
+    model, st, bx = build(load_scene(path))
+    sol = Solver(model, st, bx)
+    sol.prime()
+    return sol
+
+
+def obj(name, material, lo, hi, velocity=(0.0, 0.0, 0.0), shape="box"):
+    return (f'\n[[objects]]\nname = "{name}"\nshape = "box"\nmaterial = "{material}"\n'
+            f"min = {list(lo)}\nmax = {list(hi)}\nvelocity = {list(velocity)}\n")
+
+
+def test_free_fall_is_semi_implicit_euler_exactly(tmp_path):
+    # A blob of liquid at rest density falling freely (no wall within reach) feels no
+    # pressure: its velocity field is uniform, so D rho / Dt = 0 and neither solve acts.
+    # Semi-implicit Euler (v += g dt, then x += v dt) then gives the fall
+    # g t^2 / 2 + g/2 sum dt_k^2 exactly: the second term is the integrator's own error,
+    # asserted with the fall to 1e-12 relative (round-off over ~100 steps).
+    sol = solver_for(tmp_path, obj("blob", "water", [0.2, 0.2, 0.4], [0.3, 0.3, 0.5]))
+    st = sol.state
+    z0 = st.x[2].mean()
+    dts = []
+    sol.advance_to(0.1, on_step=lambda s: dts.append(s.dt))
+    t = sol.time
+    want = 0.5 * G * t**2 + 0.5 * G * float(np.sum(np.square(dts)))
+    assert z0 - st.x[2].mean() == pytest.approx(want, rel=1e-12)
+    assert sol.scheme.last["density_iterations"] == sol.scheme.MIN_DENSITY_ITERATIONS
+    assert np.abs(st.p).max() < 1e-6  # Pa: round-off of a lattice at rest density
+
+
+def test_momentum_is_conserved_between_liquid_and_bodies(tmp_path):
+    # Zero gravity, nothing near a wall: a liquid blob at 1 m/s hits a rigid stone and an
+    # elastic rubber block at rest. Every force the step applies comes in pairs: the
+    # liquid's pressure on the bodies is the reaction of theirs on it (2 P_i grad W_ij),
+    # the bodies' contact pressure, viscosity and elasticity are antisymmetric, and a rigid
+    # body integrates the sum of its particles' forces. Total momentum must stay what it
+    # was to round-off: asserted to 1e-12 of the initial |P| over 0.1 s of impact.
+    objects = (obj("blob", "water", [0.1, 0.2, 0.2], [0.22, 0.34, 0.34], velocity=(1.0, 0, 0))
+               + obj("stone", "stone", [0.26, 0.2, 0.2], [0.32, 0.26, 0.26])
+               + obj("rubber", "rubber", [0.26, 0.28, 0.28], [0.34, 0.36, 0.36]))
+    sol = solver_for(tmp_path, objects, gravity="[0.0, 0.0, 0.0]", size=0.6)
+    st = sol.state
+
+    def momentum():
+        return (st.mass * st.v).sum(axis=1)
+
+    p0 = momentum()
+    worst = 0.0
+    touched = []
+
+    def check(s):
+        nonlocal worst
+        worst = max(worst, float(np.abs(momentum() - p0).max()))
+        touched.append(s.scheme.bodies)
+
+    sol.advance_to(0.1, on_step=check)
+    v_stone = st.v[:, st.object_id == 1].mean(axis=1)
+    print(f"\nmomentum drift {worst:.2e} of {np.abs(p0).max():.3e} kg m/s; stone now "
+          f"{v_stone[0]:.3f} m/s")
+    assert worst <= 1e-12 * np.abs(p0).max()
+    assert v_stone[0] > 0.05  # the liquid did push the stone (not a vacuous check)
+
+
+def test_neighbour_list_matches_brute_force(tmp_path):
+    # Every pair closer than h is listed once per side, with the Wendland gradient
+    # -gf(r) (x_i - x_j) to round-off; the number density is the brute-force kernel sum
+    # over particles and walls (1e-12 relative).
+    objects = obj("water", "water", [0.0, 0.0, 0.0], [0.2, 0.16, 0.12])
+    sol = solver_for(tmp_path, objects, size=0.3)
+    st, nl, h = sol.state, sol.scheme.list, sol.model.h
+    x = st.x.T
+    bx = sol.walls.x.T
+    for i in range(0, st.n, 37):
+        d = x[i] - x
+        r = np.sqrt((d**2).sum(1))
+        want = set(np.flatnonzero((r < h) & (np.arange(st.n) != i)).tolist())
+        got = nl.nbr[nl.off[i]:nl.end[i]]
+        assert set(got.tolist()) == want and len(got) == len(want)
+        for k, j in zip(range(nl.off[i], nl.end[i]), got):
+            g = -wendland_gf(float(r[j]), h) * d[j]
+            assert np.allclose(nl.grad[:, k], g, rtol=1e-12, atol=1e-12 * np.abs(g).max())
+        rb = np.sqrt(((x[i] - bx) ** 2).sum(1))
+        assert nl.bend[i] - nl.boff[i] == np.count_nonzero(rb < h)
+        delta = sum(wendland(float(v), h) for v in r[r < h]) + sum(
+            wendland(float(v), h) for v in rb[rb < h])
+        assert st.delta[i] == pytest.approx(delta, rel=1e-12)
+
+
+def test_a_liquid_only_step_is_bound_by_the_flow(tmp_path):
+    # No body: the step is the least of cfl s / max|v|, the force bound 0.25 sqrt(s/|a|)
+    # and the viscous bound 0.125 s^2 / nu (integrate.stable_dt with no signal speed),
+    # not WCSPH's cfl s / (sqrt(k) + |v|): asserted equal to that least bound, and more
+    # than 3x WCSPH's step for this k
+    sol = solver_for(tmp_path, obj("water", "water", [0.0, 0.0, 0.0], [0.3, 0.3, 0.2]))
+    sol.advance_to(0.2)
+    m, st = sol.model, sol.state
+    dt = sol.choose_dt()
+    vmax = np.sqrt((st.v**2).sum(0)).max()
+    amax = np.sqrt((st.a**2).sum(0)).max()
+    want = min(m.cfl * m.spacing / vmax, 0.25 * np.sqrt(m.spacing / amax),
+               0.125 * m.spacing**2 / m.nu_max, m.dt_max)
+    wcsph = m.cfl * m.spacing / (np.sqrt(1000.0) + vmax)
+    print(f"\ndt {dt:.3e} s, WCSPH's {wcsph:.3e} s")
+    assert sol.scheme.bound == "flow"
+    assert dt == pytest.approx(want, rel=1e-12)
+    assert dt > 3.0 * wcsph
