@@ -47,14 +47,14 @@ def simulate(scene, output, scale, overrides, progress):
     bar = None
     show = sys.stderr.isatty() if progress is None else progress
 
-    def report(done, total, t, rate):
+    def report(done, total, t, rate, info=""):
         nonlocal bar
         if not show:
             return
         if bar is None:
             from tqdm import tqdm
             bar = tqdm(total=total, unit="frame", desc=loaded.scene.name, file=sys.stderr)
-        bar.set_postfix_str(f"t={t:.3f}s {rate:,.0f} steps/s")
+        bar.set_postfix_str(f"t={t:.3f}s {rate:,.0f} steps/s {info}".rstrip())
         bar.update(done - bar.n)
 
     from .io.frames import FormatError

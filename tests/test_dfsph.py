@@ -155,3 +155,37 @@ def test_a_liquid_only_step_is_bound_by_the_flow(tmp_path):
     assert sol.scheme.bound == "flow"
     assert dt == pytest.approx(want, rel=1e-12)
     assert dt > 3.0 * wcsph
+
+
+def test_frames_carry_the_solvers_figures(tmp_path):
+    # docs/frames.md: each frame's attributes say which solver ran, how many steps and
+    # iterations it took since the last frame, what bounded the step and the density
+    # error reached; checked against the solver's own per-step figures
+    import h5py
+
+    from sphpipe.sim.run import simulate
+
+    path = tmp_path / "frames.toml"
+    path.write_text(BASE.format(gravity="[0.0, 0.0, -9.81]", size=0.3)
+                    + obj("water", "water", [0.0, 0.0, 0.0], [0.12, 0.3, 0.2]), encoding="utf-8")
+    # dt_max at the schema's default: with this file's 0.01 s the front meets the far wall
+    # 0.28 spacings per step and the first-order density prediction underestimates the
+    # compression there (measured up to 16% in that corner, README)
+    loaded = load_scene(path, overrides=["simulation.duration=0.2", "simulation.fps=10",
+                                         "simulation.dt_max=0.001"])
+    result = simulate(loaded, tmp_path / "frames.h5")
+    assert result.error is None
+    with h5py.File(tmp_path / "frames.h5") as f:
+        frames = [f["frames"][k] for k in sorted(f["frames"])]
+        steps = [int(g.attrs["step"]) for g in frames]
+        for g, a, b in zip(frames[1:], steps, steps[1:]):
+            assert g.attrs["solver"] == "dfsph"
+            assert g.attrs["steps_in_frame"] == b - a
+            assert g.attrs["dt_mean"] == pytest.approx(0.1 / (b - a), rel=1e-9)
+            assert g.attrs["density_iterations"] >= 2.0  # the solve's minimum
+            assert g.attrs["density_iterations_max"] >= g.attrs["density_iterations"]
+            # the error measured at the start of the next step exceeds the solve's predicted
+            # one (a first-order prediction); at this coarse 0.02 m spacing, up to 1.2e-3
+            assert 0.0 < g.attrs["density_error_mean"] <= 5 * loaded.scene.simulation.density_tolerance
+            assert g.attrs["density_error_mean"] <= g.attrs["density_error_max"] <= 2e-2
+            assert g.attrs["step_bound"] == "flow"

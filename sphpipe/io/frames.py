@@ -82,12 +82,15 @@ class FrameWriter:
         self.count = 0
         self.f.flush()
 
-    def write(self, time, step, dt, data):
-        """Append one frame; ``data`` maps every name in FRAME_FIELDS to an array."""
+    def write(self, time, step, dt, data, attrs=None):
+        """Append one frame; ``data`` maps every name in FRAME_FIELDS to an array,
+        ``attrs`` (optional) holds the solver's figures for the frame (docs/frames.md)."""
         g = self.frames.create_group(f"{self.count:06d}")
         g.attrs["time"] = float(time)
         g.attrs["step"] = int(step)
         g.attrs["dt"] = float(dt)
+        for key, value in (attrs or {}).items():
+            g.attrs[key] = value
         for name in FRAME_FIELDS:
             arr = np.asarray(data[name])
             if arr.dtype.kind == "f":

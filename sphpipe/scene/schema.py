@@ -37,7 +37,7 @@ class Simulation(_Strict):
         description="Kernel support radius h as a multiple of the particle spacing (-).")
     gravity: Vec3 = Field((0.0, 0.0, -9.81), description="Gravitational acceleration (m/s^2); z is up by default.")
     solver: Literal["wcsph", "dfsph"] = Field(
-        "wcsph",
+        "dfsph",
         description="Pressure solver. `wcsph`: weakly compressible SPH, p = k (rho - rho0) "
                     "(Solenthaler 2007, Eq. 9), its step bound by the speed of sound sqrt(k). "
                     "`dfsph`: divergence-free SPH (Bender & Koschier 2015, 2017), incompressible "

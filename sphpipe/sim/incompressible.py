@@ -50,7 +50,8 @@ def roles(body, movable, waiting, solve):
 
 
 @njit(cache=True, parallel=True)
-def factors(off, end, nbr, grad, boff, bend, bgrad, solve, movable, mass, bsum, wsum, inv_alpha):
+def factors(off, end, nbr, grad, boff, bend, bgrad, solve, movable, mass, rigid_id, share,
+            bsum, wsum, inv_alpha):
     """B_i (bsum, 3 x N), the walls' share of it (wsum) and 1 / alpha_i (0 where alpha_i
     vanishes or i is no unknown). A body particle j that moves on its own (elastic)
     takes the reaction 2 P_i grad W_ij within the solve, which adds 2 |grad W_ij|^2 / m_j
@@ -73,6 +74,8 @@ def factors(off, end, nbr, grad, boff, bend, bgrad, solve, movable, mass, bsum, 
                 b2 += g2
                 if movable[j]:
                     sq += 2.0 * (g0 * g0 + g1 * g1 + g2 * g2) / mass[j]
+                elif rigid_id[j] >= 0:
+                    sq += 2.0 * (g0 * g0 + g1 * g1 + g2 * g2) * share[rigid_id[j]]
         w0 = w1 = w2 = 0.0
         for k in range(boff[i], bend[i]):
             w0 += bgrad[0, k]
@@ -280,3 +283,22 @@ def body_contacts(off, end, nbr, boff, bend, body, movable, rigid_id, solve, tou
         if touch[i]:
             return True
     return False
+
+
+@njit(cache=True)
+def rigid_shares(off, end, nbr, solve, rigid_id, body_mass, seen, count, share):
+    """share_b = n_b / M_b: the liquid particles n_b that touch rigid body b (of mass
+    M_b) push it at once within an update, so each sees the body respond as if its
+    mass were M_b / n_b (1/kg; seen, count: (B,) scratch)."""
+    seen[:] = -1
+    count[:] = 0
+    for i in range(solve.shape[0]):
+        if not solve[i]:
+            continue
+        for k in range(off[i], end[i]):
+            b = rigid_id[nbr[k]]
+            if b >= 0 and seen[b] != i:
+                seen[b] = i
+                count[b] += 1
+    for b in range(share.shape[0]):
+        share[b] = count[b] / body_mass[b]

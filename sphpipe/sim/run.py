@@ -41,13 +41,59 @@ def frame_data(solver):
     })
 
 
+class FrameStats:
+    """The solver's figures between two frames: steps, mean dt, what bounded the step,
+    and with DFSPH the iterations and the density error (frame attributes, progress)."""
+
+    def __init__(self, solver):
+        self.name = solver.scheme.name
+        self.reset()
+
+    def reset(self):
+        self.steps, self.time = 0, 0.0
+        self.it = self.itv = 0.0
+        self.it_max = 0
+        self.err_sum, self.err_max = 0.0, 0.0
+        self.bounds = {}
+
+    def add(self, solver):
+        s = solver.scheme.stats()
+        self.steps += 1
+        self.time += solver.dt
+        bound = s.get("bound", "sound")
+        self.bounds[bound] = self.bounds.get(bound, 0) + 1
+        if s:
+            self.it += s.get("density_iterations", 0)
+            self.itv += s.get("divergence_iterations", 0)
+            self.it_max = max(self.it_max, int(s.get("density_iterations", 0)))
+            self.err_sum += s.get("compression_mean", 0.0)
+            self.err_max = max(self.err_max, s.get("compression_max", 0.0))
+
+    def attrs(self):
+        n = max(self.steps, 1)
+        return {"solver": self.name, "steps_in_frame": self.steps, "dt_mean": self.time / n,
+                "step_bound": max(self.bounds, key=self.bounds.get) if self.bounds else "",
+                "density_iterations": self.it / n, "divergence_iterations": self.itv / n,
+                "density_iterations_max": self.it_max, "density_error_mean": self.err_sum / n,
+                "density_error_max": self.err_max}
+
+    def summary(self):
+        """One short line for the progress bar."""
+        a = self.attrs()
+        if self.name != "dfsph":
+            return f"dt {a['dt_mean']:.1e}s"
+        return (f"dt {a['dt_mean']:.1e}s ({a['step_bound']}) it {a['density_iterations']:.1f}/"
+                f"{a['divergence_iterations']:.1f} err {100 * a['density_error_mean']:.3f}%")
+
+
 def simulate(loaded, out_path, progress=None):
     """Simulate ``loaded`` (a LoadedScene) and write the frame file ``out_path``.
 
     Parameters
     ----------
-    progress : callable(frames_written, total_frames, sim_time, steps_per_s) or None,
-        called after every frame.
+    progress : callable(frames_written, total_frames, sim_time, steps_per_s, info) or
+        None, called after every frame; ``info`` is FrameStats.summary() (iterations,
+        error, what bounds the step).
 
     Returns
     -------
@@ -63,20 +109,24 @@ def simulate(loaded, out_path, progress=None):
     with FrameWriter(out_path, loaded, model, state.in_output_order("mass"),
                      state.in_output_order("material"), bx) as writer:
         solver.prime()
-        writer.write(0.0, 0, 0.0, frame_data(solver))
+        stats = FrameStats(solver)
+        writer.write(0.0, 0, 0.0, frame_data(solver), stats.attrs())
         if progress:
-            progress(1, n_frames, 0.0, 0.0)
+            progress(1, n_frames, 0.0, 0.0, "")
         for k in range(1, n_frames):
+            stats.reset()
             try:
-                solver.advance_to(k / sim.fps)
+                solver.advance_to(k / sim.fps, on_step=stats.add)
             except BlowUp as e:
                 error = (f"blow-up while computing frame {k} at step {solver.steps} "
                          f"(t = {solver.time:.5g} s): {e}; frames 0..{k - 1} are kept in {out_path}")
                 break
-            writer.write(solver.time, solver.steps, solver.dt, frame_data(solver))
+            writer.write(solver.time, solver.steps, solver.dt, frame_data(solver),
+                         stats.attrs())
             if progress:
                 el = _time.perf_counter() - t0
-                progress(k + 1, n_frames, solver.time, solver.steps / el if el > 0 else 0.0)
+                progress(k + 1, n_frames, solver.time, solver.steps / el if el > 0 else 0.0,
+                         stats.summary())
         if error is None:
             writer.finish()
     # ParaView's index of the particle time series (also after a blow-up: it lists the

@@ -55,6 +55,7 @@ class DFSPH:
         self.inv_alpha = np.zeros(n)
         self.bodies = False   # bodies that move take part in the solve this step
         self.touch = np.zeros(n, dtype=np.bool_)
+        self._share = np.zeros(0)  # per rigid body: liquid neighbours / mass (1/kg)
         self.bound = "flow"   # what bounds the step: flow, contact or elastic
         self.err = np.zeros(n)
         self.P = np.zeros(n)
@@ -93,8 +94,17 @@ class DFSPH:
         fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, m.materials.gas_constant,
                        st.p, st.pd, st.vol)
         nl = self.list
-        inc.factors(nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bgrad, self.solve, st.movable,
-                    st.mass, self.bsum, self.wsum, self.inv_alpha)
+        rb = sv.rigid
+        if len(self._share) != rb.count:
+            self._share = np.zeros(rb.count)
+            self._seen = np.zeros(rb.count, dtype=np.int64)
+            self._count = np.zeros(rb.count, dtype=np.int64)
+        if rb.count:
+            inc.rigid_shares(nl.off, nl.end, nl.nbr, self.solve, st.rigid_id, rb.mass,
+                             self._seen, self._count, self._share)
+        inc.factors(nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bgrad, self.solve,
+                    st.movable, st.mass, st.rigid_id, self._share, self.bsum, self.wsum,
+                    self.inv_alpha)
         self.bodies = inc.free_solids(st.body_id, st.movable, st.rigid_id)
         self.touching = self.bodies and inc.body_contacts(
             nl.off, nl.end, nl.nbr, nl.boff, nl.bend, st.body_id, st.movable, st.rigid_id,
@@ -110,6 +120,7 @@ class DFSPH:
         if self.bodies:
             inc.reaction(nl.off, nl.end, nl.nbr, nl.grad, self.solve, st.mass, P, self.react)
             integrate.kick(st.v, self.react, 2.0 * dt, st.movable)  # v += dt a (kick: dt/2)
+            sv.rigid.impulse(st, self.react, dt)
 
     def pressure_solve(self, dt, divergence, warm):
         """One of the two solves on the velocities (liquid and bodies). Returns
@@ -138,9 +149,6 @@ class DFSPH:
         # torque per body (Akinci et al. 2012). Within the iterations every liquid
         # particle would push a body as if it alone had to move it: the sum overshoots
         # (measured: a wax cube on its own melt thrown 5 cm up at 2.6 m/s)
-        if self.bodies and sv.rigid.count:
-            inc.reaction(nl.off, nl.end, nl.nbr, nl.grad, self.solve, st.mass, total, self.react)
-            sv.rigid.impulse(st, self.react, dt)
         if not divergence:
             inc.solved_pressure(self.solve, total, st.delta, st.p, st.pd)
         # kept as P dt^2 (P dt) for the next step's warm start
