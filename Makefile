@@ -60,6 +60,9 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_phase.py
 	$(BIN)/python benchmarks/bench_phase_edit.py
 	$(BIN)/python benchmarks/bench_reconstruct.py
+	$(BIN)/python benchmarks/bench_vs_splishsplash.py
+	$(BIN)/python benchmarks/bench_scaling.py
+	$(BIN)/python benchmarks/bench_walls.py
 
 docs: $(STAMP)
 	$(BIN)/python -m sphpipe.scene.docs > docs/scene.md

@@ -114,8 +114,9 @@ def test_momentum_is_conserved_between_liquid_and_bodies(tmp_path):
 
 def test_neighbour_list_matches_brute_force(tmp_path):
     # Every pair closer than h is listed once per side, with the Wendland gradient
-    # -gf(r) (x_i - x_j) to round-off; the number density is the brute-force kernel sum
-    # over particles and walls (1e-12 relative).
+    # -gf(r) (x_i - x_j), stored in float32 (to 2e-7 relative: float32's 2^-23 rounding
+    # of a float64 value); the number density is the brute-force kernel sum over
+    # particles and walls (1e-12 relative, float64).
     objects = obj("water", "water", [0.0, 0.0, 0.0], [0.2, 0.16, 0.12])
     sol = solver_for(tmp_path, objects, size=0.3)
     st, nl, h = sol.state, sol.scheme.list, sol.model.h
@@ -129,7 +130,7 @@ def test_neighbour_list_matches_brute_force(tmp_path):
         assert set(got.tolist()) == want and len(got) == len(want)
         for k, j in zip(range(nl.off[i], nl.end[i]), got):
             g = -wendland_gf(float(r[j]), h) * d[j]
-            assert np.allclose(nl.grad[:, k], g, rtol=1e-12, atol=1e-12 * np.abs(g).max())
+            assert np.allclose(nl.grad[:, k], g, rtol=2e-7, atol=2e-7 * np.abs(g).max())
         rb = np.sqrt(((x[i] - bx) ** 2).sum(1))
         assert nl.bend[i] - nl.boff[i] == np.count_nonzero(rb < h)
         delta = sum(wendland(float(v), h) for v in r[r < h]) + sum(

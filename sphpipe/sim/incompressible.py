@@ -60,7 +60,7 @@ def factors(off, end, nbr, grad, boff, bend, bgrad, solve, movable, mass, rigid_
         f0 = f1 = f2 = 0.0
         b0 = b1 = b2 = 0.0
         sq = 0.0
-        for k in range(off[i], end[i]):
+        for k in range(np.uint64(off[i]), np.uint64(end[i])):
             j = nbr[k]
             g0, g1, g2 = grad[0, k], grad[1, k], grad[2, k]
             if solve[j]:
@@ -77,7 +77,7 @@ def factors(off, end, nbr, grad, boff, bend, bgrad, solve, movable, mass, rigid_
                 elif rigid_id[j] >= 0:
                     sq += 2.0 * (g0 * g0 + g1 * g1 + g2 * g2) * share[rigid_id[j]]
         w0 = w1 = w2 = 0.0
-        for k in range(boff[i], bend[i]):
+        for k in range(np.uint64(boff[i]), np.uint64(bend[i])):
             w0 += bgrad[0, k]
             w1 += bgrad[1, k]
             w2 += bgrad[2, k]
@@ -113,7 +113,7 @@ def errors(off, end, nbr, grad, v, solve, wsum, delta, inv_alpha, count, nmin, v
             vx, vy, vz = v[0, i], v[1, i], v[2, i]
             # D delta / Dt over every neighbour, bodies with their present velocities
             d = vx * wsum[0, i] + vy * wsum[1, i] + vz * wsum[2, i]
-            for k in range(off[i], end[i]):
+            for k in range(np.uint64(off[i]), np.uint64(end[i])):
                 j = nbr[k]
                 d += ((vx - v[0, j]) * grad[0, k] + (vy - v[1, j]) * grad[1, k]
                       + (vz - v[2, j]) * grad[2, k])
@@ -145,7 +145,7 @@ def kick(off, end, nbr, grad, solve, bsum, mass, P, dt, v, total):
         f0 = 2.0 * pi * bsum[0, i]
         f1 = 2.0 * pi * bsum[1, i]
         f2 = 2.0 * pi * bsum[2, i]
-        for k in range(off[i], end[i]):
+        for k in range(np.uint64(off[i]), np.uint64(end[i])):
             j = nbr[k]
             if solve[j]:
                 s = pi + P[j]
@@ -166,7 +166,7 @@ def reaction(off, end, nbr, grad, solve, mass, P, acc):
     for b in prange(solve.shape[0]):
         f0 = f1 = f2 = 0.0
         if not solve[b]:
-            for k in range(off[b], end[b]):
+            for k in range(np.uint64(off[b]), np.uint64(end[b])):
                 i = nbr[k]
                 if solve[i]:
                     s = -2.0 * P[i]
@@ -189,7 +189,7 @@ def non_pressure(x, v, off, end, nbr, grad, boff, bend, bnbr, bgrad, bx, mass, v
         bi = body[i]
         si = shield[i]
         f0 = f1 = f2 = 0.0
-        for k in range(off[i], end[i]):
+        for k in range(np.uint64(off[i]), np.uint64(end[i])):
             j = nbr[k]
             keep = 1.0 if (bi < 0 or body[j] != bi) else 1.0 - min(si, shield[j])
             d0, d1, d2 = xi - x[0, j], yi - x[1, j], zi - x[2, j]
@@ -203,7 +203,7 @@ def non_pressure(x, v, off, end, nbr, grad, boff, bend, bnbr, bgrad, bx, mass, v
                 f0 -= fp * grad[0, k]
                 f1 -= fp * grad[1, k]
                 f2 -= fp * grad[2, k]
-        for k in range(boff[i], bend[i]):
+        for k in range(np.uint64(boff[i]), np.uint64(bend[i])):
             j = bnbr[k]
             d0, d1, d2 = xi - bx[0, j], yi - bx[1, j], zi - bx[2, j]
             r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
@@ -274,7 +274,7 @@ def body_contacts(off, end, nbr, boff, bend, body, movable, rigid_id, solve, tou
         bi = body[i]
         if bi >= 0 and (movable[i] or rigid_id[i] >= 0):
             t = bend[i] > boff[i]
-            for k in range(off[i], end[i]):
+            for k in range(np.uint64(off[i]), np.uint64(end[i])):
                 j = nbr[k]
                 if not solve[j] and body[j] != bi:
                     t = True
@@ -295,7 +295,7 @@ def rigid_shares(off, end, nbr, solve, rigid_id, body_mass, seen, count, share):
     for i in range(solve.shape[0]):
         if not solve[i]:
             continue
-        for k in range(off[i], end[i]):
+        for k in range(np.uint64(off[i]), np.uint64(end[i])):
             b = rigid_id[nbr[k]]
             if b >= 0 and seen[b] != i:
                 seen[b] = i

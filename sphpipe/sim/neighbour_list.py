@@ -41,15 +41,18 @@ def _fill(x, cells, cell_start, bx, bcell_start, wall_near, dims, h, skip, strid
         if not skip[i]:
             cx, cy, cz = cell_coords(cells[i], dims)
             near = wall_near[cells[i]]
+            xi, yi, zi = px[i], py[i], pz[i]
+            ui = np.uint64(i)
             for dz in range(-1, 2):
                 for dy in range(-1, 2):
                     a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-                    for j in range(a, b):
-                        d0 = px[i] - px[j]
-                        d1 = py[i] - py[j]
-                        d2 = pz[i] - pz[j]
+                    # unsigned indices: no negative-index wraparound in the loads
+                    for j in range(np.uint64(a), np.uint64(b)):
+                        d0 = xi - px[j]
+                        d1 = yi - py[j]
+                        d2 = zi - pz[j]
                         r2 = d0 * d0 + d1 * d1 + d2 * d2
-                        if r2 < h2 and j != i:
+                        if r2 < h2 and j != ui:
                             r = math.sqrt(r2)
                             if c < stride:
                                 g = wendland_gf(r, h)
@@ -62,10 +65,10 @@ def _fill(x, cells, cell_start, bx, bcell_start, wall_near, dims, h, skip, strid
                             c += 1
                     if near:
                         a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
-                        for j in range(a, b):
-                            d0 = px[i] - bpx[j]
-                            d1 = py[i] - bpy[j]
-                            d2 = pz[i] - bpz[j]
+                        for j in range(np.uint64(a), np.uint64(b)):
+                            d0 = xi - bpx[j]
+                            d1 = yi - bpy[j]
+                            d2 = zi - bpz[j]
                             r2 = d0 * d0 + d1 * d1 + d2 * d2
                             if r2 < h2:
                                 r = math.sqrt(r2)
@@ -100,8 +103,13 @@ class NeighbourList:
     off, end : (N,) int64, particle i's neighbours are nbr[off[i]:end[i]] (rows of a
         fixed stride: one pass writes them, nothing is compacted).
     boff, bend : (N,) int64, the same for its wall neighbours in bnbr.
-    nbr : int32 particle neighbours; grad : (3, K) float64 grad_i W_ij (1/m^4).
-    bnbr : int32 wall neighbours (indices into Walls.x); bgrad : (3, Kb).
+    grad, bgrad are float32: the iterations read them many times per step and are bound by
+    memory (float32 took the 39k dam-break step from 45.4 to 41.7 ms); a pair's two
+    entries are exact negatives of each other either way, so pair forces stay
+    antisymmetric and momentum is conserved to round-off (tests/test_dfsph.py).
+    nbr : uint32 particle neighbours (unsigned: the loops that index with them skip
+        Numba's negative-index wraparound); grad : (3, K) float32 grad_i W_ij (1/m^4).
+    bnbr : uint32 wall neighbours (indices into Walls.x); bgrad : (3, Kb).
     count, bcount : (N,) int64 neighbours and wall neighbours of each particle.
     """
 
@@ -117,10 +125,10 @@ class NeighbourList:
 
     def _alloc(self, stride, bstride):
         self.stride, self.bstride = stride, bstride
-        self.nbr = np.zeros(max(stride * self.n, 1), dtype=np.int32)
-        self.grad = np.zeros((3, max(stride * self.n, 1)))
-        self.bnbr = np.zeros(max(bstride * self.n, 1), dtype=np.int32)
-        self.bgrad = np.zeros((3, max(bstride * self.n, 1)))
+        self.nbr = np.zeros(max(stride * self.n, 1), dtype=np.uint32)
+        self.grad = np.zeros((3, max(stride * self.n, 1)), dtype=np.float32)
+        self.bnbr = np.zeros(max(bstride * self.n, 1), dtype=np.uint32)
+        self.bgrad = np.zeros((3, max(bstride * self.n, 1)), dtype=np.float32)
 
     @property
     def pairs(self):
