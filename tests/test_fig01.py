@@ -27,12 +27,17 @@ def run(name, t_end, overrides=()):
     return start, bodies(), float(np.mean(st.phase == 0)), sol
 
 
-@pytest.mark.parametrize("heated", [True, False], ids=["heated", "not_heated"])
-def test_fig01_merge(heated):
+@pytest.mark.parametrize("heated,solver", [(True, "auto"), (False, "auto"), (True, "dfsph")],
+                         ids=["heated", "not_heated", "heated_dfsph"])
+def test_fig01_merge(heated, solver):
     """Two touching blocks, the floor under one heated (0-1.2 s) then the floor cooled:
     one body at 2.5 s, nothing liquid. Not heated (the hot plate set to 290 K): still two
-    bodies, since bonds are never made by contact."""
-    over = () if heated else ("heat_sources.hot_plate_under_left.temperature=290.0",)
+    bodies, since bonds are never made by contact. ``auto`` runs these elastic blocks on
+    WCSPH; the heated case also runs on DFSPH (melt, flow and refreeze through its
+    solve, elastic particles responding inside it)."""
+    over = (f'simulation.solver="{solver}"',)
+    if not heated:
+        over += ("heat_sources.hot_plate_under_left.temperature=290.0",)
     start, end, liquid, sol = run("fig01_merge", 2.5, over)
     print(f"\nheated={heated}: {start} bodies -> {end}, liquid at the end {liquid:.2f}, "
           f"melted {sol.phase_change.melted} and froze {sol.phase_change.frozen} times")

@@ -36,14 +36,17 @@ class Simulation(_Strict):
         2.0, ge=1.5, le=4.0,
         description="Kernel support radius h as a multiple of the particle spacing (-).")
     gravity: Vec3 = Field((0.0, 0.0, -9.81), description="Gravitational acceleration (m/s^2); z is up by default.")
-    solver: Literal["wcsph", "dfsph"] = Field(
-        "dfsph",
+    solver: Literal["auto", "wcsph", "dfsph"] = Field(
+        "auto",
         description="Pressure solver. `wcsph`: weakly compressible SPH, p = k (rho - rho0) "
                     "(Solenthaler 2007, Eq. 9), its step bound by the speed of sound sqrt(k). "
                     "`dfsph`: divergence-free SPH (Bender & Koschier 2015, 2017), incompressible "
                     "to `density_tolerance`, its step bound by the flow speed; `gas_constant` "
                     "then only sets the stiffness of body-body contact and of elastic "
-                    "materials' step bound.")
+                    "materials' step bound. `auto`: `dfsph`, unless a material can be elastic "
+                    "(`phase = \"elastic\"`): elastic bodies bound either solver's step by their "
+                    "P-wave speed, and there WCSPH's cheaper step is faster (measured on "
+                    "fig01_merge: dfsph 1.33x WCSPH's time, the same steps).")
     cfl: Float = Field(
         0.4, gt=0, le=1.0,
         description="CFL number: dt <= cfl * spacing / (sqrt(k) + max|v|) with `wcsph`, "

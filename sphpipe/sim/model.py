@@ -281,6 +281,15 @@ def object_motion(x, velocity, angular_velocity):
     return np.asarray(velocity, dtype=np.float64)[:, None] + np.cross(w, arm.T).T
 
 
+def resolve_solver(name, materials):
+    """The pressure solver a scene's ``simulation.solver`` names: ``auto`` is ``dfsph``
+    unless a material can be elastic (schema: elastic bodies bound the step by their
+    P-wave speed under either solver, and WCSPH's step is the cheaper one)."""
+    if name != "auto":
+        return name
+    return "wcsph" if bool(np.any(materials.elastic)) else "dfsph"
+
+
 def lattice_volume(s, h):
     """1 / sum_j W(|x_j|, h) over an infinite cubic lattice of spacing s (m^3), with the
     density kernel W (Wendland C2, see fluid.py)."""
@@ -367,7 +376,8 @@ def build(loaded):
                   lo=lo, hi=hi, open_top=sc.container.open_top,
                   wall_friction=sc.container.wall_friction, cfl=sim.cfl,
                   dt_min=sim.dt_min, dt_max=sim.dt_max, materials=mats,
-                  solver=sim.solver, density_tolerance=sim.density_tolerance,
+                  solver=resolve_solver(sim.solver, mats),
+                  density_tolerance=sim.density_tolerance,
                   divergence_tolerance=sim.divergence_tolerance,
                   max_iterations=sim.max_iterations,
                   object_group=groups, object_paths=paths, heat=heat,
