@@ -43,6 +43,9 @@ class DFSPH:
     # largest start-of-step compression one constant-density solve removes (incompressible.
     # errors): 1%, the density error the solver promises to stay within
     COMPRESSION_CAP = 0.01
+    # a solve also goes on while any particle's predicted error exceeds 1% (the mean
+    # alone let corners stay compressed and throw jets that shortened the step; measured
+    # on the 39k dam break: 306 steps to 0.5 s without it, 266 with it)
     MAX_ERROR = 0.01
 
     def __init__(self, solver):
@@ -88,7 +91,7 @@ class DFSPH:
         sv.sort_particles()
         self.list.build(st.x, st.cells, sv.sorter.cell_start, sv.walls, sv.grid.dims, m.h,
                         st.waiting, st.delta)
-        st.rho[:] = st.mass * st.delta
+        np.multiply(st.mass, st.delta, out=st.rho)
         inc.roles(st.body_id, st.movable, st.waiting, self.solve)
         # equation of state: the contact pressure of bodies against bodies and walls
         fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, m.materials.gas_constant,
@@ -111,9 +114,9 @@ class DFSPH:
             self.solve, self.touch)
 
     def apply(self, P, dt, total):
-        """One pressure update P: the liquid's velocities and the response of the
-        elastic particles around it; total += P (rigid bodies respond after the solve,
-        see :meth:`pressure_solve`)."""
+        """One pressure update P: the liquid's velocities, then the bodies' response to
+        it (elastic particles each, rigid bodies through their force and torque, seen by
+        the liquid as mass M/n in the factors); total += P."""
         sv = self.solver
         st, nl = sv.state, self.list
         inc.kick(nl.off, nl.end, nl.nbr, nl.grad, self.solve, self.bsum, st.mass, P, dt, st.v, total)
@@ -130,7 +133,7 @@ class DFSPH:
         nl = self.list
         total = warm  # kappa or kappa_v: last step's P dt^2 (P dt), the warm start
         share = self.WARM_START_V if divergence else self.WARM_START
-        self.P[:] = total * (share / (dt if divergence else dt * dt))
+        np.multiply(total, share / (dt if divergence else dt * dt), out=self.P)
         total[:] = 0.0
         if share > 0.0:
             self.apply(self.P, dt, total)
