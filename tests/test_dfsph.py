@@ -128,9 +128,12 @@ def test_neighbour_list_matches_brute_force(tmp_path):
         want = set(np.flatnonzero((r < h) & (np.arange(st.n) != i)).tolist())
         got = nl.nbr[nl.off[i]:nl.end[i]]
         assert set(got.tolist()) == want and len(got) == len(want)
-        for k, j in zip(range(nl.off[i], nl.end[i]), got):
-            g = -wendland_gf(float(r[j]), h) * d[j]
-            assert np.allclose(nl.grad[:, k], g, rtol=2e-7, atol=2e-7 * np.abs(g).max())
+        want_g = [-wendland_gf(float(r[j]), h) * d[j] for j in got]
+        scale = max(float(np.abs(g).max()) for g in want_g)  # the row's largest gradient
+        for k, g in zip(range(nl.off[i], nl.end[i]), want_g):
+            # float32 rounding relative to the row's scale (a pair at r -> h has a
+            # gradient near 0, stored as a float32 denormal)
+            assert np.allclose(nl.grad[:, k], g, rtol=2e-7, atol=2e-7 * scale)
         rb = np.sqrt(((x[i] - bx) ** 2).sum(1))
         assert nl.bend[i] - nl.boff[i] == np.count_nonzero(rb < h)
         delta = sum(wendland(float(v), h) for v in r[r < h]) + sum(
