@@ -22,6 +22,21 @@ from .kernels import wendland, wendland_gf
 from .neighbours import cell_coords, row_range
 
 
+@njit(cache=True, inline="always")
+def _store(d0, d1, d2, r2, h, j, k, write, nbr, grad):
+    """Entry k of a row: neighbour j at offset (d0, d1, d2) = x_i - x_j, |.|^2 = r2, and
+    grad_i W_ij = -gf(r) (x_i - x_j) (only when ``write``: a full row is counted, not
+    written). Returns W_ij for the number density."""
+    r = math.sqrt(r2)
+    if write:
+        g = wendland_gf(r, h)
+        nbr[k] = j
+        grad[0, k] = -g * d0
+        grad[1, k] = -g * d1
+        grad[2, k] = -g * d2
+    return wendland(r, h)
+
+
 @njit(cache=True, parallel=True)
 def _fill(x, cells, cell_start, bx, bcell_start, wall_near, dims, h, skip, stride, bstride,
           count, bcount, nbr, grad, bnbr, bgrad, delta):
@@ -53,15 +68,7 @@ def _fill(x, cells, cell_start, bx, bcell_start, wall_near, dims, h, skip, strid
                         d2 = zi - pz[j]
                         r2 = d0 * d0 + d1 * d1 + d2 * d2
                         if r2 < h2 and j != ui:
-                            r = math.sqrt(r2)
-                            if c < stride:
-                                g = wendland_gf(r, h)
-                                k = k0 + c
-                                nbr[k] = j
-                                grad[0, k] = -g * d0
-                                grad[1, k] = -g * d1
-                                grad[2, k] = -g * d2
-                            s += wendland(r, h)
+                            s += _store(d0, d1, d2, r2, h, j, k0 + c, c < stride, nbr, grad)
                             c += 1
                     if near:
                         a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
@@ -71,15 +78,8 @@ def _fill(x, cells, cell_start, bx, bcell_start, wall_near, dims, h, skip, strid
                             d2 = zi - bpz[j]
                             r2 = d0 * d0 + d1 * d1 + d2 * d2
                             if r2 < h2:
-                                r = math.sqrt(r2)
-                                if cb < bstride:
-                                    g = wendland_gf(r, h)
-                                    k = kb0 + cb
-                                    bnbr[k] = j
-                                    bgrad[0, k] = -g * d0
-                                    bgrad[1, k] = -g * d1
-                                    bgrad[2, k] = -g * d2
-                                s += wendland(r, h)
+                                s += _store(d0, d1, d2, r2, h, j, kb0 + cb, cb < bstride,
+                                            bnbr, bgrad)
                                 cb += 1
         count[i] = c
         bcount[i] = cb
