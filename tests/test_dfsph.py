@@ -193,3 +193,44 @@ def test_frames_carry_the_solvers_figures(tmp_path):
             assert 0.0 < g.attrs["density_error_mean"] <= 5 * loaded.scene.simulation.density_tolerance
             assert g.attrs["density_error_mean"] <= g.attrs["density_error_max"] <= 2e-2
             assert g.attrs["step_bound"] == "flow"
+
+
+CHILD = """
+import sys
+import h5py, numpy as np
+from sphpipe.scene import load_scene
+from sphpipe.sim.run import simulate
+loaded = load_scene(sys.argv[1], scale=0.3, overrides=["simulation.duration=0.1"])
+simulate(loaded, sys.argv[2])
+"""
+
+
+def test_one_and_two_threads_give_the_same_frames(tmp_path):
+    # Every parallel pass of DFSPH writes per particle and every reduction over
+    # particles (the solves' mean error, rigid bodies' sums) runs serially, so the thread
+    # count must not change a bit: fig11 (a rigid wax bunny melting in a hot pool: liquid,
+    # rigid body, heat, phase change) at --scale 0.3 for 0.1 s, on 1 and on 2 Numba
+    # threads, each from an empty Numba cache (cold and cached code differ in the last
+    # bit, tests/test_wcsph_regression.py), every dataset of every frame equal.
+    import os
+    import subprocess
+    import sys
+
+    import h5py
+
+    scene = os.path.join(os.path.dirname(__file__), "..", "scenes", "fig11_bunny_melt.toml")
+    out = {}
+    for threads in (1, 2):
+        path = tmp_path / f"t{threads}.h5"
+        env = dict(os.environ, NUMBA_NUM_THREADS=str(threads),
+                   NUMBA_CACHE_DIR=str(tmp_path / f"cache{threads}"))
+        subprocess.run([sys.executable, "-c", CHILD, scene, str(path)], env=env, check=True)
+        out[threads] = path
+    with h5py.File(out[1]) as a, h5py.File(out[2]) as b:
+        assert a["frames/000003"].attrs["solver"] == "dfsph"
+        keys = sorted(a["frames"])
+        assert keys == sorted(b["frames"]) and len(keys) == 4
+        for k in keys:
+            for name, ds in a["frames"][k].items():
+                if isinstance(ds, h5py.Dataset):
+                    assert np.array_equal(ds[()], b["frames"][k][name][()]), (k, name)
