@@ -15,8 +15,6 @@ import statistics
 import time
 from pathlib import Path
 
-import numpy as np
-
 from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver

@@ -56,7 +56,7 @@ def solver_for(tmp_path, objects, gravity="[0.0, 0.0, -9.81]", size=0.6):
     return sol
 
 
-def obj(name, material, lo, hi, velocity=(0.0, 0.0, 0.0), shape="box"):
+def obj(name, material, lo, hi, velocity=(0.0, 0.0, 0.0)):
     return (f'\n[[objects]]\nname = "{name}"\nshape = "box"\nmaterial = "{material}"\n'
             f"min = {list(lo)}\nmax = {list(hi)}\nvelocity = {list(velocity)}\n")
 
@@ -97,12 +97,10 @@ def test_momentum_is_conserved_between_liquid_and_bodies(tmp_path):
 
     p0 = momentum()
     worst = 0.0
-    touched = []
 
     def check(s):
         nonlocal worst
         worst = max(worst, float(np.abs(momentum() - p0).max()))
-        touched.append(s.scheme.bodies)
 
     sol.advance_to(0.1, on_step=check)
     v_stone = st.v[:, st.object_id == 1].mean(axis=1)

@@ -24,22 +24,28 @@ P_i's own effect on delta_i (DFSPH's approximation) gives
 
     d delta_i = - dt^2 P_i alpha_i,
     alpha_i = (F_i + 2 B_i) . (F_i + B_i) / m_i + sum_{j solve} |grad W_ij|^2 / m_j
-              + sum_{j elastic} 2 |grad W_ij|^2 / m_j,
+              + sum_{j elastic} 2 |grad W_ij|^2 / m_j + sum_{j rigid} 2 |grad W_ij|^2 n_b / M_b,
     F_i = sum_{j solve} grad W_ij,
+
+where a rigid body b of mass M_b touched by n_b liquid particles counts as M_b / n_b for
+each of them (they push it at once; with the whole M_b the sum of their pushes
+overshot and threw a wax cube 5 cm off its melt film),
 
 so one Jacobi-style iteration sets P_i = e_i / (v0 dt^2 alpha_i) from the relative
 error e_i and kicks the velocities with it:
-- constant density: e_i = max(v0 (delta_i + dt D delta_i/Dt) - 1, 0)
-  (the predicted compression; a free surface is not pulled together);
+- constant density: e_i = max(min(v0 delta_i - 1, cap) + v0 dt D delta_i/Dt, 0)
+  (the predicted compression, the start-of-step part capped, see :func:`errors`; a
+  free surface is not pulled together);
 - divergence-free: e_i = max(v0 dt D delta_i/Dt, 0) for particles with at least
   ``nmin`` neighbours (SPlisHSPlasH's rule: surface particles are left alone).
-Iterations stop when the mean of e over the unknowns is at most the tolerance.
+Iterations stop when the mean of e over the unknowns is at most the tolerance and its
+largest value at most a bound (solvers/dfsph.py).
 """
 
 import numpy as np
 from numba import njit, prange
 
-from .kernels import viscosity_lap, wendland
+from .kernels import viscosity_lap
 
 
 @njit(cache=True, parallel=True)
@@ -53,9 +59,9 @@ def roles(body, movable, waiting, solve):
 def factors(off, end, nbr, grad, boff, bend, bgrad, solve, movable, mass, rigid_id, share,
             bsum, wsum, inv_alpha):
     """B_i (bsum, 3 x N), the walls' share of it (wsum) and 1 / alpha_i (0 where alpha_i
-    vanishes or i is no unknown). A body particle j that moves on its own (elastic)
-    takes the reaction 2 P_i grad W_ij within the solve, which adds 2 |grad W_ij|^2 / m_j
-    to alpha_i; a rigid body's share is left out (its mass is the body's)."""
+    vanishes or i is no unknown). A body particle j takes the reaction 2 P_i grad W_ij
+    within the solve: one that moves on its own (elastic) adds 2 |grad W_ij|^2 / m_j to
+    alpha_i, one of rigid body b adds 2 |grad W_ij|^2 share_b (:func:`rigid_shares`)."""
     for i in prange(mass.shape[0]):
         f0 = f1 = f2 = 0.0
         b0 = b1 = b2 = 0.0

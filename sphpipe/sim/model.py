@@ -290,14 +290,19 @@ def resolve_solver(name, materials):
     return "wcsph" if bool(np.any(materials.elastic)) else "dfsph"
 
 
-def lattice_volume(s, h):
-    """1 / sum_j W(|x_j|, h) over an infinite cubic lattice of spacing s (m^3), with the
-    density kernel W (Wendland C2, see fluid.py)."""
+def lattice_distances(s, h):
+    """Distances (m) from a site of the cubic lattice of spacing s to every site within
+    a cube reaching past h (the site itself included, at 0)."""
     m = int(math.ceil(h / s)) + 1
     r = np.arange(-m, m + 1) * s
     X, Y, Z = np.meshgrid(r, r, r, indexing="ij")
-    d = np.sqrt(X**2 + Y**2 + Z**2).ravel()
-    return 1.0 / sum(wendland(float(di), h) for di in d)
+    return np.sqrt(X**2 + Y**2 + Z**2).ravel()
+
+
+def lattice_volume(s, h):
+    """1 / sum_j W(|x_j|, h) over an infinite cubic lattice of spacing s (m^3), with the
+    density kernel W (Wendland C2, see fluid.py)."""
+    return 1.0 / sum(wendland(float(di), h) for di in lattice_distances(s, h))
 
 
 def build(loaded):

@@ -10,24 +10,16 @@ walls and bodies their boundary, and the bodies take the reaction of the liquid'
 pressure (rigid ones as a force and torque on the body).
 
 Bodies still meet bodies and walls through the equation of state's contact pressure (k
-of their material) and carry their explicit elastic forces: while any body can move, the
-step also keeps the bound of those (the contact and P-wave speed, as WCSPH's).
+of their material) and carry their explicit elastic forces: while an elastic body can
+move, or a moving body touches a wall or another body, the step also keeps the bound of
+those (the P-wave or contact speed, as WCSPH's).
 """
-
-import math
 
 import numpy as np
 
 from .. import boundary, fluid, incompressible as inc, integrate
+from ..model import lattice_distances
 from ..neighbour_list import NeighbourList
-
-
-def lattice_neighbours(s, h):
-    """Neighbours within h of a site of the cubic lattice of spacing s (itself excluded)."""
-    m = int(math.ceil(h / s)) + 1
-    r = np.arange(-m, m + 1) * s
-    d2 = r[:, None, None] ** 2 + r[None, :, None] ** 2 + r[None, None, :] ** 2
-    return int(np.count_nonzero(d2 < h * h)) - 1
 
 
 class DFSPH:
@@ -43,9 +35,9 @@ class DFSPH:
     # largest start-of-step compression one constant-density solve removes (incompressible.
     # errors): 1%, the density error the solver promises to stay within
     COMPRESSION_CAP = 0.01
-    # a solve also goes on while any particle's predicted error exceeds 1% (the mean
-    # alone let corners stay compressed and throw jets that shortened the step; measured
-    # on the 39k dam break: 306 steps to 0.5 s without it, 266 with it)
+    # a solve also goes on while any particle's predicted error exceeds 1%, besides the
+    # mean (measured on the 39k dam break: 271 steps to 0.5 s without it, 266 with it, at
+    # 4.4 and 5.0 density iterations; the largest compression, 21% in a corner, unchanged)
     MAX_ERROR = 0.01
 
     def __init__(self, solver):
@@ -64,7 +56,7 @@ class DFSPH:
         self.P = np.zeros(n)
         self.react = np.zeros((3, n))
         # divergence-free solve only where a particle has 3/4 of a lattice's neighbours
-        self.nmin = int(0.75 * lattice_neighbours(m.spacing, m.h))
+        self.nmin = int(0.75 * (np.count_nonzero(lattice_distances(m.spacing, m.h) < m.h) - 1))
         # signal speeds of bodies (they meet walls and bodies through the equation of
         # state, and elastic ones carry explicit elastic waves): sqrt(k) of the materials
         # that can be solid, the P-wave speed sqrt((lambda + 2G) / rho0) of elastic ones
@@ -148,10 +140,6 @@ class DFSPH:
                 break
             self.apply(self.P, dt, total)
             it += 1
-        # rigid bodies: the reaction of the whole solve's pressure, as one force and
-        # torque per body (Akinci et al. 2012). Within the iterations every liquid
-        # particle would push a body as if it alone had to move it: the sum overshoots
-        # (measured: a wax cube on its own melt thrown 5 cm up at 2.6 m/s)
         if not divergence:
             inc.solved_pressure(self.solve, total, st.delta, st.p, st.pd)
         # kept as P dt^2 (P dt) for the next step's warm start
