@@ -141,22 +141,24 @@ def test_neighbour_list_matches_brute_force(tmp_path):
 
 def test_a_liquid_only_step_is_bound_by_the_flow(tmp_path):
     # No body: the step is the least of cfl s / max|v|, the force bound 0.25 sqrt(s/|a|)
-    # and the viscous bound 0.125 s^2 / nu (integrate.stable_dt with no signal speed),
-    # not WCSPH's cfl s / (sqrt(k) + |v|): asserted equal to that least bound, and more
-    # than 3x WCSPH's step for this k
+    # and dt_max (integrate.stable_dt with no signal speed and, the liquid's viscosity
+    # being implicit, no viscous bound), not WCSPH's cfl s / (sqrt(k) + |v|): asserted
+    # equal to that least bound, named by the solver, and more than 3x WCSPH's step for
+    # this k; the explicit viscous bound 0.125 s^2 / nu it no longer keeps is smaller
     sol = solver_for(tmp_path, obj("water", "water", [0.0, 0.0, 0.0], [0.3, 0.3, 0.2]))
     sol.advance_to(0.2)
     m, st = sol.model, sol.state
     dt = sol.choose_dt()
     vmax = np.sqrt((st.v**2).sum(0)).max()
     amax = np.sqrt((st.a**2).sum(0)).max()
-    want = min(m.cfl * m.spacing / vmax, 0.25 * np.sqrt(m.spacing / amax),
-               0.125 * m.spacing**2 / m.nu_max, m.dt_max)
+    bounds = {"flow": m.cfl * m.spacing / vmax, "force": 0.25 * np.sqrt(m.spacing / amax),
+              "dt_max": m.dt_max}
     wcsph = m.cfl * m.spacing / (np.sqrt(1000.0) + vmax)
-    print(f"\ndt {dt:.3e} s, WCSPH's {wcsph:.3e} s")
-    assert sol.scheme.bound == "flow"
-    assert dt == pytest.approx(want, rel=1e-12)
+    print(f"\ndt {dt:.3e} s, WCSPH's {wcsph:.3e} s, bounds {bounds}")
+    assert sol.scheme.bound == min(bounds, key=bounds.get)
+    assert dt == pytest.approx(min(bounds.values()), rel=1e-12)
     assert dt > 3.0 * wcsph
+    assert dt > 0.125 * m.spacing**2 / m.nu_max
 
 
 def test_frames_carry_the_solvers_figures(tmp_path):
@@ -190,7 +192,7 @@ def test_frames_carry_the_solvers_figures(tmp_path):
             # one (a first-order prediction); at this coarse 0.02 m spacing, up to 1.2e-3
             assert 0.0 < g.attrs["density_error_mean"] <= 5 * loaded.scene.simulation.density_tolerance
             assert g.attrs["density_error_mean"] <= g.attrs["density_error_max"] <= 2e-2
-            assert g.attrs["step_bound"] == "flow"
+            assert g.attrs["step_bound"] in ("flow", "dt_max")
 
 
 CHILD = """

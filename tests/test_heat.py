@@ -210,3 +210,40 @@ def test_heat_is_sub_cycled_within_its_bound(tmp_path):
     assert 0 < runs < 200 and longest <= heat.interval * (1 + 1e-12)
     sol.advance_to(sol.time + 0.0105)
     assert heat.pending == 0.0
+
+
+def test_a_flow_step_longer_than_the_heat_bound_is_split_within_it(tmp_path):
+    """The incompressible solver's steps can be longer than the heat bound (dt_max 5 ms
+    against 0.1 s^2 / c = 1 ms here at c = 1e-2; 20 bounds per pass): a heat pass over
+    such a step takes
+    equal sub-steps within the bound, so the Gaussian of the test above still spreads as
+    the heat equation says (5% of the range, Carslaw & Jaeger 1959), heat is conserved
+    (1e-8) and no temperature leaves the initial range (the maximum principle; one
+    explicit step of 20x the bound is unstable: the issue measured +-3e251 K in 300 steps
+    of a diffusivity of 1 m^2/s)."""
+    c = 1e-2
+    sol = held_block(tmp_path, 20, c=c)
+    st, heat = sol.state, sol.heat
+    centre = 0.01 + 10 * S - 0.5 * S
+    r2 = ((st.x - centre) ** 2).sum(axis=0)
+    s0, amp, base = 2.5 * S, 100.0, 300.0
+    st.temperature[:] = base + amp * np.exp(-r2 / (2 * s0**2))
+    heat0 = np.sum(st.mass * st.temperature)
+    big = 20.0 * heat.interval
+    t_end = 3.0 * s0**2 / (2 * c)  # until s^2 = 4 s0^2
+    t, passes = 0.0, 0
+    while t < t_end - 1e-12:
+        step = min(big, t_end - t)
+        heat.step(st, sol.walls, sol.grid, sol.sorter.cell_start, step, t + step)
+        passes += heat.ran
+        t += step
+    s2 = s0**2 + 2 * c * t
+    want = base + amp * (s0**2 / s2) ** 1.5 * np.exp(-r2 / (2 * s2))
+    err = np.abs(st.temperature - want).max() / amp
+    drift = abs(np.sum(st.mass * st.temperature) / heat0 - 1.0)
+    print(f"\n{passes} heat passes of 20 bounds each: max error {err * 100:.2f}% of the range, "
+          f"heat drift {drift:.1e}, T in [{st.temperature.min():.2f}, {st.temperature.max():.2f}]")
+    assert passes >= 4
+    assert err < 0.05
+    assert drift < 1e-8
+    assert base - 1e-9 <= st.temperature.min() and st.temperature.max() <= base + amp + 1e-9

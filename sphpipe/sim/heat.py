@@ -203,13 +203,25 @@ class Heat:
 
     def step(self, state, walls, grid, cell_start, dt, t, force=False):
         """Count dt; when the pending time reaches the heat interval (or ``force``), advance
-        every temperature by it (explicit Euler at the current positions)."""
+        every temperature by it (explicit Euler at the current positions), in as many
+        equal sub-steps as keep each within the interval (a flow step longer than the
+        interval, as the incompressible solver takes, would otherwise be past the bound:
+        a diffusivity of 1 m^2/s at 1 cm spacing reached +-3e251 K in 300 steps)."""
         self.ran = False
         if not self.enabled:
             return
         self.pending += dt
         if not force and self.pending + dt <= self.interval:
             return
+        parts = max(1, math.ceil(self.pending / self.interval * (1.0 - 1e-12)))
+        sub = self.pending / parts if parts > 1 else self.pending
+        for _ in range(parts):
+            self._euler(state, walls, grid, cell_start, sub, t)
+        self.pending = 0.0
+        self.ran = True
+
+    def _euler(self, state, walls, grid, cell_start, dt, t):
+        """One explicit Euler step of dt (within the interval) of every temperature."""
         m = self.model
         hs = m.heat
         self.apply_sources(state, t)
@@ -223,6 +235,4 @@ class Heat:
             w = 0 if m.emitters is None else int(np.count_nonzero(state.waiting))
             ambient_cooling(state.delta[w:], state.temperature[w:], 1.0 / m.v0,
                             hs.surface_cooling, hs.ambient_temperature, self.rate[w:])
-        euler(state.temperature, self.rate, self.pending)
-        self.pending = 0.0
-        self.ran = True
+        euler(state.temperature, self.rate, dt)

@@ -185,10 +185,12 @@ def reaction(off, end, nbr, grad, solve, mass, P, acc):
 
 @njit(cache=True, parallel=True)
 def non_pressure(x, v, off, end, nbr, grad, boff, bend, bnbr, bgrad, bx, mass, vol, pd, mu, body,
-                 shield, solve, h, v0, wall_friction, gravity, acc):
+                 shield, solve, h, v0, wall_friction, gravity, implicit, acc):
     """Gravity, viscosity (Mueller 2003, Eq. 8, as fluid.forces) and the contact pressure
     between bodies (the equation of state's P = pd, only on pairs of which neither is an
-    unknown: bodies against bodies and walls, which the solves do not see) -> acc."""
+    unknown: bodies against bodies and walls, which the solves do not see) -> acc. With
+    ``implicit`` the viscosity of pairs with an unknown (and the unknowns' wall friction)
+    is left to sim/viscosity.py."""
     for i in prange(mass.shape[0]):
         xi, yi, zi = x[0, i], x[1, i], x[2, i]
         vxi, vyi, vzi = v[0, i], v[1, i], v[2, i]
@@ -201,6 +203,8 @@ def non_pressure(x, v, off, end, nbr, grad, boff, bend, bnbr, bgrad, bx, mass, v
             d0, d1, d2 = xi - x[0, j], yi - x[1, j], zi - x[2, j]
             r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             fv = 0.5 * (mu[i] + mu[j]) * vol[i] * vol[j] * viscosity_lap(r, h) * keep
+            if implicit and (solve[i] or solve[j]):
+                fv = 0.0
             f0 += fv * (v[0, j] - vxi)
             f1 += fv * (v[1, j] - vyi)
             f2 += fv * (v[2, j] - vzi)
@@ -214,6 +218,8 @@ def non_pressure(x, v, off, end, nbr, grad, boff, bend, bnbr, bgrad, bx, mass, v
             d0, d1, d2 = xi - bx[0, j], yi - bx[1, j], zi - bx[2, j]
             r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             fv = wall_friction * mu[i] * v0 * vol[i] * viscosity_lap(r, h)
+            if implicit and solve[i]:
+                fv = 0.0
             f0 -= fv * vxi
             f1 -= fv * vyi
             f2 -= fv * vzi
@@ -250,6 +256,17 @@ def compression(solve, delta, v0):
             worst = max(worst, e)
             m += 1
     return (total / m if m else 0.0), worst
+
+
+@njit(cache=True, parallel=True)
+def free_acceleration(a, rigid_id):
+    """max |a_i| over the particles that move on their own (not those of rigid bodies,
+    whose pair forces inside the body cancel: RigidBodies.max_acceleration bounds them)."""
+    worst = 0.0
+    for i in prange(a.shape[1]):
+        if rigid_id[i] < 0:
+            worst = max(worst, a[0, i] ** 2 + a[1, i] ** 2 + a[2, i] ** 2)
+    return np.sqrt(worst)
 
 
 @njit(cache=True)

@@ -157,6 +157,33 @@ def kick_bodies(mass, quat, mom, ang, inv_ib, force, torque, driven, dt, omega):
         omega[0, b], omega[1, b], omega[2, b] = w0, w1, w2
 
 
+@njit(cache=True)
+def max_body_acceleration(x, a, m, rigid_id, mass, com, quat, inv_ib, driven, force, torque,
+                          reach):
+    """max over free bodies of |F| / M + |alpha| r_max, alpha = I^-1 tau: the largest
+    acceleration a particle of a body gets from the forces ``a`` (3, N) on its particles
+    (force, torque, reach: (3, B), (3, B), (B,) scratch). Pair forces inside one body
+    cancel in F and tau, so they do not count (kinematic bodies are skipped)."""
+    nb = force.shape[1]
+    if nb == 0:
+        return 0.0
+    sum_forces(x, a, m, rigid_id, com, force, torque)
+    reach[:] = 0.0
+    for i in range(x.shape[1]):
+        b = rigid_id[i]
+        if b >= 0:
+            r0, r1, r2 = x[0, i] - com[0, b], x[1, i] - com[1, b], x[2, i] - com[2, b]
+            reach[b] = max(reach[b], np.sqrt(r0 * r0 + r1 * r1 + r2 * r2))
+    worst = 0.0
+    for b in range(nb):
+        if driven[b] or mass[b] <= 0.0:
+            continue
+        lin = np.sqrt(force[0, b] ** 2 + force[1, b] ** 2 + force[2, b] ** 2) / mass[b]
+        w0, w1, w2 = _omega(quat[:, b], inv_ib, torque, b)  # I^-1 tau, as omega = I^-1 L
+        worst = max(worst, lin + np.sqrt(w0 * w0 + w1 * w1 + w2 * w2) * reach[b])
+    return worst
+
+
 def path_displacement(keys, t):
     """Displacement (3,) of a keyframed path (K, 4) rows [t, dx, dy, dz] at time t:
     piecewise linear, held before the first and after the last key."""
@@ -200,6 +227,7 @@ class RigidBodies:
         self.force, self.torque = z((3, 0)), z((3, 0))
         self.driven = np.zeros(0, dtype=np.bool_)
         self.paths = []
+        self._reach, self._f, self._tau = z(0), z((3, 0)), z((3, 0))
 
     @property
     def count(self):
@@ -332,6 +360,18 @@ class RigidBodies:
         if self.count:
             sum_forces(state.x, state.a, state.mass, state.rigid_id, self.com, self.force,
                        self.torque)
+
+    def max_acceleration(self, state):
+        """The largest acceleration (m/s^2) the particle forces ``state.a`` give a point
+        of a free body (the force bound of the time step; 0 without bodies)."""
+        if not self.count:
+            return 0.0
+        if self._reach.shape[0] != self.count:
+            self._reach = np.zeros(self.count)
+            self._f, self._tau = np.zeros((3, self.count)), np.zeros((3, self.count))
+        return max_body_acceleration(state.x, state.a, state.mass, state.rigid_id, self.mass,
+                                     self.com, self.quat, self.inv_inertia_body, self.driven,
+                                     self._f, self._tau, self._reach)
 
     def frame_data(self, body_id_of_pid):
         """Per-body datasets of a frame: the body_id (the solid component the rigid body

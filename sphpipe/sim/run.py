@@ -51,7 +51,7 @@ class FrameStats:
 
     def reset(self):
         self.steps, self.time = 0, 0.0
-        self.it = self.itv = 0.0
+        self.it = self.itv = self.itw = 0.0
         self.it_max = 0
         self.err_sum, self.err_max = 0.0, 0.0
         self.bounds = {}
@@ -65,6 +65,7 @@ class FrameStats:
         if s:
             self.it += s.get("density_iterations", 0)
             self.itv += s.get("divergence_iterations", 0)
+            self.itw += s.get("viscosity_iterations", 0)
             self.it_max = max(self.it_max, int(s.get("density_iterations", 0)))
             self.err_sum += s.get("compression_mean", 0.0)
             self.err_max = max(self.err_max, s.get("compression_max", 0.0))
@@ -74,6 +75,7 @@ class FrameStats:
         return {"solver": self.name, "steps_in_frame": self.steps, "dt_mean": self.time / n,
                 "step_bound": max(self.bounds, key=self.bounds.get) if self.bounds else "",
                 "density_iterations": self.it / n, "divergence_iterations": self.itv / n,
+                "viscosity_iterations": self.itw / n,
                 "density_iterations_max": self.it_max, "density_error_mean": self.err_sum / n,
                 "density_error_max": self.err_max}
 
@@ -83,7 +85,8 @@ class FrameStats:
         if self.name != "dfsph":
             return f"dt {a['dt_mean']:.1e}s"
         return (f"dt {a['dt_mean']:.1e}s ({a['step_bound']}) it {a['density_iterations']:.1f}/"
-                f"{a['divergence_iterations']:.1f} err {100 * a['density_error_mean']:.3f}%")
+                f"{a['divergence_iterations']:.1f}/{a['viscosity_iterations']:.1f} "
+                f"err {100 * a['density_error_mean']:.3f}%")
 
 
 def simulate(loaded, out_path, progress=None):

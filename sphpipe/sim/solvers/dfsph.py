@@ -15,11 +15,14 @@ move, or a moving body touches a wall or another body, the step also keeps the b
 those (the P-wave or contact speed, as WCSPH's).
 """
 
+import math
+
 import numpy as np
 
 from .. import boundary, fluid, incompressible as inc, integrate
 from ..model import lattice_distances
 from ..neighbour_list import NeighbourList
+from ..viscosity import ImplicitViscosity
 
 
 class DFSPH:
@@ -39,11 +42,15 @@ class DFSPH:
     # mean (measured on the 39k dam break: 271 steps to 0.5 s without it, 266 with it, at
     # 4.4 and 5.0 density iterations; the largest compression, 21% in a corner, unchanged)
     MAX_ERROR = 0.01
+    # the liquid's viscosity backward in time (sim/viscosity.py): a viscous melt does not
+    # bound the step by the explicit diffusion limit 0.125 s^2 / nu
+    IMPLICIT_VISCOSITY = True
 
     def __init__(self, solver):
         self.solver = solver
         m, n = solver.model, solver.state.n
         self.list = NeighbourList(n)
+        self.viscosity = ImplicitViscosity(n)
         self.solve = np.zeros(n, dtype=np.bool_)
         self.bsum = np.zeros((3, n))
         self.wsum = np.zeros((3, n))
@@ -51,7 +58,7 @@ class DFSPH:
         self.bodies = False   # bodies that move take part in the solve this step
         self.touch = np.zeros(n, dtype=np.bool_)
         self._share = np.zeros(0)  # per rigid body: liquid neighbours / mass (1/kg)
-        self.bound = "flow"   # what bounds the step: flow, contact or elastic
+        self.bound = "flow"   # what bounds the step (choose_dt)
         self.err = np.zeros(n)
         self.P = np.zeros(n)
         self.react = np.zeros((3, n))
@@ -72,6 +79,7 @@ class DFSPH:
             self.wave_speed = float(wave[mats.elastic].max())
         self.touching = False
         self.last = {"density_iterations": 0, "divergence_iterations": 0,
+                     "viscosity_iterations": 0,
                      "density_error": 0.0, "divergence_error": 0.0,
                      "compression_mean": 0.0, "compression_max": 0.0}
 
@@ -146,6 +154,21 @@ class DFSPH:
         total *= dt if divergence else dt * dt
         return it, e
 
+    def viscous_solve(self, dt):
+        """The liquid's viscosity over dt, implicit (sim/viscosity.py); the bodies it
+        touches take the opposite pair forces (elastic particles each, rigid bodies as a
+        force and torque). Returns the iterations."""
+        if not self.IMPLICIT_VISCOSITY:
+            return 0
+        sv = self.solver
+        m, st = sv.model, sv.state
+        it = self.viscosity.solve(st, self.list, sv.walls, self.solve, m.h, m.v0,
+                                  m.wall_friction, dt, self.react)
+        if self.bodies:
+            integrate.kick(st.v, self.react, 2.0 * dt, st.movable)  # v += dt a (kick: dt/2)
+            sv.rigid.impulse(st, self.react, dt)
+        return it
+
     def non_pressure_forces(self, dt):
         """Gravity, viscosity, contact between bodies, elastic forces -> state.a."""
         sv = self.solver
@@ -153,7 +176,8 @@ class DFSPH:
         nl, w = self.list, sv.walls
         inc.non_pressure(st.x, st.v, nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bnbr, nl.bgrad,
                          w.x, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
-                         self.solve, m.h, m.v0, m.wall_friction, m.gravity, st.a)
+                         self.solve, m.h, m.v0, m.wall_friction, m.gravity, self.IMPLICIT_VISCOSITY,
+                         st.a)
         sv.elastic.forces(st, dt)
 
     # -- the strategy ------------------------------------------------------------------
@@ -168,19 +192,30 @@ class DFSPH:
         """dt <= cfl s / |v|max (Bender & Koschier's CFL), the force and viscous bounds,
         and WCSPH's bound on a signal speed c where one acts: the P-wave speed while an
         elastic body moves, sqrt(k) of the solids while a moving body touches a wall or
-        another body (what bounded it: ``self.bound``)."""
+        another body. The force bound takes the particles that move on their own and each
+        rigid body as a whole (the pair forces inside a body cancel). What bounded the
+        step: ``self.bound`` (flow, elastic, contact, force, viscosity or dt_max)."""
         sv = self.solver
         m, st = sv.model, sv.state
         c = 0.0
-        self.bound = "flow"
+        signal = "flow"
         if self.wave_speed > 0.0 and inc.free_elastic(st.body_id, st.movable, st.waiting):
-            c, self.bound = max(self.wave_speed, self.contact_speed), "elastic"
+            c, signal = max(self.wave_speed, self.contact_speed), "elastic"
         elif self.touching:
-            c, self.bound = self.contact_speed, "contact"
+            c, signal = self.contact_speed, "contact"
         if c == 0.0 and vmax == 0.0:
             vmax = 1e-300
-        return integrate.stable_dt(vmax, amax, c, m.nu_max, m.spacing, m.cfl, m.dt_min,
-                                   m.dt_max)
+        amax = max(inc.free_acceleration(st.a, st.rigid_id), sv.rigid.max_acceleration(st))
+        bounds = {signal: m.cfl * m.spacing / (c + vmax), "dt_max": m.dt_max}
+        if amax > 0.0:
+            bounds["force"] = 0.25 * math.sqrt(m.spacing / amax)
+        # implicit viscosity leaves the explicit bound to the bodies' own particles
+        explicit = not self.IMPLICIT_VISCOSITY or signal == "elastic"
+        if m.nu_max > 0.0 and explicit:
+            bounds["viscosity"] = 0.125 * m.spacing * m.spacing / m.nu_max
+        self.bound = min(bounds, key=bounds.get)
+        return integrate.stable_dt(vmax, amax, c, m.nu_max if explicit else 0.0, m.spacing,
+                                   m.cfl, m.dt_min, m.dt_max)
 
     def step(self, dt):
         sv = self.solver
@@ -198,6 +233,8 @@ class DFSPH:
         # predicted velocities: v* = v + dt a (particles and rigid bodies)
         integrate.kick(st.v, st.a, 2.0 * dt, st.movable)
         sv.rigid.impulse(st, st.a, dt)
+        # viscosity of the liquid, backward Euler; bodies take the reaction
+        iw = self.viscous_solve(dt)
         # constant-density solve on v*
         idn, ed = self.pressure_solve(dt, False, st.kappa)
         # heat (sub-cycled, Eq. 21) -> phase change
@@ -211,7 +248,7 @@ class DFSPH:
         sv.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,
                                             st.escaped, m.lo, m.hi, m.h, m.spacing,
                                             m.open_top)
-        self.last.update(density_iterations=idn, divergence_iterations=iv,
+        self.last.update(density_iterations=idn, divergence_iterations=iv, viscosity_iterations=iw,
                          density_error=ed, divergence_error=ev)
 
     def stats(self):
