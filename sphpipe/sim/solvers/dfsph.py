@@ -42,8 +42,11 @@ class DFSPH:
     # mean (measured on the 39k dam break: 271 steps to 0.5 s without it, 266 with it, at
     # 4.4 and 5.0 density iterations; the largest compression, 21% in a corner, unchanged)
     MAX_ERROR = 0.01
-    # the liquid's viscosity backward in time (sim/viscosity.py): a viscous melt does not
-    # bound the step by the explicit diffusion limit 0.125 s^2 / nu
+    # the liquid's viscosity backward in time (sim/viscosity.py) on the steps where the
+    # explicit diffusion limit 0.125 s^2 / nu would be the bound: a viscous melt does not
+    # bound the step, and a step within the limit keeps the cheaper explicit force (the
+    # CG iterations cost 30 ms of a 75 ms step on fig11 at full scale, where the limit
+    # and dt_max are both 1 ms)
     IMPLICIT_VISCOSITY = True
 
     def __init__(self, solver):
@@ -59,6 +62,7 @@ class DFSPH:
         self.touch = np.zeros(n, dtype=np.bool_)
         self._share = np.zeros(0)  # per rigid body: liquid neighbours / mass (1/kg)
         self.bound = "flow"   # what bounds the step (choose_dt)
+        self.implicit = False  # this step's liquid viscosity is implicit (choose_dt)
         self.err = np.zeros(n)
         self.P = np.zeros(n)
         self.react = np.zeros((3, n))
@@ -158,7 +162,7 @@ class DFSPH:
         """The liquid's viscosity over dt, implicit (sim/viscosity.py); the bodies it
         touches take the opposite pair forces (elastic particles each, rigid bodies as a
         force and torque). Returns the iterations."""
-        if not self.IMPLICIT_VISCOSITY:
+        if not self.implicit:
             return 0
         sv = self.solver
         m, st = sv.model, sv.state
@@ -176,8 +180,7 @@ class DFSPH:
         nl, w = self.list, sv.walls
         inc.non_pressure(st.x, st.v, nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bnbr, nl.bgrad,
                          w.x, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
-                         self.solve, m.h, m.v0, m.wall_friction, m.gravity, self.IMPLICIT_VISCOSITY,
-                         st.a)
+                         self.solve, m.h, m.v0, m.wall_friction, m.gravity, self.implicit, st.a)
         sv.elastic.forces(st, dt)
 
     # -- the strategy ------------------------------------------------------------------
@@ -209,13 +212,17 @@ class DFSPH:
         bounds = {signal: m.cfl * m.spacing / (c + vmax), "dt_max": m.dt_max}
         if amax > 0.0:
             bounds["force"] = 0.25 * math.sqrt(m.spacing / amax)
-        # implicit viscosity leaves the explicit bound to the bodies' own particles
-        explicit = not self.IMPLICIT_VISCOSITY or signal == "elastic"
-        if m.nu_max > 0.0 and explicit:
-            bounds["viscosity"] = 0.125 * m.spacing * m.spacing / m.nu_max
+        # the liquid's viscosity goes implicit when its explicit bound would be the
+        # least; while an elastic body moves the bound stays (its particles are explicit)
+        viscous = 0.125 * m.spacing * m.spacing / m.nu_max if m.nu_max > 0.0 else math.inf
+        others = min(bounds.values())
+        self.implicit = (self.IMPLICIT_VISCOSITY and signal != "elastic"
+                         and viscous < others)
+        if not self.implicit:
+            bounds["viscosity"] = viscous
         self.bound = min(bounds, key=bounds.get)
-        return integrate.stable_dt(vmax, amax, c, m.nu_max if explicit else 0.0, m.spacing,
-                                   m.cfl, m.dt_min, m.dt_max)
+        return integrate.stable_dt(vmax, amax, c, 0.0 if self.implicit else m.nu_max,
+                                   m.spacing, m.cfl, m.dt_min, m.dt_max)
 
     def step(self, dt):
         sv = self.solver
