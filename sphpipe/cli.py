@@ -12,6 +12,63 @@ def _fail(msg, code=2):
     sys.exit(code)
 
 
+class _Progress:
+    """Progress of a long stage: a tqdm bar on a terminal; without one (a batch job, a
+    log file) a plain line on stderr at the start, then every PROGRESS_INTERVAL seconds
+    (environment variable SPHPIPE_PROGRESS_INTERVAL, default 5) and at the end: done of
+    total, the stage's own figures, elapsed and estimated time left. ``show``: True (bar
+    even without a terminal), False (nothing), None (bar on a terminal, else lines)."""
+
+    def __init__(self, desc, show=None, unit="frame"):
+        self.desc, self.unit = desc, unit
+        tty = sys.stderr.isatty()
+        self.mode = None if show is False else ("bar" if show or tty else "lines")
+        self.bar = None
+        self.t0 = self.last = None
+        self.done0 = 0
+
+    def __call__(self, done, total, info=""):
+        if self.mode == "bar":
+            if self.bar is None:
+                from tqdm import tqdm
+                self.bar = tqdm(total=total, unit=self.unit, desc=self.desc, file=sys.stderr)
+            if info:
+                self.bar.set_postfix_str(info)
+            self.bar.update(done - self.bar.n)
+        elif self.mode == "lines":
+            import os
+            import time
+            now = time.monotonic()
+            every = float(os.environ.get("SPHPIPE_PROGRESS_INTERVAL", "5"))
+            if self.t0 is None:
+                self.t0, self.done0 = now, done
+            if self.last is not None and now - self.last < every and done < total:
+                return
+            self.last = now
+            el = now - self.t0
+            left = ""
+            if done > self.done0 and done < total:
+                left = f", {_clock(el / (done - self.done0) * (total - done))} left"
+            click.echo(f"{self.desc}: {self.unit} {done}/{total} {info} "
+                       f"({_clock(el)} elapsed{left})".replace("  ", " "), err=True)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def _clock(seconds):
+    s = int(round(seconds))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+_progress_option = click.option(
+    "--progress/--no-progress", default=None,
+    help="Progress bar (default: a bar when stderr is a terminal, else a plain line every "
+         "few seconds); --no-progress prints none.")
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="sphpipe")
 def main():
@@ -19,63 +76,88 @@ def main():
 
 
 @main.command()
-@click.argument("scene", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+@click.argument("scene", required=False, type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output", default=None, type=click.Path(dir_okay=False),
               help="Frame file to write (HDF5).")
 @click.option("--scale", type=float, default=1.0, show_default=True,
               help="Resolution factor: the particle spacing is divided by it (0.5 = an eighth of the particles).")
 @click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
               help="Override a scene value, e.g. --set simulation.duration=0.5 (repeatable).")
-@click.option("--progress/--no-progress", default=None,
-              help="Progress bar (default: on when stderr is a terminal).")
-def simulate(scene, output, scale, overrides, progress):
-    """Simulate SCENE (a TOML file) and write frames to OUTPUT."""
-    from .io.frames import FrameWriter  # noqa: F401  (fail early if h5py is missing)
+@click.option("--resume", "resume", default=None, type=click.Path(dir_okay=False),
+              metavar="OUT.h5",
+              help="Go on from the checkpoint of a stopped or killed run (OUT.h5.ckpt); "
+                   "SCENE may be left out (if given, it must be the run's scene).")
+@_progress_option
+def simulate(scene, output, scale, overrides, resume, progress):
+    """Simulate SCENE (a TOML file) and write frames to OUTPUT.
+
+    SIGINT (Ctrl-C) or SIGTERM finish the step in progress, write a checkpoint and exit
+    (130 or 143); `sphpipe simulate --resume OUTPUT` then goes on from there."""
+    import os
+
+    from .io.frames import FormatError
     from .scene import SceneError, load_scene
+    from .sim.checkpoint import CheckpointError
+    from .sim.signals import StopOnSignals
     from .sim.run import simulate as run_sim
 
-    try:
-        loaded = load_scene(scene, scale=scale, overrides=overrides)
-    except SceneError as e:
-        _fail(str(e))
-    import os
+    if resume is not None:
+        if output is not None and os.path.abspath(output) != os.path.abspath(resume):
+            _fail(f"--resume {resume} and -o {output}: a resumed run writes on into the file it "
+                  "resumes; give one of them")
+        output = resume
+    elif scene is None or output is None:
+        _fail("simulate needs SCENE and -o OUTPUT (or --resume OUTPUT to go on with a "
+              "stopped run)")
+    loaded = None
+    if scene is not None:
+        try:
+            loaded = load_scene(scene, scale=scale, overrides=overrides)
+        except SceneError as e:
+            _fail(str(e))
     parent = os.path.dirname(os.path.abspath(output))
     try:
         os.makedirs(parent, exist_ok=True)
     except OSError as e:
         _fail(f"{output}: cannot create the output folder ({e.strerror})")
-    bar = None
-    show = sys.stderr.isatty() if progress is None else progress
+    name = loaded.scene.name if loaded is not None else os.path.basename(output)
+    bar = _Progress(name, progress)
 
     def report(done, total, t, rate, info=""):
-        nonlocal bar
-        if not show:
-            return
-        if bar is None:
-            from tqdm import tqdm
-            bar = tqdm(total=total, unit="frame", desc=loaded.scene.name, file=sys.stderr)
-        bar.set_postfix_str(f"t={t:.3f}s {rate:,.0f} steps/s {info}".rstrip())
-        bar.update(done - bar.n)
-
-    from .io.frames import FormatError
+        bar(done, total, f"t={t:.3f}s {rate:,.0f} steps/s {info}".rstrip())
 
     try:
-        result = run_sim(loaded, output, progress=report)
-    except (SceneError, FormatError) as e:
+        with StopOnSignals() as stop:
+            result = run_sim(loaded, output, progress=report, stop=stop,
+                             resume=resume is not None)
+    except (SceneError, FormatError, CheckpointError) as e:
+        bar.close()
         _fail(str(e))
     except KeyboardInterrupt:
+        bar.close()
         _fail(f"interrupted; the finished frames are kept in {output} (complete = false)", 130)
-    finally:
-        if bar is not None:
-            bar.close()
+    bar.close()
     if result.error:
         _fail(result.error, 3)
-    click.echo(f"wrote {result.frames} frames of {result.particles} particles "
+    if result.interrupted:
+        _fail(_stopped_line(result, output), 128 + int(result.interrupted))
+    done = (f"frames {result.resumed_from}..{result.frames - 1} (resumed)"
+            if result.resumed_from is not None else f"{result.frames} frames")
+    click.echo(f"wrote {done} of {result.particles} particles "
                f"({result.steps} steps, {result.time:.3f} s simulated, "
                f"{result.wall_seconds:.1f} s wall) to {output}")
     if result.escaped:
         click.echo(f"note: {result.escaped} particles splashed over the walls of the open "
                    f"container and were fixed on the ground outside it (phase 3)")
+
+
+def _stopped_line(result, output):
+    import signal
+
+    name = signal.Signals(result.interrupted).name
+    return (f"stopped by {name} at t = {result.time:.4g} s (step {result.steps}, "
+            f"{result.frames} of {result.total_frames} frames written); resume with: "
+            f"sphpipe simulate --resume {output}")
 
 
 @main.command()
@@ -126,8 +208,9 @@ def info(frames):
 @click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1),
               help="Frames reconstructed at once, one process each (Numba threads are shared "
                    "out among them).")
+@_progress_option
 def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence_radius,
-                radius, grid_spacing, by, smooth_iterations, decimate, workers):
+                radius, grid_spacing, by, smooth_iterations, decimate, workers, progress):
     """Reconstruct one surface mesh per frame of FRAMES into OUTPUT."""
     from .io.frames import FormatError
     from .surface.run import reconstruct_file
@@ -136,16 +219,10 @@ def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence
                       ("--grid-spacing", grid_spacing)):
         if val is not None and not val > 0:
             _fail(f"{name}: expected a length greater than 0, got {val}")
-    bar = None
+    bar = _Progress("reconstruct", progress)
 
     def report(done, total):
-        nonlocal bar
-        if not sys.stderr.isatty():
-            return
-        if bar is None:
-            from tqdm import tqdm
-            bar = tqdm(total=total, unit="frame", desc="reconstruct", file=sys.stderr)
-        bar.update(done - bar.n)
+        bar(done, total)
 
     try:
         r = reconstruct_file(frames, output, fmt=fmt, frames=frame_spec, force=force,
@@ -156,27 +233,10 @@ def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence
     except FormatError as e:
         _fail(str(e))
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     series = "surface.{fmt}.series" if by is None else "surface_liquid/_solid.{fmt}.series"
     click.echo(f"wrote {r['written']} meshes, skipped {r['skipped']} up to date, in {output} "
                f"(open {series.format(fmt=fmt)} in ParaView)")
-
-
-def _bar(desc, unit="frame"):
-    """A progress callback (done, total) drawing a tqdm bar on a terminal only."""
-    state = {}
-
-    def report(done, total):
-        if not sys.stderr.isatty():
-            return
-        if "bar" not in state:
-            from tqdm import tqdm
-            state["bar"] = tqdm(total=total, unit=unit, desc=desc, file=sys.stderr)
-        state["bar"].update(done - state["bar"].n)
-
-    report.close = lambda: state["bar"].close() if "bar" in state else None
-    return report
 
 
 def _resolution(text):
@@ -204,7 +264,9 @@ def _resolution(text):
 @click.option("--shadows/--no-shadows", default=None, help="Cast shadows (slower).")
 @click.option("--movie", is_flag=True, help="Also write movie.mp4 (H.264) from the PNGs.")
 @click.option("--force", is_flag=True, help="Redraw images that are up to date.")
-def render(source, output, particles, color_by, resolution, colormap, shadows, movie, force):
+@_progress_option
+def render(source, output, particles, color_by, resolution, colormap, shadows, movie, force,
+           progress):
     """Render the meshes in SOURCE (a folder from `sphpipe reconstruct`) to OUTPUT."""
     from .render.images import render_meshes, render_particles
     from .render.offscreen import RenderUnavailable
@@ -212,7 +274,7 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, m
 
     options = dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
                    shadows=shadows)
-    bar = _bar("render")
+    bar = _Progress("render", progress)
     try:
         fn = render_particles if particles else render_meshes
         r = fn(source, output, movie=movie, force=force, progress=bar, **options)
@@ -238,40 +300,55 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, m
 @click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1),
               help="Frames reconstructed at once.")
 @click.option("--force", is_flag=True, help="Redo every stage.")
-def run_command(scene, output, scale, overrides, by, workers, force):
-    """Simulate, reconstruct and render SCENE into OUTPUT, skipping stages that are up to date."""
+@_progress_option
+def run_command(scene, output, scale, overrides, by, workers, force, progress):
+    """Simulate, reconstruct and render SCENE into OUTPUT, skipping stages that are up to date.
+
+    A simulation that was stopped or killed goes on from its checkpoint. SIGINT or
+    SIGTERM during the simulation write a checkpoint and exit (130 or 143); run the same
+    command again to go on."""
     from .io.frames import FormatError
-    from .pipeline import SimulationFailed, run_pipeline
+    from .pipeline import SimulationFailed, SimulationStopped, run_pipeline
     from .render.offscreen import RenderUnavailable
     from .render.settings import RenderError
     from .scene import SceneError
+    from .sim.checkpoint import CheckpointError
+    from .sim.signals import StopOnSignals
 
-    state = {}
+    bars = {}
 
-    def progress(stage, done, total):
-        if not sys.stderr.isatty():
-            return
-        from tqdm import tqdm
-        if state.get("stage") != stage:
-            if "bar" in state:
-                state["bar"].close()
-            state["bar"] = tqdm(total=total, unit="frame", desc=f"{stage:11s}", file=sys.stderr)
-            state["stage"] = stage
-        state["bar"].update(done - state["bar"].n)
+    def report(stage, done, total):
+        if stage not in bars:
+            for b in bars.values():
+                b.close()
+            bars[stage] = _Progress(f"{stage:11s}", progress)
+        bars[stage](done, total)
+
+    def close():
+        for b in bars.values():
+            b.close()
 
     try:
-        report, movie = run_pipeline(scene, output, scale=scale, overrides=overrides, by=by,
-                                     workers=workers, force=force, progress=progress)
-    except (SceneError, FormatError, RenderError, RenderUnavailable) as e:
+        with StopOnSignals() as stop:
+            report_lines, movie = run_pipeline(scene, output, scale=scale, overrides=overrides,
+                                               by=by, workers=workers, force=force,
+                                               progress=report, stop=stop)
+    except (SceneError, FormatError, RenderError, RenderUnavailable, CheckpointError) as e:
+        close()
         _fail(str(e))
     except SimulationFailed as e:
+        close()
         _fail(str(e), 3)
-    finally:
-        if "bar" in state:
-            state["bar"].close()
-    for name, msg, _ in report:
+    except SimulationStopped as e:
+        close()
+        import signal
+
+        _fail(f"stopped by {signal.Signals(e.signum).name} during the simulation ({e}); run "
+              "the same command again to go on from there", 128 + e.signum)
+    close()
+    for name, msg, _ in report_lines:
         click.echo(f"{name:11s} {msg}")
-    if not any(did for _, _, did in report):
+    if not any(did for _, _, did in report_lines):
         click.echo("nothing to do: every stage is up to date")
     click.echo(f"movie: {movie}")
 

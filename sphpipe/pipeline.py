@@ -3,7 +3,8 @@
 Each stage knows when its output is up to date, so a second run does nothing:
 
 - simulate: the frame file exists, is complete, and was made from the same scene text,
-  scale, overrides and sphpipe version (all stored in its root attributes);
+  scale, overrides and sphpipe version (all stored in its root attributes); an
+  incomplete one with a checkpoint of the same scene goes on from the checkpoint;
 - reconstruct: each mesh's sidecar records the parameters and the frame's content;
 - render: ``render.json`` records the settings and each image's source meshes, and the
   movie's source images.
@@ -33,11 +34,25 @@ def _simulation_up_to_date(h5, loaded):
         return False
 
 
+def _resumable(h5, loaded):
+    """Whether the frame file ``h5`` is a stopped run of this very scene with a checkpoint
+    to go on from (sim/checkpoint.py)."""
+    from .sim import checkpoint
+
+    try:
+        return (os.path.exists(h5) and checkpoint.matches(
+            checkpoint.read_attrs(checkpoint.checkpoint_path(h5)), loaded))
+    except checkpoint.CheckpointError:
+        return False
+
+
 def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=1,
-                 force=False, progress=None):
+                 force=False, progress=None, stop=None):
     """Run every stage that is out of date; returns a list of (stage, message, did_work).
 
-    ``progress(stage, done, total)`` is called as each stage advances. Raises SceneError,
+    ``progress(stage, done, total)`` is called as each stage advances; ``stop`` (see
+    sim.run.simulate) ends the simulation at a checkpoint (SimulationStopped). A frame
+    file left by a stopped or killed run of the same scene goes on from its checkpoint. Raises SceneError,
     FormatError, RenderError or RenderUnavailable with one-line messages; a blow-up in the
     simulation raises SimulationFailed and leaves the later stages alone.
     """
@@ -61,10 +76,15 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
         if not os.path.exists(h5[:-3] + ".xdmf"):
             write_xdmf(h5)
     else:
-        r = simulate(loaded, h5, progress=stage("simulate"))
+        resume = not force and _resumable(h5, loaded)
+        r = simulate(loaded, h5, progress=stage("simulate"), stop=stop, resume=resume)
         if r.error:
             raise SimulationFailed(r.error)
-        report.append(("simulate", f"{r.frames} frames of {r.particles} particles, "
+        if r.interrupted:
+            raise SimulationStopped(r.interrupted, f"t = {r.time:.4g} s, {r.frames} of "
+                                                   f"{r.total_frames} frames in {h5}")
+        how = f"frames {r.resumed_from}..{r.frames - 1} resumed" if resume else f"{r.frames} frames"
+        report.append(("simulate", f"{how} of {r.particles} particles, "
                                    f"{r.wall_seconds:.1f} s -> {h5}", True))
     r = reconstruct_file(h5, mesh_dir, by=by, workers=workers, force=force,
                          progress=stage("reconstruct"))
@@ -78,3 +98,11 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
 
 class SimulationFailed(RuntimeError):
     """The simulation blew up (str: the solver's one-line message)."""
+
+
+class SimulationStopped(RuntimeError):
+    """A signal stopped the simulation at a checkpoint (``signum``; str: where)."""
+
+    def __init__(self, signum, where):
+        super().__init__(where)
+        self.signum = int(signum)

@@ -49,6 +49,8 @@ TIMES = [0.0, 0.025, 0.05]
 
 
 def _cli(args, cwd):
+    if args and args[0] == "reconstruct":  # no progress lines: stderr holds errors only
+        args = [*args, "--no-progress"]
     return subprocess.run([sys.executable, "-m", "sphpipe.cli", *map(str, args)], cwd=cwd,
                           capture_output=True, text=True, timeout=300, env=dict(os.environ))
 

@@ -85,14 +85,14 @@ def good(work):
     """A complete run, written into a folder that does not exist yet."""
     out = work / "not" / "there" / "yet" / "tiny.h5"
     assert not out.parent.exists()
-    r = _cli(["simulate", "tiny.toml", "-o", out], work)
+    r = _cli(["simulate", "tiny.toml", "-o", out, "--no-progress"], work)
     return out, r
 
 
 @pytest.fixture(scope="module")
 def blown(work):
     out = work / "blown" / "tiny.h5"
-    r = _cli(["simulate", "tiny.toml", "-o", out, *BLOW_UP], work)
+    r = _cli(["simulate", "tiny.toml", "-o", out, "--no-progress", *BLOW_UP], work)
     return out, r
 
 
@@ -100,7 +100,7 @@ def test_good_run_exit_code_and_output(good):
     out, r = good
     assert r.returncode == 0, r.stderr
     assert out.is_file(), "the missing output folders are created"
-    # no progress bar: stderr is not a terminal
+    # --no-progress: nothing on stderr
     assert r.stderr == ""
     lines = r.stdout.splitlines()
     assert len(lines) == 1, lines
@@ -133,14 +133,25 @@ def test_info_on_a_good_file_matches_the_file(good, work):
     assert d["complete"] == "yes"
 
 
-def test_progress_bar_only_when_asked(work, tmp_path):
-    """The empty stderr above is the terminal check, not a bar that never draws."""
+def test_progress_without_a_terminal_is_a_plain_line_per_interval(work, tmp_path):
+    """stderr is a pipe here: no bar, but plain lines (frame k/n, simulated time, steps/s,
+    elapsed and time left); with SPHPIPE_PROGRESS_INTERVAL=0 one per frame, the first
+    after frame 0. --progress asks for the bar itself."""
     out = tmp_path / "p.h5"
-    r = _cli(["simulate", "tiny.toml", "-o", out, "--progress",
+    env = dict(os.environ, SPHPIPE_PROGRESS_INTERVAL="0")
+    r = subprocess.run([sys.executable, "-m", "sphpipe.cli", "simulate", "tiny.toml", "-o",
+                        str(out), "--set", "simulation.duration=0.02"], cwd=work,
+                       capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.splitlines()
+    assert [re.match(r"tiny: frame (\d+)/3 t=", ln).group(1) for ln in lines] == ["1", "2", "3"], lines
+    assert all("steps/s" in ln and "elapsed" in ln for ln in lines), lines
+    assert "left)" in lines[1], lines  # an estimate once one frame has been timed
+    assert len(r.stdout.splitlines()) == 1
+    r = _cli(["simulate", "tiny.toml", "-o", tmp_path / "b.h5", "--progress",
               "--set", "simulation.duration=0.02"], work)
     assert r.returncode == 0, r.stderr
-    assert "frame" in r.stderr and "3/3" in r.stderr, r.stderr
-    assert len(r.stdout.splitlines()) == 1
+    assert "100%|" in r.stderr and "3/3" in r.stderr, r.stderr  # the tqdm bar
 
 
 def _failure(r):

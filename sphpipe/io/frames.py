@@ -82,6 +82,35 @@ class FrameWriter:
         self.count = 0
         self.f.flush()
 
+    @classmethod
+    def reopen(cls, path, count):
+        """Reopen the frame file ``path`` to go on after its first ``count`` frames (a
+        resumed run): later frames, written after the checkpoint, are dropped (the run
+        computes them again, the same bit for bit)."""
+        self = cls.__new__(cls)
+        self.path = path
+        try:
+            self.f = h5py.File(path, "r+")
+        except OSError as e:
+            why = " ".join(str(e).split()).split(" (")[0][:120]
+            raise FormatError(f"{path}: cannot reopen the frame file to resume ({why})") from None
+        if self.f.attrs.get("format") != FORMAT or "frames" not in self.f:
+            self.f.close()
+            raise FormatError(f"{path}: not a sphpipe frame file (root attribute format != "
+                              f"'{FORMAT}')")
+        self.frames = self.f["frames"]
+        have = frame_names(self.f)
+        if len(have) < count or have[:count] != [f"{k:06d}" for k in range(count)]:
+            self.f.close()
+            raise FormatError(f"{path}: holds {len(have)} frames, the checkpoint needs "
+                              f"frames 0..{count - 1}; simulate again without --resume")
+        for name in have[count:]:
+            del self.frames[name]
+        self.f.attrs["complete"] = False
+        self.count = count
+        self.f.flush()
+        return self
+
     def write(self, time, step, dt, data, attrs=None):
         """Append one frame; ``data`` maps every name in FRAME_FIELDS to an array,
         ``attrs`` (optional) holds the solver's figures for the frame (docs/frames.md)."""

@@ -73,6 +73,12 @@ class Simulation(_Strict):
     dt_min: Float = Field(
         1e-7, gt=0, le=1.0,
         description="Smallest time step (s); a step that needs less stops the run as a blow-up.")
+    checkpoint_every: Annotated[int, Strict()] = Field(
+        10, ge=0, le=1000000,
+        description="Frames between checkpoints (OUT.h5.ckpt: the whole solver state, from "
+                    "which `sphpipe simulate --resume OUT.h5` goes on and gives the frames an "
+                    "uninterrupted run gives, bit for bit); also written when SIGINT or SIGTERM "
+                    "stops the run, and removed when it completes. 0: only on a stop (-).")
 
 
 class Container(_Strict):

@@ -1,10 +1,11 @@
-"""Run a loaded scene to completion, writing frames as it goes."""
+"""Run a loaded scene to completion (or on from its checkpoint), writing frames as it goes."""
 
 import dataclasses
 import math
 import time as _time
 
 from ..io.frames import FrameWriter
+from . import checkpoint
 from ..io.xdmf import write_xdmf
 from .model import build
 from .solver import BlowUp, Solver
@@ -22,6 +23,9 @@ class RunResult:
     wall_seconds: float
     error: str | None = None
     escaped: int = 0
+    interrupted: int | None = None   # the signal that stopped the run (a checkpoint is kept)
+    resumed_from: int | None = None  # the first frame this call computed, when resumed
+    total_frames: int = 0
 
 
 def frame_data(solver):
@@ -89,7 +93,15 @@ class FrameStats:
                 f"err {100 * a['density_error_mean']:.3f}%")
 
 
-def simulate(loaded, out_path, progress=None):
+class _Stopped(Exception):
+    """Raised between two steps when ``stop()`` asks the run to stop (its signal)."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def simulate(loaded, out_path, progress=None, stop=None, resume=False):
     """Simulate ``loaded`` (a LoadedScene) and write the frame file ``out_path``.
 
     Parameters
@@ -97,45 +109,86 @@ def simulate(loaded, out_path, progress=None):
     progress : callable(frames_written, total_frames, sim_time, steps_per_s, info) or
         None, called after every frame; ``info`` is FrameStats.summary() (iterations,
         error, what bounds the step).
+    stop : callable() -> int or None, asked after every step; a true value (the signal
+        number) ends the run there: a checkpoint is written and the result's
+        ``interrupted`` holds the value.
+    resume : go on from the checkpoint next to ``out_path`` (sim/checkpoint.py) instead of
+        starting at t = 0; ``loaded`` may then be None (the checkpoint holds the scene),
+        else it must be the scene the checkpoint was made from.
 
     Returns
     -------
     RunResult; on a blow-up its ``error`` names the frame and step, and the file
-    keeps every frame finished before it (``complete`` stays False).
+    keeps every frame finished before it (``complete`` stays False). A checkpoint is
+    written every ``simulation.checkpoint_every`` frames and when stopped, and removed
+    when the run completes.
     """
-    model, state, bx = build(loaded)
-    solver = Solver(model, state, bx)
+    ckpt = checkpoint.checkpoint_path(out_path)
+    if resume:
+        attrs = checkpoint.read_attrs(ckpt)
+        if loaded is not None and not checkpoint.matches(attrs, loaded):
+            raise checkpoint.CheckpointError(
+                f"{ckpt}: made from another scene text, scale or --set than the one given; "
+                "simulate again without --resume to start over")
+        solver, stats, loaded, k0, mid = checkpoint.load(ckpt)
+        writer = FrameWriter.reopen(out_path, k0)
+    else:
+        model, state, bx = build(loaded)
+        solver = Solver(model, state, bx)
+        writer = FrameWriter(out_path, loaded, model, state.in_output_order("mass"),
+                             state.in_output_order("material"), bx)
+        checkpoint.remove(ckpt)  # an earlier run's
     sim = loaded.scene.simulation
     n_frames = int(math.floor(sim.duration * sim.fps + 1e-9)) + 1
     t0 = _time.perf_counter()
-    error = None
-    with FrameWriter(out_path, loaded, model, state.in_output_order("mass"),
-                     state.in_output_order("material"), bx) as writer:
-        solver.prime()
-        stats = FrameStats(solver)
-        writer.write(0.0, 0, 0.0, frame_data(solver), stats.attrs())
+    steps0 = solver.steps
+    error = interrupted = None
+
+    def on_step(s):
+        stats.add(s)
+        if stop is not None:
+            signum = stop()
+            if signum:
+                raise _Stopped(signum)
+
+    with writer:
+        if not resume:
+            solver.prime()
+            stats = FrameStats(solver)
+            writer.write(0.0, 0, 0.0, frame_data(solver), stats.attrs())
+            k0, mid = 1, False
         if progress:
-            progress(1, n_frames, 0.0, 0.0, "")
-        for k in range(1, n_frames):
-            stats.reset()
+            progress(k0, n_frames, solver.time, 0.0, "")
+        for k in range(k0, n_frames):
+            if not mid:
+                stats.reset()
+            mid = False
             try:
-                solver.advance_to(k / sim.fps, on_step=stats.add)
+                solver.advance_to(k / sim.fps, on_step=on_step)
             except BlowUp as e:
                 error = (f"blow-up while computing frame {k} at step {solver.steps} "
                          f"(t = {solver.time:.5g} s): {e}; frames 0..{k - 1} are kept in {out_path}")
                 break
+            except _Stopped as e:
+                checkpoint.save(ckpt, solver, stats, loaded, k, mid_frame=True)
+                interrupted = e.signum
+                break
             writer.write(solver.time, solver.steps, solver.dt, frame_data(solver),
                          stats.attrs())
+            if sim.checkpoint_every and k % sim.checkpoint_every == 0 and k < n_frames - 1:
+                checkpoint.save(ckpt, solver, stats, loaded, k + 1)
             if progress:
                 el = _time.perf_counter() - t0
-                progress(k + 1, n_frames, solver.time, solver.steps / el if el > 0 else 0.0,
-                         stats.summary())
-        if error is None:
+                progress(k + 1, n_frames, solver.time,
+                         (solver.steps - steps0) / el if el > 0 else 0.0, stats.summary())
+        if error is None and interrupted is None:
             writer.finish()
-    # ParaView's index of the particle time series (also after a blow-up: it lists the
-    # frames that were written)
+            checkpoint.remove(ckpt)
+    # ParaView's index of the particle time series (also after a blow-up or a stop: it
+    # lists the frames that were written)
     write_xdmf(out_path)
     return RunResult(path=str(out_path), frames=writer.count, steps=solver.steps,
-                     time=solver.time, particles=state.n,
+                     time=solver.time, particles=solver.state.n,
                      wall_seconds=_time.perf_counter() - t0, error=error,
-                     escaped=solver.fixed)
+                     escaped=solver.fixed, interrupted=interrupted,
+                     resumed_from=k0 if resume else None, total_frames=n_frames)

@@ -1,0 +1,39 @@
+"""Stopping a run cleanly on SIGINT (Ctrl-C) or SIGTERM (a batch system's kill).
+
+``with StopOnSignals() as stop:`` installs handlers that only record the signal;
+``stop()`` returns its number (0 while none came), and the simulation asks it after every
+step, so the step in progress finishes, a checkpoint is written and the run returns. A
+second signal of either kind while the first is being honoured raises KeyboardInterrupt
+(a user who presses Ctrl-C twice means now). The previous handlers come back on exit.
+Only the main thread can install handlers; elsewhere this does nothing.
+"""
+
+import signal
+import threading
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StopOnSignals:
+    def __init__(self):
+        self.signum = 0
+        self._old = {}
+
+    def __call__(self):
+        return self.signum
+
+    def _handle(self, signum, frame):
+        if self.signum:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in SIGNALS:
+                self._old[s] = signal.signal(s, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+        self._old = {}
