@@ -88,6 +88,40 @@ def test_changed_scene_resimulates(run_dir, tmp_path):
     assert "simulate    5 frames" in r.stdout and "nothing to do" not in r.stdout
 
 
+def test_shorter_resimulation_leaves_no_stale_meshes_images_or_movie_frames(run_dir, tmp_path):
+    """Issue 18: `run` again with a shorter duration (and another start velocity) into
+    the same folder: the series, the meshes, the images and the movie hold exactly the
+    new run's frames (they held the old run's beyond them: 5 new + 26 stale of 31)."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+
+    import imageio.v3 as iio
+
+    d, _ = run_dir
+    copy = str(tmp_path / "copy")
+    shutil.copytree(d, copy)
+    r = subprocess.run([sys.executable, "-m", "sphpipe.cli", "run", "warm_cold.toml", "-o",
+                        "out", "--no-progress", "--set", "simulation.duration=0.05",
+                        "--set", "objects.0.velocity=[0.2, 0, 0]"],
+                       cwd=copy, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    new = 3  # floor(0.05 * 40) + 1
+    assert new < g.SCENE_FRAMES
+    out = os.path.join(copy, "out")
+    with h5py.File(os.path.join(out, "warm_cold.h5"), "r") as f:
+        assert len(f["frames"]) == new
+    want = [f"frame_{k:06d}" for k in range(new)]
+    meshes = sorted(n[:-4] for n in os.listdir(os.path.join(out, "meshes")) if n.endswith(".ply"))
+    assert meshes == want
+    with open(os.path.join(out, "meshes", "surface.ply.series")) as fh:
+        assert [e["name"] for e in json.load(fh)["files"]] == [f"{n}.ply" for n in want]
+    pngs = sorted(n[:-4] for n in os.listdir(os.path.join(out, "png")) if n.endswith(".png"))
+    assert pngs == want
+    assert len(list(iio.imiter(os.path.join(out, "png", "movie.mp4")))) == new
+
+
 def test_xdmf_references_only_datasets_that_exist(run_dir):
     """ParaView's XDMF: the index parses as XML, every DataItem names a dataset of the HDF5
     file with the stated dimensions, there is one timed grid per frame, and VTK's XDMF

@@ -21,6 +21,7 @@ PHASE_RGB = {0: (0.22, 0.47, 0.85),   # liquid
              2: (0.55, 0.55, 0.58),   # rigid
              3: (0.22, 0.47, 0.85)}   # fluid fixed on the ground after leaving the tank
 MESH_RE = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.(\w+)$")
+PNG_RE = re.compile(r"^frame_\d{6,}\.png$")
 MANIFEST = "render.json"
 MOVIE = "movie.mp4"
 
@@ -248,6 +249,14 @@ def render_sequence(frames, load, out_dir, settings, movie=False, force=False, p
         sig = signature(src)
         if force or not os.path.exists(png) or doc["frames"].get(os.path.basename(png)) != sig:
             todo.append((png, src, sig))
+    # images this folder holds for frames the source no longer has (a shorter
+    # re-simulation) are removed: the folder and the movie hold the source's frames
+    keep = {os.path.basename(p) for p in pngs}
+    for name in sorted(os.listdir(out_dir)):
+        if PNG_RE.match(name) and name not in keep:
+            os.remove(os.path.join(out_dir, name))
+    for name in set(doc["frames"]) - keep:
+        del doc["frames"][name]
     done = len(frames) - len(todo)
     if progress:
         progress(done, len(frames))

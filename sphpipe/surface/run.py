@@ -3,6 +3,7 @@
 import hashlib
 import json
 import os
+import re
 
 import numpy as np
 
@@ -60,7 +61,10 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
     workers : frames reconstructed at once, each in its own process (>= 1).
     progress : callable(done, total) or None.
 
-    Returns a dict: written, skipped (mesh files), files, params.
+    Meshes an earlier reconstruct left in ``out_dir`` for frames this file does not have
+    (a shorter re-simulation) are removed, with their sidecars.
+
+    Returns a dict: written, skipped, removed (mesh files), files, params.
     """
     if fmt not in FORMATS:
         raise FormatError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
@@ -122,16 +126,47 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
                 done += 1
                 if progress:
                     progress(done, len(chosen))
+    removed = _remove_stale(out_dir, meta["source"], len(names))
+    current = {mesh_name(k, fmt, tag) for k in range(len(names)) for tag, _ in PARTS[by]}
     for tag, path in series.items():
-        # keep meshes of earlier runs that still exist; list them in time order
+        # keep meshes of earlier calls (other --frames) that still exist for frames this
+        # file has; list them in time order
         listed = sorted(((n, t) for n, t in entries[tag].items()
-                         if os.path.exists(os.path.join(out_dir, n))),
+                         if n in current and os.path.exists(os.path.join(out_dir, n))),
                         key=lambda e: (e[1], e[0]))
         write_series(path, listed)
     parts = len(PARTS[by])
-    return {"written": len(todo) * parts, "skipped": skipped * parts,
+    return {"written": len(todo) * parts, "skipped": skipped * parts, "removed": removed,
             "files": [mesh_name(k, fmt, tag) for k in chosen for tag, _ in PARTS[by]],
             "params": params.as_dict()}
+
+
+_MESH = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.\w+$")
+
+
+def _remove_stale(out_dir, source, count):
+    """Delete the meshes (and sidecars) that ``sphpipe reconstruct`` wrote into
+    ``out_dir`` for frame numbers >= ``count`` (the frame file ``source`` has no such
+    frames; a mesh without a sidecar is not ours and stays); returns how many meshes.
+    The sidecar's source is not compared: a run folder that was moved or copied names
+    its old path."""
+    removed = 0
+    for n in sorted(os.listdir(out_dir)):
+        m = _MESH.match(n)
+        if not m or int(m.group(1)) < count:
+            continue
+        path = os.path.join(out_dir, n)
+        try:
+            with open(f"{path}.json") as fh:
+                if "params" not in json.load(fh):
+                    continue
+        except (OSError, ValueError, TypeError):
+            continue  # not ours (no sidecar): left alone
+        for p in (path, f"{path}.json"):
+            if os.path.exists(p):
+                os.remove(p)
+        removed += 1
+    return removed
 
 
 def _up_to_date(path, meta, digest):
