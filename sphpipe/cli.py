@@ -237,6 +237,15 @@ def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence
     series = "surface.{fmt}.series" if by is None else "surface_liquid/_solid.{fmt}.series"
     click.echo(f"wrote {r['written']} meshes, skipped {r['skipped']} up to date, in {output} "
                f"(open {series.format(fmt=fmt)} in ParaView)")
+    _damaged(r["bad"])
+
+
+def _damaged(bad):
+    """One stderr line per damaged frame that was skipped, then exit 1."""
+    for line in bad:
+        click.echo(f"error: {line}; skipped", err=True)
+    if bad:
+        sys.exit(1)
 
 
 def _resolution(text):
@@ -285,6 +294,7 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, m
     tail = f"; movie: {r['movie']}" if r["movie"] else ""
     click.echo(f"rendered {r['written']} images, skipped {r['skipped']} up to date, in "
                f"{output}{tail}")
+    _damaged(r.get("bad", ()))
 
 
 @main.command("run")
@@ -351,14 +361,22 @@ def run_command(scene, output, scale, overrides, by, workers, force, progress):
     if not any(did for _, _, did in report_lines):
         click.echo("nothing to do: every stage is up to date")
     click.echo(f"movie: {movie}")
+    _damaged(report_lines.bad)
 
 
 def run():
-    """Console entry point: click's own usage errors become one line and exit code 2."""
+    """Console entry point: click's own usage errors become one line and exit code 2; a
+    system error no command caught (a folder that cannot be made, a full disk) one line
+    and exit code 1."""
     try:
         code = main(standalone_mode=False)
     except click.exceptions.Abort:
         _fail("aborted", 130)
+    except OSError as e:
+        from .io.frames import os_error_text
+
+        where = f"{e.filename}: " if getattr(e, "filename", None) else ""
+        _fail(f"{where}{os_error_text(e)}", 1)
     except click.ClickException as e:
         msg = e.format_message().replace("\n", " ")
         _fail(msg, e.exit_code if isinstance(e, click.UsageError) else 1)

@@ -48,7 +48,8 @@ def _resumable(h5, loaded):
 
 def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=1,
                  force=False, progress=None, stop=None):
-    """Run every stage that is out of date; returns a list of (stage, message, did_work).
+    """Run every stage that is out of date; returns a list of (stage, message, did_work)
+    (with ``.bad``: the damaged frames reconstruct skipped, one line each) and the movie.
 
     ``progress(stage, done, total)`` is called as each stage advances; ``stop`` (see
     sim.run.simulate) ends the simulation at a checkpoint (SimulationStopped). A frame
@@ -66,7 +67,7 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
     h5 = os.path.join(out_dir, f"{stem}.h5")
     mesh_dir = os.path.join(out_dir, "meshes")
     png_dir = os.path.join(out_dir, "png")
-    report = []
+    report = _Report()
 
     def stage(name):
         return (lambda done, total, *rest: progress(name, done, total)) if progress else None
@@ -90,10 +91,17 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
                          progress=stage("reconstruct"))
     report.append(("reconstruct", f"{r['written']} meshes written, {r['skipped']} up to date "
                                   f"-> {mesh_dir}", r["written"] > 0))
+    report.bad = r["bad"]
     r = render_meshes(mesh_dir, png_dir, movie=True, force=force, progress=stage("render"))
     report.append(("render", f"{r['written']} images written, {r['skipped']} up to date; "
                              f"movie {r['movie']}", r["written"] > 0 or r.get("movie_written")))
     return report, r["movie"]
+
+
+class _Report(list):
+    """(stage, message, did_work) per stage; ``bad``: a line per damaged frame skipped."""
+
+    bad = ()
 
 
 class SimulationFailed(RuntimeError):

@@ -27,6 +27,8 @@ and flushed before the next one starts, so a run that stops early leaves a valid
 file holding every finished frame, with ``complete = False``.
 """
 
+import re
+
 import h5py
 import numpy as np
 
@@ -55,7 +57,7 @@ class FrameWriter:
         try:
             self.f = h5py.File(path, "w")
         except OSError as e:
-            raise FormatError(f"{path}: cannot create the frame file ({e})") from None
+            raise FormatError(f"{path}: cannot create the frame file ({os_error_text(e)})") from None
         a = self.f.attrs
         a["format"] = FORMAT
         a["format_version"] = FORMAT_VERSION
@@ -160,16 +162,66 @@ def open_frames(path):
     except FileNotFoundError:
         raise FormatError(f"{path}: no such file") from None
     except OSError as e:
-        # h5py's messages run over several lines; the first clause says enough
-        why = " ".join(str(e).split()).split(" (")[0][:120]
-        if "errno = 11" in str(e) or "Errno 11" in str(e) or "lock" in str(e).lower():
-            raise FormatError(f"{path}: locked: another process is writing it (a running "
-                              "simulate?); wait for it to finish") from None
-        raise FormatError(f"{path}: not an HDF5 file ({why})") from None
+        raise FormatError(_open_error(path, e)) from None
     if f.attrs.get("format") != FORMAT:
         f.close()
         raise FormatError(f"{path}: not a sphpipe frame file (root attribute format != '{FORMAT}')")
+    version = f.attrs.get("format_version")
+    if not isinstance(version, (int, np.integer)) or version > FORMAT_VERSION:
+        f.close()
+        raise FormatError(f"{path}: frame file format_version {version}, newer than this "
+                          f"sphpipe ({__version__}) reads (up to {FORMAT_VERSION}); upgrade sphpipe")
+    missing = [k for k in ("frames", "particles/mass", "boundary/position") if k not in f]
+    if missing:
+        f.close()
+        raise FormatError(f"{path}: damaged frame file: no {missing[0]}")
     return f
+
+
+def os_error_text(e):
+    """The cause of an OSError (h5py's or the system's) in a few words on one line."""
+    text = " ".join(str(e).split())
+    m = re.search(r"error message = '([^']*)'", text)
+    if m:
+        return m.group(1)
+    if getattr(e, "strerror", None):
+        return e.strerror
+    return text.split(" (")[0][:120]
+
+
+def _open_error(path, e):
+    """One line for h5py's OSError on opening ``path`` (its messages run over lines)."""
+    text = " ".join(str(e).split())
+    m = re.search(r"truncated file: eof = (\d+).*stored_eof = (\d+)", text)
+    if m:
+        return (f"{path}: truncated: {int(m.group(1)):,} of its {int(m.group(2)):,} bytes are "
+                "there (a copy cut short, or a full disk?)")
+    if "errno = 11" in text or "Errno 11" in text or "unable to lock file" in text:
+        return (f"{path}: locked: another process is writing it (a running simulate?); "
+                "wait for it to finish")
+    if "Permission denied" in text or "errno = 13" in text:
+        return f"{path}: permission denied"
+    return f"{path}: not an HDF5 file ({text.split(' (')[0][:120]})"
+
+
+def check_frame(f, index):
+    """FormatError naming the frame and what is wrong when frame ``index`` lacks a
+    dataset of the contract or one of the wrong length (a damaged or hand-edited file)."""
+    name = f"{index:06d}"
+    if name not in f["frames"]:
+        raise FormatError(f"frame {index}: missing")
+    g = f["frames"][name]
+    n = f["particles/mass"].shape[0]
+    for key in ("time", "step", "dt"):
+        if key not in g.attrs:
+            raise FormatError(f"frame {index}: no attribute {key}")
+    for field in FRAME_FIELDS:
+        if field not in g:
+            raise FormatError(f"frame {index}: no dataset {field}")
+        shape = g[field].shape
+        if not shape or shape[0] != n or (field in ("position", "velocity") and shape != (n, 3)):
+            raise FormatError(f"frame {index}: dataset {field} has shape {shape}, expected "
+                              f"{(n, 3) if field in ('position', 'velocity') else (n,)}")
 
 
 def frame_names(f):
@@ -178,11 +230,17 @@ def frame_names(f):
 
 
 def read_frame(f, index):
-    """Dict of arrays plus 'time', 'step', 'dt' for frame number ``index``."""
+    """Dict of arrays plus 'time', 'step', 'dt' for frame number ``index`` (FormatError
+    naming the frame if it is damaged)."""
+    check_frame(f, index)
     g = f["frames"][f"{index:06d}"]
-    out = {name: g[name][()] for name in g.keys() if name != "bodies"}
-    if "bodies" in g:
-        out["bodies"] = {name: g["bodies"][name][()] for name in g["bodies"].keys()}
+    try:
+        out = {name: g[name][()] for name in g.keys() if name != "bodies"}
+        if "bodies" in g:
+            out["bodies"] = {name: g["bodies"][name][()] for name in g["bodies"].keys()}
+    except (OSError, KeyError) as e:
+        why = " ".join(str(e).split())[:120]
+        raise FormatError(f"frame {index}: unreadable ({why})") from None
     out.update({k: g.attrs[k] for k in ("time", "step", "dt")})
     return out
 
@@ -192,7 +250,7 @@ def info(path):
     with open_frames(path) as f:
         names = frame_names(f)
         n = f["particles/mass"].shape[0]
-        t = float(f["frames"][names[-1]].attrs["time"]) if names else 0.0
+        t = float(f["frames"][names[-1]].attrs.get("time", np.nan)) if names else 0.0
         return {
             "path": str(path),
             "scene": str(f.attrs["scene_name"]),

@@ -316,14 +316,20 @@ def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **
 
 def render_particles(frames_path, out_dir, movie=False, force=False, progress=None, **options):
     """PNG per frame of a frame file's particles drawn as spheres of the particle spacing."""
-    from ..io.frames import PHASE_WAITING, FormatError, frame_names, open_frames
+    from ..io.frames import PHASE_WAITING, FormatError, check_frame, frame_names, open_frames
 
     try:
         f = open_frames(frames_path)
     except FormatError as e:
         raise RenderError(str(e)) from None
     with f:
-        names = frame_names(f)
+        names, bad = [], []
+        for n in frame_names(f):
+            try:
+                check_frame(f, int(n))
+                names.append(n)
+            except FormatError as e:  # a damaged frame: named, skipped
+                bad.append(f"{frames_path}: {e}")
         boxes = [(f["frames"][n]["position"][()].min(axis=0),
                   f["frames"][n]["position"][()].max(axis=0)) for n in names
                  if len(f["frames"][n]["position"])]
@@ -348,6 +354,10 @@ def render_particles(frames_path, out_dir, movie=False, force=False, progress=No
         data["size"] = max(size, 1.0)
         return [(pts, None, data, "points")]
 
-    return render_sequence({int(n): int(n) for n in names}, load, out_dir,
-                           settings, movie=movie, force=force, progress=progress,
-                           signature=lambda k: stamp + [k], extent=_bounds(boxes))
+    if not boxes:
+        raise RenderError(f"{frames_path}: no frame with particles to draw")
+    r = render_sequence({int(n): int(n) for n in names}, load, out_dir,
+                        settings, movie=movie, force=force, progress=progress,
+                        signature=lambda k: stamp + [k], extent=_bounds(boxes))
+    r["bad"] = bad
+    return r

@@ -4,7 +4,7 @@ import dataclasses
 import math
 import time as _time
 
-from ..io.frames import FrameWriter
+from ..io.frames import FormatError, FrameWriter, os_error_text
 from . import checkpoint
 from ..io.xdmf import write_xdmf
 from .model import build
@@ -170,13 +170,21 @@ def simulate(loaded, out_path, progress=None, stop=None, resume=False):
                          f"(t = {solver.time:.5g} s): {e}; frames 0..{k - 1} are kept in {out_path}")
                 break
             except _Stopped as e:
-                checkpoint.save(ckpt, solver, stats, loaded, k, mid_frame=True)
+                try:
+                    checkpoint.save(ckpt, solver, stats, loaded, k, mid_frame=True)
+                except OSError as e2:
+                    raise FormatError(f"{ckpt}: cannot write the checkpoint "
+                                      f"({os_error_text(e2)})") from None
                 interrupted = e.signum
                 break
-            writer.write(solver.time, solver.steps, solver.dt, frame_data(solver),
-                         stats.attrs())
-            if sim.checkpoint_every and k % sim.checkpoint_every == 0 and k < n_frames - 1:
-                checkpoint.save(ckpt, solver, stats, loaded, k + 1)
+            try:
+                writer.write(solver.time, solver.steps, solver.dt, frame_data(solver),
+                             stats.attrs())
+                if sim.checkpoint_every and k % sim.checkpoint_every == 0 and k < n_frames - 1:
+                    checkpoint.save(ckpt, solver, stats, loaded, k + 1)
+            except OSError as e:  # a full disk, a vanished folder
+                raise FormatError(f"{out_path}: cannot write frame {k} ({os_error_text(e)}); "
+                                  f"frames 0..{writer.count - 1} are kept") from None
             if progress:
                 el = _time.perf_counter() - t0
                 progress(k + 1, n_frames, solver.time,

@@ -7,7 +7,7 @@ import re
 
 import numpy as np
 
-from ..io.frames import FormatError, frame_names, open_frames, read_frame
+from ..io.frames import FormatError, check_frame, frame_names, open_frames, read_frame
 from ..io.meshes import FORMATS, mesh_name, write_mesh, write_series
 from .mesh import SurfaceParams, reconstruct
 
@@ -64,7 +64,11 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
     Meshes an earlier reconstruct left in ``out_dir`` for frames this file does not have
     (a shorter re-simulation) are removed, with their sidecars.
 
-    Returns a dict: written, skipped, removed (mesh files), files, params.
+    A damaged frame (a dataset missing or unreadable) is skipped and named in ``bad``;
+    the other frames are still written.
+
+    Returns a dict: written, skipped, removed (mesh files), bad (one line per damaged
+    frame), files, params.
     """
     if fmt not in FORMATS:
         raise FormatError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
@@ -88,12 +92,19 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
         os.makedirs(out_dir, exist_ok=True)
         series = {tag: os.path.join(out_dir, f"surface{tag}.{fmt}.series") for tag, _ in PARTS[by]}
         entries = {tag: dict(_read_series(path)) for tag, path in series.items()}
-        todo, skipped = [], 0
+        todo, skipped, bad = [], 0, []
         for k in chosen:
-            g = f["frames"][f"{k:06d}"]
-            t = float(g.attrs["time"])
-            # the frame's content, so that a re-simulated file is not taken as up to date
-            digest = hashlib.blake2b(g["position"][()].tobytes(), digest_size=16).hexdigest()
+            try:
+                check_frame(f, k)
+                g = f["frames"][f"{k:06d}"]
+                t = float(g.attrs["time"])
+                # the frame's content, so that a re-simulated file is not taken as up to date
+                digest = hashlib.blake2b(g["position"][()].tobytes(),
+                                         digest_size=16).hexdigest()
+            except (FormatError, OSError) as e:
+                bad.append(f"{frames_path}: {e}" if isinstance(e, FormatError)
+                           else f"{frames_path}: frame {k}: unreadable")
+                continue
             for tag, _ in PARTS[by]:
                 entries[tag][mesh_name(k, fmt, tag)] = t
             if not force and all(_up_to_date(os.path.join(out_dir, mesh_name(k, fmt, tag)),
@@ -106,9 +117,14 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
         progress(done, len(chosen))
     job = dict(frames_path=str(frames_path), out_dir=str(out_dir), fmt=fmt, params=params,
                by=by, meta=meta)
+    written = 0
     if workers == 1 or len(todo) <= 1:
         for k, digest in todo:
-            _one_frame(job, k, digest)
+            try:
+                _one_frame(job, k, digest)
+                written += 1
+            except FormatError as e:
+                bad.append(f"{frames_path}: {e}")
             done += 1
             if progress:
                 progress(done, len(chosen))
@@ -122,7 +138,11 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
                                     initializer=_init_worker, initargs=(threads,)) as pool:
             futures = [pool.submit(_one_frame, job, k, digest) for k, digest in todo]
             for fut in cf.as_completed(futures):
-                fut.result()
+                try:
+                    fut.result()
+                    written += 1
+                except FormatError as e:
+                    bad.append(f"{frames_path}: {e}")
                 done += 1
                 if progress:
                     progress(done, len(chosen))
@@ -136,7 +156,8 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
                         key=lambda e: (e[1], e[0]))
         write_series(path, listed)
     parts = len(PARTS[by])
-    return {"written": len(todo) * parts, "skipped": skipped * parts, "removed": removed,
+    return {"written": written * parts, "skipped": skipped * parts, "removed": removed,
+            "bad": sorted(bad),
             "files": [mesh_name(k, fmt, tag) for k in chosen for tag, _ in PARTS[by]],
             "params": params.as_dict()}
 
