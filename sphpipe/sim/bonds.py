@@ -14,11 +14,16 @@ shape) are kept.
 import numpy as np
 from numba import njit
 
+# particles closer than this fraction of h are not bonded: a bond's reference vector
+# x_ij divides the kernel gradient (elastic.py), and at |x_ij| = 0 it is 0/0
+COINCIDENT = 1e-6
+
 
 @njit(cache=True)
 def _count_pairs(x, key, cell_of, cell_start, order, dims, h, counts):
     n = x.shape[1]
     h2 = h * h
+    eps2 = (COINCIDENT * h) ** 2
     nx, ny, nz = dims[0], dims[1], dims[2]
     for i in range(n):
         if key[i] < 0:
@@ -37,7 +42,7 @@ def _count_pairs(x, key, cell_of, cell_start, order, dims, h, counts):
                             continue
                         d2 = ((x[0, i] - x[0, j]) ** 2 + (x[1, i] - x[1, j]) ** 2
                               + (x[2, i] - x[2, j]) ** 2)
-                        if d2 < h2:
+                        if eps2 < d2 < h2:
                             counts[i] += 1
 
 
@@ -45,6 +50,7 @@ def _count_pairs(x, key, cell_of, cell_start, order, dims, h, counts):
 def _fill_pairs(x, key, cell_of, cell_start, order, dims, h, offsets, nbr, x0):
     n = x.shape[1]
     h2 = h * h
+    eps2 = (COINCIDENT * h) ** 2
     nx, ny, nz = dims[0], dims[1], dims[2]
     for i in range(n):
         if key[i] < 0:
@@ -65,7 +71,7 @@ def _fill_pairs(x, key, cell_of, cell_start, order, dims, h, offsets, nbr, x0):
                         d0 = x[0, i] - x[0, j]
                         d1 = x[1, i] - x[1, j]
                         d2 = x[2, i] - x[2, j]
-                        if d0 * d0 + d1 * d1 + d2 * d2 < h2:
+                        if eps2 < d0 * d0 + d1 * d1 + d2 * d2 < h2:
                             nbr[k] = j
                             x0[0, k] = d0
                             x0[1, k] = d1

@@ -213,6 +213,11 @@ class ElasticBodies:
         b = self.bonds
         elastic.stretched_bonds(state.x, self.where, self.pids, b.offsets, b.nbr, b.x0,
                                 b.active, self.fracture_limit, self.broken)
+        # stretched_bonds marks the slots of elastic particles; a bond to a rigid particle
+        # has its other slot on the rigid side, which must go too (else the bodies stay
+        # joined and the elastic force still acts on the rigid side)
+        act = np.flatnonzero(b.active)
+        self.broken[act] |= self.broken[b.rev[act]]
         k = int(self.broken.sum())
         if k == 0:
             return 0

@@ -34,7 +34,7 @@ almost molten particle (E near 0) feels the pressure of its body in the share
 import numpy as np
 from numba import njit, prange
 
-from .bonds import add_bonds, partners, remove_bonds_of
+from .bonds import COINCIDENT, add_bonds, partners, remove_bonds_of
 from .neighbours import cell_coords
 
 LIQUID = 0
@@ -72,9 +72,12 @@ def classify(temperature, material, t_melt, t_solid, solid_kind, body_pressure, 
 @njit(cache=True)
 def solid_pairs(x, phase, pid, cells, cell_start, dims, h, new, pi, pj, dx):
     """Bonds to make for the newly solid particles (solver indices ``new``): every solid
-    particle within h. Fills pi, pj (pids) and dx = x_i - x_j; returns the count (both
-    orders of a pair of new solids appear; add_bonds skips the second)."""
+    particle within h (and not coincident: bonds.COINCIDENT). Fills pi, pj (pids) and
+    dx = x_i - x_j as far as they reach; returns the count of every pair found, which
+    may exceed their length (then call again with arrays that long). Both orders of a
+    pair of new solids appear; add_bonds skips the second."""
     h2 = h * h
+    eps2 = (COINCIDENT * h) ** 2
     nx, ny, nz = dims[0], dims[1], dims[2]
     k = 0
     for a in range(new.shape[0]):
@@ -90,9 +93,10 @@ def solid_pairs(x, phase, pid, cells, cell_start, dims, h, new, pi, pj, dx):
                         d0 = x[0, i] - x[0, j]
                         d1 = x[1, i] - x[1, j]
                         d2 = x[2, i] - x[2, j]
-                        if d0 * d0 + d1 * d1 + d2 * d2 < h2 and k < pi.shape[0]:
-                            pi[k], pj[k] = pid[i], pid[j]
-                            dx[0, k], dx[1, k], dx[2, k] = d0, d1, d2
+                        if eps2 < d0 * d0 + d1 * d1 + d2 * d2 < h2:
+                            if k < pi.shape[0]:
+                                pi[k], pj[k] = pid[i], pid[j]
+                                dx[0, k], dx[1, k], dx[2, k] = d0, d1, d2
                             k += 1
     return k
 
@@ -133,11 +137,15 @@ class PhaseChange:
         freeze = changed[~was_solid & now_solid].astype(np.int64)
         if len(freeze):
             cap = 64 * len(freeze)
-            pi = np.empty(cap, dtype=np.int64)
-            pj = np.empty(cap, dtype=np.int64)
-            dx = np.empty((3, cap))
-            k = solid_pairs(state.x, state.phase, state.pid, state.cells, cell_start,
-                            grid.dims, self.model.h, freeze, pi, pj, dx)
+            while True:
+                pi = np.empty(cap, dtype=np.int64)
+                pj = np.empty(cap, dtype=np.int64)
+                dx = np.empty((3, cap))
+                k = solid_pairs(state.x, state.phase, state.pid, state.cells, cell_start,
+                                grid.dims, self.model.h, freeze, pi, pj, dx)
+                if k <= cap:
+                    break
+                cap = k  # more solid neighbours than guessed (a large smoothing_ratio)
             _, full = add_bonds(b.offsets, b.nbr, b.rev, b.x0, b.active, pi[:k], pj[:k],
                                 np.ascontiguousarray(dx[:, :k]))
             self.left_out += full
