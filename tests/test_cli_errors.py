@@ -73,6 +73,19 @@ CASES = {
                           ["simulation.particle_spacing", "greater than 0"], None),
     "set-wrong-vector-length": (BASE, ["--set", "objects.column.velocity=[1,2]"],
                                 ["objects[0].velocity"], None),
+    # issue 18: heat settings that silently did nothing (exit 0, temperatures unchanged)
+    "heat-source-around-a-free-object": (
+        BASE + '\n[[heat_sources]]\nname = "lamp"\nmin = [0.01, 0.01, 0.01]\n'
+               'max = [0.14, 0.14, 0.14]\ntemperature = 400.0\n', [],
+        ["heat_sources[0] ('lamp')", "would heat nothing"], None),
+    "heat-plate-inside-the-container": (
+        BASE + '\n[[heat_sources]]\nname = "plate"\nmin = [0.0, 0.0, 0.2]\n'
+               'max = [0.3, 0.3, 0.25]\ntemperature = 400.0\n', [],
+        ["heat_sources[0] ('plate')", "would heat nothing"], None),
+    "melting-point-without-diffusivity": (
+        _sub('gas_constant = 100.0', 'gas_constant = 100.0\nphase = "elastic"\n'
+                                     'melting_point = 280.0'), [],
+        ["materials.water.diffusivity", "never melts"], None),
     "scale-zero": (BASE, ["--scale", "0"], ["--scale"], None),
     "scale-negative": (BASE, ["--scale", "-1"], ["--scale"], None),
 }

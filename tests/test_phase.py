@@ -164,14 +164,16 @@ def test_rigid_merge_and_split_conserve_momentum(tmp_path):
     them, in zero gravity. The layer freezes: it bonds to both blocks and the three become
     one rigid body, whose particles then all move rigidly; the layer melts again: two
     bodies and a liquid. Total linear and angular momentum of all particles (after the
-    rebuilt bodies have set their particles' velocities) are conserved to 1e-6 relative
-    through both (issue)."""
+    rebuilt bodies have set their particles' velocities) are conserved through both to
+    round-off: 4.2e-15 relative measured, 1e-12 asserted (it was 1e-6, issue 18)."""
     objs = [box("a", [0.02, 0.04, 0.04], [0.05, 0.07, 0.07], extra="velocity = [0.3, 0.0, 0.1]\n"
                 "angular_velocity = [0.0, 0.0, 4.0]\n"),
             box("bridge", [0.05, 0.04, 0.04], [0.06, 0.07, 0.07], temperature=350.0,
                 extra="velocity = [0.1, 0.0, 0.0]\n"),
             box("b", [0.06, 0.04, 0.04], [0.09, 0.07, 0.07], extra="velocity = [-0.2, 0.1, 0.0]\n")]
-    sol = scene(tmp_path, objs, gravity="[0.0, 0.0, 0.0]", c=0.0)
+    # c > 0 only because a melting material must conduct; heat never runs here (the
+    # temperatures are set by hand)
+    sol = scene(tmp_path, objs, gravity="[0.0, 0.0, 0.0]", c=1e-9)
     st, rb, el = sol.state, sol.elastic.rigid, sol.elastic
 
     def momenta():
@@ -198,7 +200,7 @@ def test_rigid_merge_and_split_conserve_momentum(tmp_path):
     err = max(np.abs(p1 - p0).max() / scale_p, np.abs(p2 - p0).max() / scale_p,
               np.abs(l1 - l0).max() / scale_l, np.abs(l2 - l0).max() / scale_l)
     print(f"\nmomentum through merge and split: {err:.1e} relative")
-    assert err < 1e-6
+    assert err < 1e-12
 
 
 def test_local_geometry_updates_equal_a_full_recomputation(tmp_path):

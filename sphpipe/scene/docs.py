@@ -252,7 +252,16 @@ Besides the per-key rules in the tables, these checks need the whole scene:
 - every object's `material` is a key of `[materials]`, and object names are unique;
 - every object lies inside the container, and at least one lattice site of it is
   not taken by an earlier object;
-- a mesh file exists and can be read.
+- a mesh file exists and can be read;
+- every number is finite (`inf` only where a key says it means "never", `nan`
+  nowhere), and every vector component, radius, height and mesh scale lies within
+  +-1e6;
+- the whole scene fits this machine's memory: particle, wall-particle and grid
+  counts are estimated from the numbers before anything is sampled, and a scene
+  that would need more than the machine has (or than `SPHPIPE_MEMORY_LIMIT`, e.g.
+  `8G`) is refused with the estimate;
+- a heat source holds wall particles or a fixed object's particles (else it would
+  heat nothing), and a material with a `melting_point` can change temperature.
 
 Particles are placed on one cubic lattice of side `simulation.particle_spacing`,
 anchored at the container's lower corner; where objects overlap, the object listed

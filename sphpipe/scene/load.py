@@ -17,7 +17,18 @@ from .schema import Scene
 
 
 class SceneError(ValueError):
-    """A scene file or override is invalid; ``str(err)`` is one line for the user."""
+    """A scene file or override is invalid; ``str(err)`` is one line for the user,
+    whatever the input: line breaks in names, paths or values are escaped, and a message
+    longer than MAX_LENGTH (a 100,000-element vector quoted back) is shortened in the
+    middle."""
+
+    MAX_LENGTH = 400
+
+    def __init__(self, message):
+        text = str(message).replace("\r", "\\r").replace("\n", "\\n")
+        if len(text) > self.MAX_LENGTH:
+            text = f"{text[:300]} ... {text[-(self.MAX_LENGTH - 305):]}"
+        super().__init__(text)
 
 
 @dataclasses.dataclass(frozen=True)

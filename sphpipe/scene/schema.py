@@ -13,12 +13,18 @@ from pydantic import BaseModel, ConfigDict, Field, Strict
 
 # Strict numbers: TOML has real numbers, so a string or a boolean where a number
 # belongs is a mistake to report, not to coerce (integers are still accepted).
+# Every number is finite (inf and nan are refused, except where a field says inf means
+# "never"), and every coordinate, velocity and size lies within +-LIMIT: a scene value
+# beyond it is a typo, and arithmetic on it would overflow (issue 18's fuzzing: 1e300
+# in a corner raised OverflowError in the build).
+LIMIT = 1e6
 Float = Annotated[float, Strict()]
-Vec3 = tuple[Float, Float, Float]
+Coord = Annotated[float, Strict(), Field(ge=-LIMIT, le=LIMIT)]
+Vec3 = tuple[Coord, Coord, Coord]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False, allow_inf_nan=False)
 
 
 class Simulation(_Strict):
@@ -109,10 +115,10 @@ class Material(_Strict):
     youngs_modulus: Float = Field(1e5, gt=0, le=1e12, description="Young's modulus E (Pa).")
     poisson_ratio: Float = Field(0.3, ge=0, lt=0.5, description="Poisson's ratio nu (-).")
     elastic_limit: Float = Field(
-        float("inf"), gt=0, description="Von Mises yield strain (-): above it the strain "
+        float("inf"), allow_inf_nan=True, gt=0, description="Von Mises yield strain (-): above it the strain "
                                         "flows into plastic strain; default: never.")
     plastic_limit: Float = Field(
-        float("inf"), gt=0, description="Largest plastic strain (von Mises norm, -).")
+        float("inf"), allow_inf_nan=True, gt=0, description="Largest plastic strain (von Mises norm, -).")
     creep: Float = Field(
         100.0, gt=0, le=1e6, description="Rate at which the excess over the elastic limit "
                                          "becomes plastic (1/s; creep * dt per step, at most 1).")
@@ -120,12 +126,14 @@ class Material(_Strict):
         0.0, ge=0, le=1e9, description="Viscosity of the solid on its Green strain rate "
                                         "(Pa s, Kelvin-Voigt); 0: undamped.")
     fracture_limit: Float = Field(
-        float("inf"), gt=1, description="Bond stretch ratio |r_ij| / |x_ij| at which a bond "
+        float("inf"), allow_inf_nan=True, gt=1, description="Bond stretch ratio |r_ij| / |x_ij| at which a bond "
                                         "breaks (-); default: never.")
     diffusivity: Float = Field(
         0.0, ge=0, le=10.0,
         description="Heat diffusion constant c of Solenthaler 2007 Eq. 21 (m^2/s); 0: the "
-                    "material neither takes nor gives heat. Real materials are 1e-7 to 1e-4; "
+                    "material neither takes nor gives heat (refused with a `melting_point`, "
+                    "which it could then never reach, unless `[heat] surface_cooling` is on or "
+                    "a heat source holds its particles). Real materials are 1e-7 to 1e-4; "
                     "animations use more so that melting happens within seconds.")
     melting_point: Float | None = Field(
         None, gt=0, le=1e5,
@@ -172,7 +180,7 @@ class _ObjectBase(_Strict):
         [], description="Names of other solid objects bonded to this one at the start "
                         "(where their particles are within h), making one body: a rigid "
                         "core in an elastic shell, or rigid and elastic parts of one object.")
-    path: list[tuple[Float, Float, Float, Float]] | None = Field(
+    path: list[tuple[Coord, Coord, Coord, Coord]] | None = Field(
         None, min_length=1,
         description="Keyframes [t, dx, dy, dz] (s, m): a kinematic object, moved by this "
                     "displacement from its start position (piecewise linear, held before "
@@ -193,7 +201,7 @@ class SphereObject(_ObjectBase):
 
     shape: Literal["sphere"] = Field(description="`sphere`")
     center: Vec3 = Field(description="Centre (m).")
-    radius: Float = Field(gt=0, description="Radius (m).")
+    radius: Float = Field(gt=0, le=LIMIT, description="Radius (m).")
 
 
 class CylinderObject(_ObjectBase):
@@ -201,8 +209,8 @@ class CylinderObject(_ObjectBase):
 
     shape: Literal["cylinder"] = Field(description="`cylinder`")
     center: Vec3 = Field(description="Centre of the cylinder, at mid-height (m).")
-    radius: Float = Field(gt=0, description="Radius (m).")
-    height: Float = Field(gt=0, description="Length along the axis (m).")
+    radius: Float = Field(gt=0, le=LIMIT, description="Radius (m).")
+    height: Float = Field(gt=0, le=LIMIT, description="Length along the axis (m).")
     axis: Literal["x", "y", "z"] = Field("z", description="Axis direction.")
 
 
@@ -211,7 +219,7 @@ class MeshObject(_ObjectBase):
 
     shape: Literal["mesh"] = Field(description="`mesh`")
     file: str = Field(min_length=1, description="Mesh file, relative to the scene file.")
-    scale: Float = Field(1.0, gt=0, description="Uniform scale applied first (-).")
+    scale: Float = Field(1.0, gt=0, le=LIMIT, description="Uniform scale applied first (-).")
     rotate: Vec3 = Field(
         (0.0, 0.0, 0.0),
         description="Rotation about x, then y, then z (degrees), applied after scaling.")
@@ -240,7 +248,7 @@ class Render(_Strict):
                             "when the objects start at different temperatures, else phase.")
     colormap: str = Field("coolwarm", min_length=1,
                           description="Named matplotlib colormap for the temperature.")
-    temperature_range: tuple[Float, Float] | None = Field(
+    temperature_range: tuple[Annotated[Float, Field(gt=0, le=1e5)], Annotated[Float, Field(gt=0, le=1e5)]] | None = Field(
         None, description="Fixed colour range (K), so colours do not flicker between frames; "
                           "default: the objects' initial temperatures, widened to 10 K at least.")
     camera_position: Vec3 | None = Field(
@@ -259,7 +267,9 @@ Schedule = list[tuple[Float, Float]]
 class HeatSource(_Strict):
     """`[[heat_sources]]`: a box (a plate, a face of the container) held at a temperature,
     on a schedule. Wall particles inside the box exchange heat with what touches them;
-    fixed objects' particles inside it take its temperature."""
+    fixed objects' particles inside it take its temperature. Nothing else is heated: a
+    box that holds neither (around a free object, a plate inside the container that does
+    not reach into a wall's particle layers) is refused."""
 
     name: str = Field(min_length=1, description="Name of the source.")
     min: Vec3 = Field(description="Lower corner of the box (m).")
@@ -283,7 +293,7 @@ class Emitter(_Strict):
                                                 "and emitters.")
     material: str = Field(min_length=1, description="Key of an entry in `[materials]`.")
     center: Vec3 = Field(description="Centre of the outlet disc (m); inside the container.")
-    radius: Float = Field(gt=0, description="Radius of the outlet disc (m); a disc smaller "
+    radius: Float = Field(gt=0, le=LIMIT, description="Radius of the outlet disc (m); a disc smaller "
                                             "than half a spacing emits one particle a layer.")
     velocity: Vec3 = Field(description="Jet velocity (m/s), also the jet direction (not zero).")
     temperature: Float = Field(293.15, gt=0, le=1e5,

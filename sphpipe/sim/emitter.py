@@ -62,8 +62,9 @@ def outlet_sites(center, radius, velocity, spacing):
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(u, e1)
     m = int(math.floor(radius / spacing + 1e-9))
-    ij = np.array([(i, j) for i in range(-m, m + 1) for j in range(-m, m + 1)
-                   if (i * i + j * j) * spacing**2 <= radius**2 * (1 + 1e-9)], dtype=np.float64)
+    i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
+    inside = (i * i + j * j) * spacing**2 <= radius**2 * (1 + 1e-9)
+    ij = np.stack([i[inside], j[inside]], axis=1).astype(np.float64)  # i-major, as before
     return (np.asarray(center, dtype=np.float64)[:, None]
             + spacing * (e1[:, None] * ij[:, 0] + e2[:, None] * ij[:, 1]))
 

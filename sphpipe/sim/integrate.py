@@ -90,3 +90,17 @@ def stable_dt(vmax, amax, sound_speed, nu_max, spacing, cfl, dt_min, dt_max):
     if nu_max > 0.0:
         dt = min(dt, 0.125 * spacing * spacing / nu_max)
     return min(dt, dt_max)
+
+
+@njit(cache=True)
+def first_outside(values, ref, lo, hi, skip):
+    """Index of the first value that is not finite or lies outside [lo ref_i, hi ref_i],
+    skipping where ``skip``; -1 if none. One pass, no allocation: the per-step checks of
+    temperature, density and strain (Solver.check_fields)."""
+    for i in range(values.shape[0]):
+        if skip[i]:
+            continue
+        x = values[i]
+        if not (math.isfinite(x) and lo * ref[i] <= x <= hi * ref[i]):
+            return i
+    return -1

@@ -9,7 +9,8 @@ import math
 import numpy as np
 
 from ..scene.load import SceneError
-from ..scene.sampling import sample_object, wall_particles
+from ..scene.sampling import sample_object, shape_bounds, wall_particles
+from . import budget
 from .boundary import wall_layers
 from .elastic import lame
 from .emitter import EmitterModel, emitter_particles
@@ -308,8 +309,9 @@ def lattice_volume(s, h):
 def build(loaded):
     """Model, initial state and boundary particle positions for a loaded scene.
 
-    Raises SceneError for objects outside the container, objects with no particle
-    and meshes that cannot be read.
+    Raises SceneError for objects outside the container, objects with no particle,
+    meshes that cannot be read, a scene larger than this machine's memory (checked
+    before anything is sampled: sim/budget.py) and heat settings that do nothing.
     """
     sc = loaded.scene
     sim = sc.simulation
@@ -317,6 +319,24 @@ def build(loaded):
     h = sim.smoothing_ratio * s
     lo = np.array(sc.container.min, dtype=np.float64)
     hi = np.array(sc.container.max, dtype=np.float64)
+    # every object inside the container, and the whole scene within this machine's
+    # memory, before anything is sampled or allocated (sim/budget.py)
+    tol = 1e-9 * max(1.0, float(np.abs(hi - lo).max()))
+    bounds = []
+    for oid, obj in enumerate(sc.objects):
+        try:
+            olo, ohi, _ = shape_bounds(obj, loaded.resolve)
+        except SceneError as e:
+            raise SceneError(f"{loaded.path}: objects[{oid}].file: {e}") from None
+        if np.any(olo < lo - tol) or np.any(ohi > hi + tol):
+            raise SceneError(
+                f"{loaded.path}: objects[{oid}] ('{obj.name}'): expected inside the container "
+                f"{list(map(float, lo))}..{list(map(float, hi))}, but it spans "
+                f"{[round(float(v), 6) for v in olo]}..{[round(float(v), 6) for v in ohi]}")
+        bounds.append((olo, ohi))
+    why = budget.refusal(sc, bounds, wall_layers(s, h))
+    if why:
+        raise SceneError(f"{loaded.path}: {why}")
     names = tuple(sc.materials)
     lam_g = [lame(sc.materials[k].youngs_modulus, sc.materials[k].poisson_ratio) for k in names]
     mats = Materials(
@@ -392,17 +412,11 @@ def build(loaded):
 
     taken = set()
     parts = []
-    tol = 1e-9 * max(1.0, float(np.abs(hi - lo).max()))
     for oid, obj in enumerate(sc.objects):
         try:
-            I, X, (olo, ohi) = sample_object(obj, lo, s, loaded.resolve)
+            I, X, _ = sample_object(obj, lo, s, loaded.resolve)
         except SceneError as e:
             raise SceneError(f"{loaded.path}: objects[{oid}].file: {e}") from None
-        if np.any(olo < lo - tol) or np.any(ohi > hi + tol):
-            raise SceneError(
-                f"{loaded.path}: objects[{oid}] ('{obj.name}'): expected inside the container "
-                f"{list(map(float, lo))}..{list(map(float, hi))}, but it spans "
-                f"{[round(float(v), 6) for v in olo]}..{[round(float(v), 6) for v in ohi]}")
         # sites closer than s/2 to a wall would overlap the wall particles
         near = np.any(X < lo + 0.5 * s - tol, axis=1) | np.any(X > hi - 0.5 * s + tol, axis=1)
         I, X = I[~near], X[~near]
@@ -474,7 +488,39 @@ def build(loaded):
     classify(st.temperature, st.material, mats.t_melt, mats.t_solid, mats.solid_kind,
              mats.body_pressure, st.phase, st.stiff, st.shield)
     bx = wall_particles(lo, hi, s, wall_layers(s, h), sc.container.open_top)
+    _check_heat(loaded, model, st, bx)
     return model, st, bx
+
+
+def _check_heat(loaded, model, st, bx):
+    """Refuse heat settings that would silently do nothing: a source whose box holds no
+    wall particle and no held particle (a source heats the walls and the fixed objects
+    inside it, nothing else), and a material with a melting point whose temperature can
+    never change (diffusivity 0, no surface cooling, no source holding its particles)."""
+    sc, path = loaded.scene, loaded.path
+    held = ~st.movable & ~st.waiting
+    wall = np.asarray(bx, dtype=np.float64).reshape(-1, 3).T
+    held_by_source = np.zeros(st.n, dtype=bool)
+    for i, (src, hs) in enumerate(zip(model.heat.sources, sc.heat_sources)):
+        walls = np.all((wall >= src.lo[:, None]) & (wall <= src.hi[:, None]), axis=0)
+        mine = held & np.all((st.x >= src.lo[:, None]) & (st.x <= src.hi[:, None]), axis=0)
+        held_by_source |= mine
+        if not walls.any() and not mine.any():
+            raise SceneError(
+                f"{path}: heat_sources[{i}] ('{hs.name}'): its box holds no wall particle and "
+                "no fixed object's particle, so it would heat nothing (a source heats the "
+                "container's wall particles and the fixed objects inside it); reach into a "
+                f"wall (the floor is below z = {sc.container.min[2]} m) or cover a fixed object")
+    if sc.heat.surface_cooling > 0:
+        return
+    for m, (name, mat) in enumerate(sc.materials.items()):
+        if mat.melting_point is None or mat.diffusivity > 0:
+            continue
+        if np.any(st.material == m) and not np.any(held_by_source & (st.material == m)):
+            raise SceneError(
+                f"{path}: materials.{name}.diffusivity: expected > 0 for a material with a "
+                "melting_point: at 0 it neither takes nor gives heat, so its temperature "
+                "never changes and it never melts or freezes")
 
 
 __all__ = ["Model", "Materials", "State", "build", "PHASE_LIQUID",

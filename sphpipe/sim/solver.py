@@ -70,6 +70,18 @@ class Solver:
         self._primed = False
         # the pressure solver
         self.scheme = time_step(model.solver, self)
+        # the field checks (check_fields): temperatures within the range of every
+        # temperature the scene sets, +-1% of it (explicit diffusion within its bound is a
+        # convex average of neighbours: it cannot leave that range)
+        temps = [float(state.temperature.min()), float(state.temperature.max())]
+        if model.heat is not None:
+            temps += [src.temperature for src in model.heat.sources]
+            if model.heat.surface_cooling > 0:
+                temps.append(model.heat.ambient_temperature)
+        pad = 0.01 * (max(temps) - min(temps)) + 1e-6 * max(temps)
+        self.temperature_range = (min(temps) - pad, max(temps) + pad)
+        self._ones = np.ones(state.n)
+        self._none = np.zeros(state.n, dtype=np.bool_)
 
     # -- pieces every time step shares ------------------------------------------------
     def sort_particles(self):
@@ -115,6 +127,7 @@ class Solver:
         if idx >= 0:
             raise BlowUp(f"particle {st.pid[idx]} left the container at "
                          f"{np.round(st.x[:, idx], 4).tolist()}")
+        self.check_fields()
         # particles about to leave an emitter enter at the jet speed
         vmax2 = max(vmax2, self.emitters.speed(self.time, m.dt_max) ** 2)
         dt = self.scheme.choose_dt(math.sqrt(vmax2), math.sqrt(amax2))
@@ -122,6 +135,36 @@ class Solver:
             raise BlowUp(f"time step {dt:.6g} s fell below dt_min = {m.dt_min:.6g} s "
                          f"(max |v| = {math.sqrt(vmax2):.3g} m/s, max |a| = {math.sqrt(amax2):.3g} m/s^2)")
         return dt
+
+    # a density this many times the rest density, or an equivalent strain this large,
+    # is no state an SPH scene comes back from (a blow-up that has not yet reached the
+    # positions); temperatures are bounded by temperature_range
+    DENSITY_LIMIT = 5.0
+    STRAIN_LIMIT = 10.0
+
+    def check_fields(self):
+        """BlowUp naming the quantity and the particle when a temperature, density or
+        strain is not finite or is out of its bound (the run names frame and step)."""
+        st = self.state
+        lo, hi = self.temperature_range
+        i = integrate.first_outside(st.temperature, self._ones, lo, hi, self._none)
+        if i >= 0:
+            raise BlowUp(f"temperature of particle {st.pid[i]} is {st.temperature[i]:.4g} K, "
+                         f"outside {lo:.5g}..{hi:.5g} K (the scene's temperatures, +-1%)")
+        if self._primed:
+            i = integrate.first_outside(st.rho, st.rest_rho, 0.0, self.DENSITY_LIMIT,
+                                        st.waiting)
+            if i >= 0:
+                raise BlowUp(f"density of particle {st.pid[i]} is {st.rho[i]:.4g} kg/m^3, "
+                             f"not within 0..{self.DENSITY_LIMIT:g}x its rest density "
+                             f"{st.rest_rho[i]:.4g}")
+        el = self.elastic
+        if el.n:
+            i = integrate.first_outside(el.strain, self._ones, 0.0, self.STRAIN_LIMIT,
+                                        self._none)
+            if i >= 0:
+                raise BlowUp(f"strain of particle {i} is {el.strain[i]:.4g}, not within "
+                             f"0..{self.STRAIN_LIMIT:g} (von Mises equivalent)")
 
     def step(self, dt):
         """Advance by ``dt`` seconds with the scene's pressure solver."""
