@@ -115,11 +115,6 @@ def simulate(scene, output, scale, overrides, resume, progress):
             loaded = load_scene(scene, scale=scale, overrides=overrides)
         except SceneError as e:
             _fail(str(e))
-    parent = os.path.dirname(os.path.abspath(output))
-    try:
-        os.makedirs(parent, exist_ok=True)
-    except OSError as e:
-        _fail(f"{output}: cannot create the output folder ({e.strerror})")
     name = loaded.scene.name if loaded is not None else os.path.basename(output)
     bar = _Progress(name, progress)
 

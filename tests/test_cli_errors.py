@@ -86,6 +86,10 @@ CASES = {
         _sub('gas_constant = 100.0', 'gas_constant = 100.0\nphase = "elastic"\n'
                                      'melting_point = 280.0'), [],
         ["materials.water.diffusivity", "never melts"], None),
+    # refused by the build (the memory estimate: 0.1 mm spacing in a 0.3 m box is 3e10
+    # particles); the output's folders must not be made first
+    "too-many-particles": (_sub("particle_spacing = 0.05", "particle_spacing = 0.0001"), [],
+                           ["the scene needs about", "particles", "this machine has"], None),
     "scale-zero": (BASE, ["--scale", "0"], ["--scale"], None),
     "scale-negative": (BASE, ["--scale", "-1"], ["--scale"], None),
 }
@@ -123,11 +127,12 @@ def test_bad_scene_fails_with_one_line(tmp_path, case):
     scene = tmp_path / f"{case}.toml"
     if text is not None:
         scene.write_text(text, encoding="utf-8")
-    out = tmp_path / "out.h5"
+    out = tmp_path / "new" / "folder" / "out.h5"
     before = sorted(os.listdir(tmp_path))
     r = _run(["simulate", str(scene), "-o", str(out), "--no-progress", *extra], tmp_path)
     line, missing = _check_one_line_error(r, [str(scene), *keys])
     assert not out.exists(), "the output file must not be created for a bad scene"
+    assert not (tmp_path / "new").exists(), "nor its folder (issue 18: it was made first)"
     assert sorted(os.listdir(tmp_path)) == before, "nothing may be written for a bad scene"
     if known_bug:
         if missing:

@@ -205,6 +205,7 @@ simulate(loaded, sys.argv[2])
 """
 
 
+@pytest.mark.slow  # 140 s (two cold compiles); make test has the mixed scene's (test_resume.py)
 def test_one_and_two_threads_give_the_same_frames(tmp_path):
     # Every parallel pass of DFSPH writes per particle and every reduction over
     # particles (the solves' mean error, rigid bodies' sums) runs serially, so the thread

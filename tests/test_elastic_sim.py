@@ -115,8 +115,9 @@ def test_quadrupling_E_doubles_the_frequency(tmp_path):
 
 def test_a_spinning_body_keeps_its_energy_and_momentum(tmp_path):
     """A cube spinning at 20 rad/s in zero gravity with no contact: over 1,000 steps its
-    energy (kinetic + strain) must not grow (within 1%; leap-frog is symplectic and the
-    corrected strain of a rotation is exactly zero) and total momentum stays 0."""
+    energy (kinetic + strain) must not grow (leap-frog is symplectic and the corrected
+    strain of a rotation is exactly zero): measured -9.3e-6 to -5.2e-7, asserted within
+    1e-4 (the README's "1e-5"; it was 1%, issue 18); total momentum stays 0."""
     sol = solver_for(tmp_path)
     st = sol.state
     c = st.x.mean(axis=1, keepdims=True)
@@ -134,7 +135,7 @@ def test_a_spinning_body_keeps_its_energy_and_momentum(tmp_path):
     p = np.abs((st.mass * st.v).sum(axis=1)).max() / (st.mass.sum() * 20.0 * 0.03)
     print(f"\n1000 steps ({sol.time * 1e3:.1f} ms): energy change from {least:+.2e} to "
           f"{worst:+.2e}, momentum {p:.1e} (relative)")
-    assert worst < 0.01 and least > -0.01
+    assert worst < 1e-4 and least > -1e-4
     assert p < 1e-12
 
 

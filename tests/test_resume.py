@@ -151,7 +151,19 @@ def work(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def ref_wcsph(work):
+def warm(work):
+    """One throwaway run of each solver first, so that every later run loads the same
+    cached Numba code: code compiled in the process that runs it can differ from the
+    cached code in the last bit (tests/test_wcsph_regression.py), and a function first
+    met mid-run (at the first melt, say) would be compiled in the reference run alone."""
+    for solver in ([], DFSPH):
+        r = _cli(["simulate", "mixed.toml", "-o", work / "warm.h5", "--no-progress", *solver],
+                 work)
+        assert r.returncode == 0, r.stderr
+
+
+@pytest.fixture(scope="module")
+def ref_wcsph(work, warm):
     """The uninterrupted run (solver auto: WCSPH, the scene has an elastic material), on
     two Numba threads; every interrupted run below is on one."""
     out = work / "ref_wcsph.h5"
@@ -167,20 +179,27 @@ def ref_wcsph(work):
 
 
 @pytest.fixture(scope="module")
-def ref_dfsph(work):
+def ref_dfsph(work, warm):
+    """DFSPH's uninterrupted run, on one thread."""
     out = work / "ref_dfsph.h5"
     r = _cli(["simulate", "mixed.toml", "-o", out, "--no-progress", *DFSPH], work)
     assert r.returncode == 0, r.stderr
     return out
 
 
-def test_thread_count_does_not_change_the_frames(work, ref_wcsph):
+def test_thread_count_does_not_change_the_frames(work, ref_wcsph, ref_dfsph):
     """NUMBA_NUM_THREADS=1 and =2 of the same mixed scene (liquid, elastic, rigid, heat,
-    phase change): identical frames, every dataset and attribute."""
+    phase change), on either solver: identical frames, every dataset and attribute."""
     out = work / "one_thread.h5"
     r = _cli(["simulate", "mixed.toml", "-o", out, "--no-progress"], work, threads=1)
     assert r.returncode == 0, r.stderr
     _assert_same_frames(out, ref_wcsph)
+    out = work / "two_threads_dfsph.h5"
+    r = _cli(["simulate", "mixed.toml", "-o", out, "--no-progress", *DFSPH], work, threads=2)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out, "r") as f:
+        assert f["frames/000001"].attrs["solver"] == "dfsph"
+    _assert_same_frames(out, ref_dfsph)
 
 
 def test_sigkill_then_resume_gives_the_same_frames(work, ref_wcsph):

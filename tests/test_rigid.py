@@ -81,8 +81,10 @@ def pair_distances(x):
 
 
 def test_free_fall_follows_g_t2_over_2(tmp_path):
-    """A rigid cube dropped from rest falls z0 - g t^2 / 2 (1% allowed, issue) until it
-    nears the floor: measured at t = 0.15 s, 11 cm above it."""
+    """A rigid cube dropped from rest falls z0 - g t^2 / 2 until it nears the floor:
+    measured at t = 0.15 s, 11 cm above it. The body's kick-drift-kick step is exact for a
+    constant force, so only round-off remains: 1e-9 relative asserted (it was 1%, issue 18;
+    the README says "to print precision")."""
     sol = solver(tmp_path, [box("cube", [0.12, 0.12, 0.18], [0.18, 0.18, 0.24])])
     rb = sol.elastic.rigid
     assert rb.count == 1 and np.all(sol.state.phase == PHASE_RIGID)
@@ -91,15 +93,16 @@ def test_free_fall_follows_g_t2_over_2(tmp_path):
     drop = z0 - rb.com[2, 0]
     want = 0.5 * 9.81 * 0.15**2
     print(f"\nfall in 0.15 s: {drop * 1e3:.4f} mm, g t^2/2 = {want * 1e3:.4f} mm")
-    assert abs(drop / want - 1.0) < 0.01
+    assert abs(drop / want - 1.0) < 1e-9
 
 
 @pytest.mark.parametrize("shape", [(6, 6, 6), (9, 5, 3)], ids=["cube", "asymmetric"])
 def test_a_spinning_body_keeps_L_and_energy_and_its_shape(tmp_path, shape):
-    """Zero gravity, no contact, 1,000 steps of a body spun about a skew axis (issue):
-    angular momentum (recomputed from the particles' positions and velocities) to 1e-6
-    relative, kinetic energy within 1%, and every pairwise distance constant to 1e-9
-    relative. The 9 x 5 x 3 box has three distinct principal moments, so it tumbles."""
+    """Zero gravity, no contact, 1,000 steps of a body spun about a skew axis: angular
+    momentum (recomputed from the particles' positions and velocities), kinetic energy
+    and every pairwise distance. Measured 4.7e-16 / 9.8e-9 / 3.6e-15 relative at worst;
+    asserted 1e-13 / 1e-7 / 1e-13 (they were 1e-6 / 1% / 1e-9, issue 18). The 9 x 5 x 3
+    box has three distinct principal moments, so it tumbles."""
     lo = np.array([0.15, 0.15, 0.15]) - 0.5 * S * np.array(shape)
     hi = lo + S * np.array(shape)
     sol = solver(tmp_path, [box("body", lo.round(6), hi.round(6),
@@ -129,9 +132,9 @@ def test_a_spinning_body_keeps_L_and_energy_and_its_shape(tmp_path, shape):
           f"{sol.time * 1e3:.0f} ms; |dL|/|L| {dl:.1e}, energy within {worst:.1e}, "
           f"distances within {dd:.1e}")
     assert turned > 30.0
-    assert dl < 1e-6
-    assert worst < 0.01
-    assert dd < 1e-9
+    assert dl < 1e-13
+    assert worst < 1e-7
+    assert dd < 1e-13
 
 
 def test_buoyancy_floats_sinks_and_hovers(tmp_path):
@@ -202,8 +205,9 @@ def test_boxes_dropped_on_the_floor_and_on_each_other_come_to_rest(tmp_path):
 
 def test_a_mixed_object_has_a_rigid_core_and_a_deforming_shell(tmp_path):
     """A rigid core bonded inside an elastic shell (bonded_to: one body) is dropped on the
-    floor: the core's pairwise distances stay constant to 1e-9 relative while the shell
-    deforms (von Mises strain above 1e-3 somewhere), and it stays one body."""
+    floor: the core's pairwise distances stay constant (2.9e-15 relative measured, 1e-13
+    asserted; it was 1e-9) while the shell deforms (von Mises strain above 1e-3
+    somewhere), and it stays one body."""
     core = box("core", [0.13, 0.13, 0.13], [0.17, 0.17, 0.17])
     shell = box("shell", [0.11, 0.11, 0.11], [0.19, 0.19, 0.19], "jelly",
                 'bonded_to = ["core"]\n')
@@ -223,7 +227,7 @@ def test_a_mixed_object_has_a_rigid_core_and_a_deforming_shell(tmp_path):
     print(f"\ncore distances within {dd:.1e}; shell strain up to {peak:.4f}; lowest "
           f"{lowest / S:.2f} S")
     assert lowest < 0.02, "it must have landed"
-    assert dd < 1e-9
+    assert dd < 1e-13
     assert peak > 1e-3
     assert len(set(st.body_id.tolist())) == 1
 
@@ -231,8 +235,8 @@ def test_a_mixed_object_has_a_rigid_core_and_a_deforming_shell(tmp_path):
 def test_momentum_of_fluid_and_bodies_is_conserved(tmp_path):
     """Closed box, no gravity: a rigid box flies into a resting blob of water and through
     it, touching no wall. Pair forces are antisymmetric and a body's force is the sum of
-    its particles', so total linear momentum is conserved to 1e-6 relative over 1,000
-    steps (issue)."""
+    its particles', so total linear momentum is conserved over 1,000 steps to round-off:
+    4.6e-15 relative measured, 1e-12 asserted (it was 1e-6, issue 18)."""
     sol = solver(tmp_path, [box("bullet", [0.05, 0.12, 0.12], [0.09, 0.18, 0.18],
                                 extra="velocity = [1.0, 0.0, 0.0]\n"),
                             box("blob", [0.12, 0.1, 0.1], [0.2, 0.2, 0.2], "water")],
@@ -248,7 +252,7 @@ def test_momentum_of_fluid_and_bodies_is_conserved(tmp_path):
     print(f"\n{sol.time * 1e3:.0f} ms: fluid took {fluid_p[0] / p0[0] * 100:.1f}% of the "
           f"momentum; total conserved to {worst:.1e}")
     assert fluid_p[0] > 0.05 * p0[0], "the body must have hit the water"
-    assert worst < 1e-6
+    assert worst < 1e-12
 
 
 def test_a_kinematic_block_follows_its_path_and_pushes_water(tmp_path):

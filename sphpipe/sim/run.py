@@ -2,6 +2,7 @@
 
 import dataclasses
 import math
+import os
 import time as _time
 
 from ..io.frames import FormatError, FrameWriter, os_error_text
@@ -135,6 +136,13 @@ def simulate(loaded, out_path, progress=None, stop=None, resume=False):
     else:
         model, state, bx = build(loaded)
         solver = Solver(model, state, bx)
+        # nothing is created on disk before the build has passed
+        parent = os.path.dirname(os.path.abspath(out_path))
+        try:
+            os.makedirs(parent, exist_ok=True)
+        except OSError as e:
+            raise FormatError(f"{out_path}: cannot create the output folder "
+                              f"({os_error_text(e)})") from None
         writer = FrameWriter(out_path, loaded, model, state.in_output_order("mass"),
                              state.in_output_order("material"), bx)
         checkpoint.remove(ckpt)  # an earlier run's
