@@ -33,13 +33,14 @@ import h5py
 import numpy as np
 
 from .. import __version__
+from ..phases import Phase
 
 FORMAT = "sphpipe-frames"
 FORMAT_VERSION = 2  # 2: phase 4 (waiting in an emitter)
 FRAME_FIELDS = ("position", "velocity", "density", "pressure", "temperature", "phase",
                 "object_id", "body_id", "strain")
 # phase code of particles still waiting in an emitter (sim/emitter.py); readers skip them
-PHASE_WAITING = 4
+PHASE_WAITING = Phase.WAITING
 # per rigid body, in /frames/NNNNNN/bodies/ (only in frames that have rigid bodies)
 BODY_FIELDS = ("body_id", "mass", "center_of_mass", "orientation", "velocity",
                "angular_velocity", "angular_momentum", "kinematic")
@@ -76,7 +77,7 @@ class FrameWriter:
         a["complete"] = False
         b = self.f.create_group("boundary")
         b.create_dataset("position", data=boundary_x.astype(np.float32))
-        b.create_dataset("phase", data=np.full(len(boundary_x), 3, dtype=np.int8))
+        b.create_dataset("phase", data=np.full(len(boundary_x), Phase.BOUNDARY, dtype=np.int8))
         p = self.f.create_group("particles")
         p.create_dataset("mass", data=mass)
         p.create_dataset("material", data=material.astype(np.int32))

@@ -14,12 +14,13 @@ import re
 import numpy as np
 
 from ..io.meshes import FORMATS
+from ..phases import Phase
 from .settings import RenderError, fit_camera, settings_for
 
-PHASE_RGB = {0: (0.22, 0.47, 0.85),   # liquid
-             1: (0.93, 0.62, 0.22),   # elastic
-             2: (0.55, 0.55, 0.58),   # rigid
-             3: (0.22, 0.47, 0.85)}   # fluid fixed on the ground after leaving the tank
+PHASE_RGB = {Phase.LIQUID: (0.22, 0.47, 0.85),
+             Phase.ELASTIC: (0.93, 0.62, 0.22),
+             Phase.RIGID: (0.55, 0.55, 0.58),
+             Phase.BOUNDARY: (0.22, 0.47, 0.85)}  # fluid fixed on the ground outside the tank
 MESH_RE = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.(\w+)$")
 PNG_RE = re.compile(r"^frame_\d{6,}\.png$")
 MANIFEST = "render.json"
@@ -316,7 +317,7 @@ def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **
 
 def render_particles(frames_path, out_dir, movie=False, force=False, progress=None, **options):
     """PNG per frame of a frame file's particles drawn as spheres of the particle spacing."""
-    from ..io.frames import PHASE_WAITING, FormatError, check_frame, frame_names, open_frames
+    from ..io.frames import FormatError, check_frame, frame_names, open_frames
 
     try:
         f = open_frames(frames_path)
@@ -348,7 +349,7 @@ def render_particles(frames_path, out_dir, movie=False, force=False, progress=No
             g = f["frames"][f"{k:06d}"]
             data = {n: g[n][()] for n in ("temperature", "phase", "object_id")}
             pts = g["position"][()].astype(float)
-            shown = data["phase"] != PHASE_WAITING  # not yet out of an emitter
+            shown = data["phase"] != Phase.WAITING  # not yet out of an emitter
             data = {n: a[shown] for n, a in data.items()}
             pts = pts[shown]
         data["size"] = max(size, 1.0)

@@ -27,6 +27,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ..phases import BOUNDARY
 from .kernels import PI
 from .neighbours import SortedGrid, cell_coords, row_range
 
@@ -113,7 +114,7 @@ def retire_escaped(x, v, a, movable, phase, escaped, lo, hi, margin, spacing, op
                 v[k, i] = 0.0
                 a[k, i] = 0.0
             movable[i] = False
-            phase[i] = 3
+            phase[i] = BOUNDARY
             fixed += 1
     return fixed
 

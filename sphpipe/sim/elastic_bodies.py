@@ -16,10 +16,10 @@ stress is zero, so each bond pair stays antisymmetric).
 import numpy as np
 from numba import njit, prange
 
+from ..phases import Phase
 from . import elastic
 from .rigid import RigidBodies
 
-PHASE_ELASTIC, PHASE_RIGID = 1, 2
 
 
 @njit(cache=True, parallel=True)
@@ -118,8 +118,8 @@ class ElasticBodies:
         self.recount(state)
 
     def _set_masks(self, phase_by_pid):
-        self.is_elastic = phase_by_pid == PHASE_ELASTIC
-        self.is_rigid = phase_by_pid == PHASE_RIGID
+        self.is_elastic = phase_by_pid == Phase.ELASTIC
+        self.is_rigid = phase_by_pid == Phase.RIGID
         self.is_solid = self.is_elastic | self.is_rigid
         self.has_solids = bool(self.is_solid.any()) or self.model.materials.changes_phase
         self.pids = np.flatnonzero(self.is_elastic).astype(np.int64)

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from ..io.frames import PHASE_WAITING
+from ..phases import Phase
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,6 +188,6 @@ class Emitters:
         pids = em.first + np.arange(self.next, em.n)
         data["position"][pids] = em.site[:, self.next:].T
         data["velocity"][pids] = 0.0
-        data["phase"][pids] = PHASE_WAITING
+        data["phase"][pids] = Phase.WAITING
         return data
 

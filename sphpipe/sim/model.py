@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from ..phases import Phase
 from ..scene.load import SceneError
 from ..scene.sampling import sample_object, shape_bounds, wall_particles
 from . import budget
@@ -16,7 +17,9 @@ from .elastic import lame
 from .emitter import EmitterModel, emitter_particles
 from .kernels import wendland
 
-PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = 0, 1, 2, 3
+# the phase codes (sphpipe/phases.py), under the names tests and scripts import from here
+PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = (Phase.LIQUID, Phase.ELASTIC,
+                                                          Phase.RIGID, Phase.BOUNDARY)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,7 +184,7 @@ class State:
         (always True for fluid; fluid.density).
     temperature : (N,) float64, K.
     material : (N,) int32, index into Materials.
-    phase : (N,) int8, PHASE_* codes.
+    phase : (N,) int8, Phase codes (sphpipe/phases.py).
     object_id : (N,) int32, index of the scene object.
     body_id : (N,) int32, connected solid body, -1 for liquid.
     pid : (N,) int64, index of the particle in output order (stable over the run).
@@ -359,7 +362,7 @@ def build(loaded):
         body_pressure=np.array([
             sc.materials[k].body_pressure if sc.materials[k].body_pressure is not None
             else (1.0 if sc.materials[k].melting_point is not None else 0.0) for k in names]),
-        solid_kind=np.array([{"liquid": 0, "elastic": PHASE_ELASTIC, "rigid": PHASE_RIGID}[
+        solid_kind=np.array([{"liquid": 0, "elastic": Phase.ELASTIC, "rigid": Phase.RIGID}[
             sc.materials[k].phase] for k in names], dtype=np.int8),
         t_melt=np.array([np.inf if sc.materials[k].melting_point is None
                          else sc.materials[k].melting_point for k in names]),

@@ -34,10 +34,10 @@ almost molten particle (E near 0) feels the pressure of its body in the share
 import numpy as np
 from numba import njit, prange
 
+from ..phases import BOUNDARY, ELASTIC, LIQUID, RIGID, SOLID
 from .bonds import COINCIDENT, add_bonds, partners, remove_bonds_of
 from .neighbours import cell_coords
 
-LIQUID = 0
 
 
 @njit(cache=True, parallel=True)
@@ -48,11 +48,11 @@ def classify(temperature, material, t_melt, t_solid, solid_kind, body_pressure, 
     temperature : (N,) K; material : (N,) int32; t_melt, t_solid : (M,) K (+inf: never
     melts); solid_kind : (M,) int8, the phase below t_solid (0 for a material that is
     always liquid); body_pressure : (M,) share of pressure inside a body. phase : (N,) int8
-    (phase 3, retired splashes, is left alone); stiff : (N,) share of E_max in [0, 1];
+    (BOUNDARY, retired splashes, is left alone); stiff : (N,) share of E_max in [0, 1];
     shield : (N,) stiff (1 - body_pressure). Compare phases to see the changes.
     """
     for i in prange(temperature.shape[0]):
-        if phase[i] == 3:
+        if phase[i] == BOUNDARY:
             continue
         m = material[i]
         kind = solid_kind[m]
@@ -64,7 +64,7 @@ def classify(temperature, material, t_melt, t_solid, solid_kind, body_pressure, 
             phase[i] = kind
             stiff[i] = 1.0
         else:
-            phase[i] = 1  # elastic, softening towards t_melt
+            phase[i] = ELASTIC  # softening towards t_melt
             stiff[i] = (t_melt[m] - t) / (t_melt[m] - t_solid[m])
         shield[i] = stiff[i] * (1.0 - body_pressure[m])
 
@@ -88,7 +88,7 @@ def solid_pairs(x, phase, pid, cells, cell_start, dims, h, new, pi, pj, dx):
                 for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
                     c = xx + nx * (yy + ny * zz)
                     for j in range(cell_start[c], cell_start[c + 1]):
-                        if j == i or not (phase[j] == 1 or phase[j] == 2):
+                        if j == i or not (phase[j] == ELASTIC or phase[j] == RIGID):
                             continue
                         d0 = x[0, i] - x[0, j]
                         d1 = x[1, i] - x[1, j]
@@ -125,8 +125,8 @@ class PhaseChange:
         changed = np.flatnonzero(self.old != state.phase)
         if len(changed) == 0:
             return False
-        was_solid = (self.old[changed] == 1) | (self.old[changed] == 2)
-        now_solid = (state.phase[changed] == 1) | (state.phase[changed] == 2)
+        was_solid = np.isin(self.old[changed], SOLID)
+        now_solid = np.isin(state.phase[changed], SOLID)
         b = solids.bonds
         edited = [np.zeros(0, dtype=np.int64)]  # pids whose bonds change
         melt = changed[was_solid & ~now_solid]

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..io.frames import FormatError, check_frame, frame_names, open_frames, read_frame
 from ..io.meshes import FORMATS, mesh_name, write_mesh, write_series
+from ..phases import Phase
 from .mesh import SurfaceParams, reconstruct
 
 
@@ -37,8 +38,9 @@ def parse_frames(spec, count):
 # --by phase: which particle phases (frames.py codes) form each surface. Phase 3 in a
 # frame is fluid that left an open tank and lies fixed on the ground: it is liquid.
 # Phase 4 (waiting in an emitter, not yet in the scene) is never part of a surface.
-PARTS = {None: (("", (0, 1, 2, 3)),),
-         "phase": (("_liquid", (0, 3)), ("_solid", (1, 2)))}
+PARTS = {None: (("", (Phase.LIQUID, Phase.ELASTIC, Phase.RIGID, Phase.BOUNDARY)),),
+         "phase": (("_liquid", (Phase.LIQUID, Phase.BOUNDARY)),
+                   ("_solid", (Phase.ELASTIC, Phase.RIGID)))}
 
 
 def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
