@@ -3,7 +3,7 @@ every step"), on the 40k bunny scene with the bunny half in the pool (bench_phas
 
 After 150 steps it times, median of ``--repeats``: a whole step; the reclassification
 after an edit done as a full recomputation (every particle's volume, gradients, force
-factors; ElasticBodies.reclassify without ``changed``); and done locally around 20 solid
+factors; ElasticForces.refresh without ``changed``); and done locally around 20 solid
 particles and their bond partners (what PhaseChange.step passes). Rigid membership does
 not change in these calls, so neither rebuilds the rigid bodies.
 
@@ -46,11 +46,17 @@ def main(repeats):
     E = sol.elastic
     b = E.bonds
     near = partners(b.offsets, b.nbr, b.active,
-                    np.flatnonzero(E.is_solid)[:20].astype(np.int64))
-    E.reclassify(st, near)  # compiled before timing
+                    np.flatnonzero(sol.bodies.is_solid)[:20].astype(np.int64))
+
+    def reclassify(changed=None):  # what Solver.change_phase does after a bond edit
+        sol.bodies.set_masks(st.in_output_order("phase"))
+        E.refresh(changed)
+        sol.recount_bodies()
+
+    reclassify(near)  # compiled before timing
     step = median_ms(lambda: sol.step(sol.choose_dt()), repeats)
-    full = median_ms(lambda: E.reclassify(st), repeats)
-    local = median_ms(lambda: E.reclassify(st, near), repeats)
+    full = median_ms(lambda: reclassify(), repeats)
+    local = median_ms(lambda: reclassify(near), repeats)
     print(f"{st.n} particles, {len(b.nbr)} bond slots; an edit around "
           f"{len(np.unique(near))} particles")
     print(f"step {step:.1f} ms; reclassify full {full:.1f} ms ({full / step:.0%} of a step), "

@@ -229,7 +229,9 @@ def test_a_bar_stretched_past_the_fracture_limit_breaks_in_two():
     remain. Pulling 0.1 S stretches none past 1.2 (at most 1.1) and breaks nothing."""
     from types import SimpleNamespace
 
-    from sphpipe.sim.elastic_bodies import ElasticBodies
+    from sphpipe.sim.bodies import SolidBodies
+    from sphpipe.sim.elastic_forces import ElasticForces
+    from sphpipe.sim.rigid import RigidBodies
     from sphpipe.sim.model import Materials, State
 
     idx, X = block((12, 3, 3))
@@ -250,13 +252,24 @@ def test_a_bar_stretched_past_the_fracture_limit_breaks_in_two():
                      plastic_limit=arr(np.inf), creep=arr(1.0), fracture_limit=arr(1.2),
                      correction=arr(True, bool))
     model = SimpleNamespace(materials=mats, h=H, spacing=S, object_group=None, object_paths=None)
-    bodies = ElasticBodies(model, st)
+    solids = SolidBodies(model, st)
+    forces = ElasticForces(model, st, solids)
+    rigid = RigidBodies(st.n, S)
+    solids.recount(st, rigid)
     assert len(set(st.body_id.tolist())) == 1
+
+    def fracture():
+        k = forces.break_stretched(st)
+        if k:
+            forces.refresh()
+            solids.recount(st, rigid)
+        return k
+
     right = idx[0] >= 6
     st.x[0, right] += 0.1 * S
-    assert bodies.fracture(st) == 0
+    assert fracture() == 0
     st.x[0, right] += 0.9 * S
-    broken = bodies.fracture(st)
+    broken = fracture()
     print(f"\nbroken bonds: {broken}")
     assert broken > 0
     assert sorted(set(st.body_id.tolist())) == [0, 1]

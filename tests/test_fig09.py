@@ -31,10 +31,10 @@ def test_rigid_and_elastic_blocks_refreeze_as_one_mixed_object():
     bodies = set(st.body_id[solid].tolist())
     kinds = set(st.phase[solid].tolist())
     print(f"\n{start} bodies -> {len(bodies)}; most liquid {most_liquid:.2f}; phases in it "
-          f"{sorted(kinds)}; rigid bodies {sol.elastic.rigid.count}")
+          f"{sorted(kinds)}; rigid bodies {sol.rigid.count}")
     assert start == 3
     assert most_liquid > 0.1
     assert np.all(solid)
     assert len(bodies) == 1
     assert kinds == {PHASE_ELASTIC, PHASE_RIGID}
-    assert sol.elastic.rigid.count >= 1
+    assert sol.rigid.count >= 1

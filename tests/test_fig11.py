@@ -32,4 +32,4 @@ def test_the_rigid_bunny_melts_in_hot_liquid():
     assert shares[0] == 1.0
     assert np.all(np.diff(shares) <= 0.0)
     assert 0.0 < shares[4] < 1.0, "it must melt over time, not at once"
-    assert shares[-1] == 0.0 and sol.elastic.rigid.count == 0
+    assert shares[-1] == 0.0 and sol.rigid.count == 0

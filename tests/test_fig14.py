@@ -22,7 +22,7 @@ def dip(overrides=()):
     bunny = np.isin(st.pid, st.pid[st.object_id == 0])
     own = np.sort(st.pid[bunny])
     sol.advance_to(loaded.scene.simulation.duration)
-    rb = sol.elastic.rigid
+    rb = sol.rigid
     carried = np.isin(st.rigid_id, np.flatnonzero(rb.driven))  # moving on the path
     mine = np.isin(st.pid, own)
     return len(own), int(np.sum(mine & (st.phase != 0))), int(np.sum(carried & ~mine))

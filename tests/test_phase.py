@@ -174,7 +174,7 @@ def test_rigid_merge_and_split_conserve_momentum(tmp_path):
     # c > 0 only because a melting material must conduct; heat never runs here (the
     # temperatures are set by hand)
     sol = scene(tmp_path, objs, gravity="[0.0, 0.0, 0.0]", c=1e-9)
-    st, rb, el = sol.state, sol.elastic.rigid, sol.elastic
+    st, rb = sol.state, sol.rigid
 
     def momenta():
         x, v, m = st.x, st.v, st.mass
@@ -187,12 +187,12 @@ def test_rigid_merge_and_split_conserve_momentum(tmp_path):
     p0, l0 = momenta()
     # merge: the bridge freezes (set cold), bonding to both blocks -> one rigid body
     st.temperature[st.object_id == 1] = 290.0
-    sol.phase_change.step(st, el, sol.grid, sol.sorter.cell_start)
+    assert sol.change_phase()
     assert rb.count == 1 and len(bodies_of(st)) == 1
     p1, l1 = momenta()
     # split: the bridge melts again -> two rigid bodies, the bridge liquid
     st.temperature[st.object_id == 1] = 350.0
-    sol.phase_change.step(st, el, sol.grid, sol.sorter.cell_start)
+    assert sol.change_phase()
     assert rb.count == 2 and len(bodies_of(st)) == 2
     p2, l2 = momenta()
     scale_p = np.linalg.norm(p0)
@@ -237,16 +237,16 @@ def test_local_geometry_updates_equal_a_full_recomputation(tmp_path):
         # bodies: numbered by their smallest pid, as scipy's components renumbered
         n = len(b.offsets) - 1
         rows = np.repeat(np.arange(n), np.diff(b.offsets))
-        m = act & E.is_solid[rows] & E.is_solid[b.nbr]
+        m = act & sol.bodies.is_solid[rows] & sol.bodies.is_solid[b.nbr]
         _, lab = connected_components(coo_matrix((np.ones(m.sum()), (rows[m], b.nbr[m])),
                                                  shape=(n, n)), directed=False)
-        solid = np.flatnonzero(E.is_solid)
+        solid = np.flatnonzero(sol.bodies.is_solid)
         _, first = np.unique(lab[solid], return_index=True)
         want = np.full(n, -1)
         order = np.argsort(first)
         rank = np.empty_like(order)
         rank[order] = np.arange(len(order))
         want[solid] = rank[np.searchsorted(np.unique(lab[solid]), lab[solid])]
-        assert np.array_equal(E.body, want)
+        assert np.array_equal(sol.bodies.body, want)
     print(f"\n{events} phase-change edits, each equal to a full recomputation")
     assert events >= 10

@@ -86,7 +86,7 @@ def test_free_fall_follows_g_t2_over_2(tmp_path):
     constant force, so only round-off remains: 1e-9 relative asserted (it was 1%, issue 18;
     the README says "to print precision")."""
     sol = solver(tmp_path, [box("cube", [0.12, 0.12, 0.18], [0.18, 0.18, 0.24])])
-    rb = sol.elastic.rigid
+    rb = sol.rigid
     assert rb.count == 1 and np.all(sol.state.phase == PHASE_RIGID)
     z0 = rb.com[2, 0]
     sol.advance_to(0.15)
@@ -108,7 +108,7 @@ def test_a_spinning_body_keeps_L_and_energy_and_its_shape(tmp_path, shape):
     sol = solver(tmp_path, [box("body", lo.round(6), hi.round(6),
                                 extra="angular_velocity = [3.0, 7.0, 11.0]\n")],
                  gravity="[0.0, 0.0, 0.0]")
-    st, rb = sol.state, sol.elastic.rigid
+    st, rb = sol.state, sol.rigid
     spin = rb.inertia_body[:, :, 0]
     moments = np.linalg.eigvalsh(spin)
     def momentum():
@@ -151,7 +151,7 @@ def test_buoyancy_floats_sinks_and_hovers(tmp_path):
         sol = solver(tmp_path, [box("cube", lo, hi),
                                 box("pool", [0.0, 0.0, 0.0], [0.15, 0.15, 0.10], "water")],
                      size=0.15, height=0.2, k=400.0, density=density)
-        st, rb = sol.state, sol.elastic.rigid
+        st, rb = sol.state, sol.rigid
         c0 = rb.com[2, 0]
         fluid = st.rigid_id < 0
         frac = []
@@ -186,7 +186,7 @@ def test_boxes_dropped_on_the_floor_and_on_each_other_come_to_rest(tmp_path):
     sol = solver(tmp_path, [box("low", [0.1, 0.1, 0.02], [0.18, 0.16, 0.08]),
                             box("high", [0.11, 0.11, 0.12], [0.17, 0.17, 0.16])],
                  viscosity=100.0, wall_friction=1.0)
-    st, rb = sol.state, sol.elastic.rigid
+    st, rb = sol.state, sol.rigid
     closest, lowest = np.inf, np.inf
     while sol.time < 0.8:
         sol.step(sol.choose_dt())
@@ -213,7 +213,7 @@ def test_a_mixed_object_has_a_rigid_core_and_a_deforming_shell(tmp_path):
                 'bonded_to = ["core"]\n')
     sol = solver(tmp_path, [core, shell])
     st, el = sol.state, sol.elastic
-    assert el.rigid.count == 1 and len(set(st.body_id.tolist())) == 1
+    assert sol.rigid.count == 1 and len(set(st.body_id.tolist())) == 1
     core_pids = np.sort(st.pid[st.rigid_id == 0])
     d0 = pair_distances(by_pid(st, "x")[:, core_pids])
     peak, lowest = 0.0, np.inf
@@ -241,7 +241,7 @@ def test_momentum_of_fluid_and_bodies_is_conserved(tmp_path):
                                 extra="velocity = [1.0, 0.0, 0.0]\n"),
                             box("blob", [0.12, 0.1, 0.1], [0.2, 0.2, 0.2], "water")],
                  gravity="[0.0, 0.0, 0.0]")
-    st, rb = sol.state, sol.elastic.rigid
+    st, rb = sol.state, sol.rigid
     p0 = (st.mass * st.v).sum(axis=1)
     worst = 0.0
     for _ in range(1000):
@@ -262,7 +262,7 @@ def test_a_kinematic_block_follows_its_path_and_pushes_water(tmp_path):
                  extra="path = [[0.0, 0.0, 0.0, 0.0], [0.2, 0.1, 0.0, 0.0]]\n")
     sol = solver(tmp_path, [paddle, box("water", [0.06, 0.0, 0.0], [0.3, 0.3, 0.08], "water")],
                  k=400.0)
-    st, rb = sol.state, sol.elastic.rigid
+    st, rb = sol.state, sol.rigid
     x0 = by_pid(st, "x")[:, by_pid(st, "rigid_id") == 0]
     sol.advance_to(0.1)
     x1 = by_pid(st, "x")[:, by_pid(st, "rigid_id") == 0]

@@ -14,7 +14,7 @@ that changed:
   objects is what merges bodies; touching bodies that never melt stay distinct, since
   bonds are made only here and at the start.
 
-Then (sim/elastic_bodies.py) the gradients of the particles whose bonds changed are
+Then (Solver.change_phase) the gradients of the particles whose bonds changed are
 recomputed, bodies are recounted (connected components), and rigid bodies are rebuilt
 from their particles' positions and velocities, which conserves linear and angular
 momentum through merges and splits (sim/rigid.py).
@@ -112,22 +112,24 @@ class PhaseChange:
         self.frozen = 0
         self.left_out = 0  # bonds that found no free slot (the table's capacity)
 
-    def step(self, state, solids, grid, cell_start):
-        """Reclassify every particle; on any change edit the bonds and recount bodies.
-        Returns True when bodies were recounted."""
+    def step(self, state, bonds, grid, cell_start):
+        """Reclassify every particle (phase, stiffness); on any change edit the bond table
+        ``bonds`` (bonds.Bonds): a melted particle loses its bonds, a frozen one bonds to
+        every solid particle within h. Returns the pids around the edits (those whose
+        bonds or phase changed: the solids' masks, the elastic geometry and the bodies
+        must follow, Solver.change_phase), or None when no phase changed."""
         if not self.enabled:
-            return False
+            return None
         mats = self.model.materials
         np.copyto(self.old, state.phase)
         classify(state.temperature, state.material, mats.t_melt, mats.t_solid,
                  mats.solid_kind, mats.body_pressure, state.phase, state.stiff, state.shield)
-        solids.update_moduli(state)
         changed = np.flatnonzero(self.old != state.phase)
         if len(changed) == 0:
-            return False
+            return None
         was_solid = np.isin(self.old[changed], SOLID)
         now_solid = np.isin(state.phase[changed], SOLID)
-        b = solids.bonds
+        b = bonds
         edited = [np.zeros(0, dtype=np.int64)]  # pids whose bonds change
         melt = changed[was_solid & ~now_solid]
         if len(melt):
@@ -153,5 +155,4 @@ class PhaseChange:
             edited += [state.pid[freeze], pi[:k], pj[:k]]
         # phases that changed without a bond edit (rigid <-> elastic) change masks only
         edited.append(state.pid[changed].astype(np.int64))
-        solids.reclassify(state, np.concatenate(edited))
-        return True
+        return np.concatenate(edited)

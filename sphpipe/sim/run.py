@@ -42,7 +42,7 @@ def frame_data(solver):
         "object_id": st.in_output_order("object_id"),
         "body_id": st.in_output_order("body_id"),
         "strain": solver.elastic.strain.copy(),
-        "bodies": solver.elastic.rigid.frame_data(solver.elastic.body),
+        "bodies": solver.rigid.frame_data(solver.bodies.body),
     })
 
 

@@ -13,12 +13,14 @@ import numpy as np
 
 from . import fluid, integrate
 from .boundary import Walls, wall_layers
-from .elastic_bodies import ElasticBodies
+from .bodies import SolidBodies
+from .elastic_forces import ElasticForces
 from .emitter import Emitters, parking_layers
 from .heat import Heat
 from .model import object_motion
 from .neighbours import Grid, SortedGrid, gather, gather_vec
 from .phase import PhaseChange
+from .rigid import RigidBodies
 from .solvers import time_step
 
 
@@ -50,10 +52,13 @@ class Solver:
         self.sorter = SortedGrid(self.grid, state.n)
         # effects, peers of one another
         self.walls = Walls(boundary_x, self.grid, model)
-        # bonds from the initial (pid-ordered) state; sets state.body_id
-        self.elastic = ElasticBodies(model, state)
-        self.rigid = self.elastic.rigid
-        self.emitters = Emitters(model.emitters, state, self.grid, self.elastic.held,
+        # the solids: bonds from the initial (pid-ordered) state, their elastic forces,
+        # the rigid bodies; recount_bodies sets state.body_id and the rigid bodies
+        self.bodies = SolidBodies(model, state)
+        self.rigid = RigidBodies(state.n, model.spacing)
+        self.elastic = ElasticForces(model, state, self.bodies)
+        self.recount_bodies()
+        self.emitters = Emitters(model.emitters, state, self.grid, self.bodies.held,
                                  model.gravity)
         self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
         self.heat = Heat(model, self.walls, state)
@@ -101,7 +106,7 @@ class Solver:
     def find_contacts(self):
         """state.contact: which body particles touch anything but their own body."""
         st = self.state
-        if self.elastic.has_solids:
+        if self.bodies.has_solids:
             fluid.contacts(st.cells, st.body_id, st.shield, self.sorter.cell_start,
                            self.grid.dims, self._cell_body, st.contact)
 
@@ -183,8 +188,8 @@ class Solver:
         vel = self.model.object_velocity[oid]
         st.v[:, sel] = object_motion(st.x[:, sel], vel[:3], vel[3:])
         st.movable[sel] = True
-        self.elastic.held[st.pid[sel]] = False
-        self.elastic.recount(st)
+        self.bodies.held[st.pid[sel]] = False
+        self.recount_bodies()
 
     def heat_and_phase(self, dt, t, force=False):
         """Heat: diffusion, sources and ambient cooling, run once its pending time fills
@@ -193,7 +198,34 @@ class Solver:
         st = self.state
         self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, t, force)
         if self.heat.ran:
-            self.phase_change.step(st, self.elastic, self.grid, self.sorter.cell_start)
+            self.change_phase()
+
+    def change_phase(self):
+        """Phases from the temperatures; where any changed, the bond edits (phase.py),
+        then the solids' masks, the elastic geometry around the edits and the bodies."""
+        st = self.state
+        edited = self.phase_change.step(st, self.bodies.bonds, self.grid,
+                                        self.sorter.cell_start)
+        if self.phase_change.enabled:
+            self.elastic.update_moduli(st)  # E follows each particle's stiffness
+        if edited is not None:
+            self.bodies.set_masks(st.in_output_order("phase"))
+            self.elastic.refresh(edited)
+            self.recount_bodies()
+        return edited is not None
+
+    def recount_bodies(self):
+        """Bodies and rigid bodies from the current bonds (after any bond change)."""
+        self.bodies.recount(self.state, self.rigid)
+
+    def fracture(self):
+        """Break over-stretched bonds; on any break the elastic geometry and the bodies
+        follow. Returns the number of bonds broken."""
+        k = self.elastic.break_stretched(self.state)
+        if k:
+            self.elastic.refresh()
+            self.recount_bodies()
+        return k
 
     def advance_to(self, t_end, on_step=None):
         """Step until ``self.time`` reaches ``t_end`` exactly (the last step is shortened)."""

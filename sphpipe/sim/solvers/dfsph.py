@@ -250,7 +250,7 @@ class DFSPH:
         integrate.drift(st.x, st.v, dt, st.movable)
         sv.rigid.move(st, dt, sv.time + dt)
         # fracture: over-stretched bonds break, bodies are recounted
-        sv.broken_bonds += sv.elastic.fracture(st)
+        sv.broken_bonds += sv.fracture()
         # boundaries: splashes over the walls of an open tank settle outside it
         sv.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,
                                             st.escaped, m.lo, m.hi, m.h, m.spacing,

@@ -78,7 +78,7 @@ class WCSPH:
         # rigid bodies (second half): sum F, tau over each body; P, L += (F, tau) dt/2
         sv.rigid.kick(st, dt)
         # fracture: over-stretched bonds break, bodies are recounted
-        sv.broken_bonds += sv.elastic.fracture(st)
+        sv.broken_bonds += sv.fracture()
         # boundaries: splashes over the walls of an open tank settle outside it
         sv.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,
                                             st.escaped, m.lo, m.hi, m.h, m.spacing,

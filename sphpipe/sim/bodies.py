@@ -1,0 +1,91 @@
+"""The solid bodies of a run (Solenthaler 2007 §Elastic Bodies, "body neighbours"): the
+bond table over elastic and rigid particles, which particles are solid and held, and the
+bodies as connected components of the bond graph. A peer of the elastic forces
+(:mod:`sphpipe.sim.elastic_forces`, which read the same bond table) and of the rigid
+bodies (:mod:`sphpipe.sim.rigid`, whose membership :meth:`SolidBodies.recount` sets);
+the solver owns all three. Arrays are kept in output (pid) order, so the bond table
+never follows the cell sort: ``where`` maps a pid to its current solver index.
+
+Bodies: every solid particle is bonded at the start to the solid particles of its own
+object (and of objects joined to it by ``bonded_to``) within h. ``body`` (the frames'
+``body_id``) is a connected component of the whole bond graph: a rigid core in an
+elastic shell is one body. Rigid bodies are the components over rigid-rigid bonds only.
+"""
+
+import numpy as np
+
+from ..phases import Phase
+from . import elastic
+
+
+class SolidBodies:
+    """The bond table, solid masks and bodies of one run.
+
+    Attributes (N particles, B bond slots)
+    --------------------------------------
+    bonds : bonds.Bonds (CSR by pid, with free slots when phase change can add bonds).
+    is_elastic, is_rigid, is_solid : (N,) bool by pid, from the particles' phases.
+    held : (N,) bool by pid, fixed or clamped (or not yet released) particles: they stay
+        put and out of rigid bodies.
+    body : (N,) int32 body id per pid (-1 for liquid particles).
+    where : (N,) int64, the solver index of each pid (refreshed by :meth:`locate`).
+    """
+
+    # bond slots per particle when phase change can add bonds: a particle has 26 bond
+    # neighbours on the lattice, about 34 in a disordered liquid at rest density
+    CAPACITY = 44
+
+    def __init__(self, model, state):
+        mats = model.materials
+        n = state.n
+        mat = state.in_output_order("material")
+        self.material = np.ascontiguousarray(mat, dtype=np.int64)
+        self.changes_phase = bool(mats.changes_phase)
+        self.set_masks(state.in_output_order("phase"))
+        obj = state.in_output_order("object_id")
+        group = (np.asarray(model.object_group)[obj] if model.object_group is not None
+                 else obj)
+        key = np.where(self.is_solid, group, -1)
+        capacity = None
+        if mats.changes_phase:
+            capacity = np.where(mats.solid_kind[mat] > 0, self.CAPACITY, 0)
+        self.bonds = elastic.bond_table(state.in_output_order("x").T, key, model.h, capacity)
+        self.where = np.arange(n, dtype=np.int64)
+        self.body = np.full(n, -1, dtype=np.int32)
+        self._paths = model.object_paths
+        self._object_of_pid = obj
+        self.held = ~state.in_output_order("movable")
+
+    def set_masks(self, phase_by_pid):
+        """Which particles are elastic, rigid, solid, from their phases (by pid)."""
+        self.is_elastic = phase_by_pid == Phase.ELASTIC
+        self.is_rigid = phase_by_pid == Phase.RIGID
+        self.is_solid = self.is_elastic | self.is_rigid
+        self.has_solids = bool(self.is_solid.any()) or self.changes_phase
+
+    def locate(self, state):
+        """``where`` from the current sort."""
+        self.where[state.pid] = np.arange(state.n)
+
+    def recount(self, state, rigid):
+        """Bodies from the current bonds (after a bond change) into ``state.body_id``; the
+        rigid bodies ``rigid`` (sim/rigid.py) are rebuilt where their membership changed
+        (mass, inertia and momenta from their particles' current state: a merge or split
+        conserves P and L), else they go on as integrated."""
+        b = self.bonds
+        self.body = elastic.components(b, self.is_solid)
+        state.body_id[:] = self.body[state.pid]
+        was_rigid = state.rigid_id >= 0
+        labels = elastic.components(b, self.is_rigid & ~self.held)
+        if not np.array_equal(labels, rigid.body_of_pid):
+            paths = []
+            for r in range(int(labels.max()) + 1 if labels.size else 0):
+                first = int(np.flatnonzero(labels == r)[0])
+                paths.append(None if self._paths is None
+                             else self._paths[self._object_of_pid[first]])
+            rigid.rebuild(state, labels, paths)
+            rigid.prime(state)
+        # rigid particles move with their body; particles that left one move on their own
+        now_rigid = state.rigid_id >= 0
+        state.movable[now_rigid] = False
+        state.movable[was_rigid & ~now_rigid & ~self.held[state.pid]] = True

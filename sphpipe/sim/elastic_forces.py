@@ -1,0 +1,161 @@
+"""The elastic forces of a run (Solenthaler 2007 §Elastic Bodies): per-particle moduli,
+plastic strain, stress and strain energy of the elastic particles, the forces they give
+across the bonds of :class:`sphpipe.sim.bodies.SolidBodies` (whose table and masks they
+read), and which bonds are stretched past the fracture limit. The numerics are in
+:mod:`sphpipe.sim.elastic`; this class only arranges arrays, in output (pid) order.
+
+Elastic forces act across bonds between a rigid and an elastic particle too (the rigid
+particle's stress is zero, so each bond pair stays antisymmetric): such rigid particles
+are in ``force_pids``.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from . import elastic
+
+
+@njit(cache=True, parallel=True)
+def scale_moduli(pid, stiff, lam_max, shear_max, lam, shear):
+    """lam, shear (by pid) = the material's values times each particle's stiffness."""
+    for i in prange(pid.shape[0]):
+        p = pid[i]
+        lam[p] = lam_max[p] * stiff[i]
+        shear[p] = shear_max[p] * stiff[i]
+
+
+@njit(cache=True)
+def force_receivers(offsets, nbr, active, is_rigid, is_elastic):
+    """Pids that receive elastic forces: the elastic ones and the rigid ones bonded to an
+    elastic particle (a rigid-elastic join)."""
+    n = offsets.shape[0] - 1
+    take = is_elastic.copy()
+    for i in range(n):
+        if is_rigid[i]:
+            for b in range(offsets[i], offsets[i + 1]):
+                if active[b] and is_elastic[nbr[b]]:
+                    take[i] = True
+                    break
+    return np.flatnonzero(take).astype(np.int64)
+
+
+class ElasticForces:
+    """Elastic strain, stress and forces of one run.
+
+    Attributes (N particles, E of them elastic)
+    -------------------------------------------
+    pids : (E,) int64, pids of the elastic particles (strain and stress).
+    force_pids : (F,) int64, pids that receive elastic forces: the elastic ones and the
+        rigid ones bonded to an elastic particle.
+    bonds : the bond table of the solids (shared with SolidBodies, edited there).
+    eps_p : (6, N) plastic strain; piola : (N, 9) P = F sigma (Pa), row-major per particle;
+    strain : (N,) von Mises equivalent strain (-); energy : (N,) strain energy density
+    (J/m^3; times bonds.vol gives J).
+    """
+
+    def __init__(self, model, state, solids):
+        mats = model.materials
+        n = state.n
+        mat = solids.material
+        self.model = model
+        self.h = model.h
+        self.solids = solids
+        self.bonds = solids.bonds
+        self.mass = np.ascontiguousarray(state.in_output_order("mass"), dtype=np.float64)
+        self.correct_table = (np.zeros(n, dtype=bool) if mats.correction is None
+                              else mats.correction[mat])
+        self.rest_volume = self.mass / mats.rest_density[mat]
+
+        def table(name, fill):
+            t = getattr(mats, name)
+            return np.ascontiguousarray(t[mat] if t is not None else np.full(n, fill),
+                                        dtype=np.float64)
+
+        self.lam_max = table("lame_lambda", 0.0)
+        self.shear_max = table("shear_modulus", 0.0)
+        self.lam = self.lam_max.copy()
+        self.shear = self.shear_max.copy()
+        self.yield_strain = table("elastic_limit", np.inf)
+        self.plastic_limit = table("plastic_limit", np.inf)
+        self.creep = table("creep", 0.0)
+        self.damping = table("damping", 0.0)
+        self.fracture_limit = table("fracture_limit", np.inf)
+        self.eps_p = np.zeros((6, n))
+        self.eps_prev = np.zeros((6, n))
+        self.piola = np.zeros((n, 9))
+        self.strain = np.zeros(n)
+        self.energy = np.zeros(n)
+        self.broken = np.zeros(len(self.bonds.nbr), dtype=np.bool_)
+        self.update_moduli(state)
+        self.refresh()
+
+    @property
+    def n(self):
+        return len(self.pids)
+
+    def update_moduli(self, state):
+        """E (through lambda and G) of every particle scaled by its stiffness (phase.py)."""
+        scale_moduli(state.pid, state.stiff, self.lam_max, self.shear_max, self.lam,
+                     self.shear)
+
+    def refresh(self, changed=None):
+        """After the solids' masks or bonds changed (a phase change, a fracture): the
+        elastic pids, the reference geometry of the bond table (all, or what a bond edit
+        of the pids ``changed`` reaches: elastic.reference_geometry), the force
+        receivers; what is no longer elastic holds no strain (a particle that freezes
+        later starts unstrained)."""
+        sv = self.solids
+        self.pids = np.flatnonzero(sv.is_elastic).astype(np.int64)
+        fresh = ~sv.is_elastic
+        if changed is not None:
+            fresh = np.unique(changed)
+            fresh = fresh[~sv.is_elastic[fresh]]
+        self.eps_p[:, fresh] = 0.0
+        self.eps_prev[:, fresh] = 0.0
+        self.strain[fresh] = 0.0
+        self.piola[fresh] = 0.0
+        fl = self.model.materials.fracture_limit
+        self.can_break = bool(len(self.pids)) and bool(
+            np.isfinite(fl[sv.material[self.pids]]).any() if fl is not None else False)
+        self.correct = sv.is_elastic & self.correct_table
+        self.kmat = elastic.reference_geometry(
+            self.bonds, self.rest_volume, self.h, self.correct,
+            kmat=None if changed is None or not hasattr(self, "kmat") else self.kmat,
+            changed=changed)
+        b = self.bonds
+        self.force_pids = force_receivers(b.offsets, b.nbr, b.active, sv.is_rigid,
+                                          sv.is_elastic)
+
+    def forces(self, state, dt):
+        """Strain, plastic flow and stress, then acc += elastic force / m (in place)."""
+        if not self.n:
+            return
+        self.solids.locate(state)
+        b, where = self.bonds, self.solids.where
+        elastic.strain_stress(state.x, where, self.pids, b.offsets, b.nbr, b.x0, b.d,
+                              b.active, self.lam, self.shear, self.yield_strain,
+                              self.plastic_limit, self.creep, self.damping, dt, self.eps_p,
+                              self.eps_prev, self.piola, self.strain, self.energy)
+        elastic.elastic_forces(where, self.force_pids, b.offsets, b.nbr, b.vd, b.vd_rev,
+                               b.active, self.piola, self.mass, state.a)
+
+    def break_stretched(self, state):
+        """Remove the bonds stretched past the fracture limit (both slots); returns the
+        number of bonds broken (each counted once). The caller refreshes and recounts."""
+        if not (self.n and self.can_break):
+            return 0
+        self.solids.locate(state)
+        b = self.bonds
+        elastic.stretched_bonds(state.x, self.solids.where, self.pids, b.offsets, b.nbr,
+                                b.x0, b.active, self.fracture_limit, self.broken)
+        # stretched_bonds marks the slots of elastic particles; a bond to a rigid particle
+        # has its other slot on the rigid side, which must go too (else the bodies stay
+        # joined and the elastic force still acts on the rigid side)
+        act = np.flatnonzero(b.active)
+        self.broken[act] |= self.broken[b.rev[act]]
+        k = int(self.broken.sum())
+        if k == 0:
+            return 0
+        b.active &= ~self.broken
+        self.broken[:] = False
+        return k // 2
