@@ -253,15 +253,18 @@ def _resolution(text):
     return (w, h)
 
 
-@main.command()
+@main.command(short_help="Render meshes (or a frame file's particles) to PNGs and a movie.")
 @click.argument("source", type=click.Path())
 @click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
               help="Folder for the PNGs (and movie.mp4).")
 @click.option("--particles", is_flag=True,
               help="SOURCE is a frame file: draw its particles as spheres instead of meshes.")
-@click.option("--color-by", type=click.Choice(["temperature", "phase", "object"]), default=None,
-              help="Colour by temperature (fixed range from the scene), phase or object "
-                   "[default: the scene's render.color_by].")
+@click.option("--color-by", type=click.Choice(["auto", "temperature", "phase", "object"]),
+              default=None,
+              help="Colour by temperature (fixed range from the scene), phase or object; "
+                   "auto: temperature when the objects start at different temperatures, "
+                   "else phase (as in the scene file) [default: the scene's "
+                   "render.color_by].")
 @click.option("--resolution", default=None, metavar="WxH",
               help="Image size in pixels [default: the scene's, 1280x720].")
 @click.option("--colormap", default=None, help="Matplotlib colormap for temperature.")
@@ -292,7 +295,7 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, m
     _damaged(r.get("bad", ()))
 
 
-@main.command("run")
+@main.command("run", short_help="Simulate, reconstruct and render; skips what is up to date.")
 @click.argument("scene", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
               help="Folder for SCENE.h5, meshes/ and png/ (with png/movie.mp4).")
@@ -363,6 +366,10 @@ def run():
     """Console entry point: click's own usage errors become one line and exit code 2; a
     system error no command caught (a folder that cannot be made, a full disk) one line
     and exit code 1."""
+    if len(sys.argv) == 1:  # no command: the usage on its own lines, as a usage error
+        with click.Context(main, info_name="sphpipe") as ctx:
+            click.echo(main.get_help(ctx), err=True)
+        sys.exit(2)
     try:
         code = main(standalone_mode=False)
     except click.exceptions.Abort:

@@ -238,10 +238,12 @@ given in brackets in its description, `(-)` for dimensionless numbers. z is up. 
 The file is checked completely before anything runs. Unknown keys are errors (a typo
 never goes unnoticed), numbers must lie in the ranges below, and a key without a
 default is required. A bad file stops `sphpipe simulate` with exit code 2 and one
-line that names the file, the key path and what was expected, for example
+line that names the file, the key path and what was expected (every problem of the file, an unknown key first,
+with the key it was probably meant to be), for example
 
 ```
 error: scenes/bad.toml: objects[0].radius: Input should be greater than 0 (got -1.0)
+error: scenes/bad.toml: simulation.particle_spacng: unknown key `particle_spacng` (did you mean `particle_spacing`?); 1 more: simulation.particle_spacing: required key missing
 ```
 
 Besides the per-key rules in the tables, these checks need the whole scene:

@@ -13,7 +13,62 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from . import schema
 from .schema import Scene
+
+# the table each key path lands in (its allowed keys are that class's fields)
+_SECTIONS = {"simulation": schema.Simulation, "container": schema.Container,
+             "materials": schema.Material, "heat": schema.HeatSettings,
+             "heat_sources": schema.HeatSource, "emitters": schema.Emitter,
+             "render": schema.Render}
+_SHAPES = {"box": schema.BoxObject, "sphere": schema.SphereObject,
+           "cylinder": schema.CylinderObject, "mesh": schema.MeshObject}
+
+
+def _table_at(loc):
+    """The schema class of the table at key path ``loc`` (pydantic's loc of a key in
+    it, without the key), or None."""
+    if not loc:
+        return Scene
+    head = loc[0]
+    if head == "objects":
+        tag = next((p for p in loc[1:] if isinstance(p, str)), None)
+        return _SHAPES.get(tag)
+    cls = _SECTIONS.get(head)
+    if head == "materials" and len(loc) < 2:
+        return None
+    return cls if len(loc) <= 2 else None
+
+
+def _describe(err):
+    """(key path, plain words) of one pydantic error."""
+    import difflib
+
+    loc, kind = err["loc"], err["type"]
+    where = _fmt_loc(loc)
+    if kind == "extra_forbidden":
+        key = str(loc[-1])
+        cls = _table_at(tuple(loc[:-1]))
+        allowed = sorted(cls.model_fields) if cls is not None else []
+        close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+        hint = (f" (did you mean `{close[0]}`?)" if close
+                else f" (expected one of: {', '.join(allowed)})" if allowed else "")
+        return where, f"unknown key `{key}`{hint}"
+    if kind == "missing":
+        return where, "required key missing"
+    if kind == "union_tag_invalid":
+        ctx = err.get("ctx", {})
+        tags = str(ctx.get("expected_tags", "")).replace("'", "")
+        disc = str(ctx.get("discriminator", "shape")).strip("'")
+        return (f"{where}.{disc}", f"unknown {disc} '{ctx.get('tag')}' (expected one of "
+                                   f"{tags})")
+    if kind == "union_tag_not_found":
+        return f"{where}.shape", "required key missing (one of box, sphere, cylinder, mesh)"
+    if kind == "literal_error":
+        return where, (f"expected {err.get('ctx', {}).get('expected', '')} "
+                       f"(got {err.get('input')!r})")
+    got = f" (got {err['input']!r})" if not isinstance(err.get("input"), dict) else ""
+    return where, f"{err['msg']}{got}"
 
 
 class SceneError(ValueError):
@@ -70,6 +125,18 @@ def _fmt_loc(loc):
         else:
             out += ("." if out else "") + str(part)
     return out or "(top level)"
+
+
+def _problems(errors):
+    """Every problem of a file in one line: the first in full (an unknown key first: next
+    to a missing one it is most likely the typo), then the rest by key path."""
+    errors = sorted(errors, key=lambda e: e["type"] != "extra_forbidden")
+    where, what = _describe(errors[0])
+    line = f"{where}: {what}"
+    if len(errors) > 1:
+        rest = [_describe(e) for e in errors[1:]]
+        line += f"; {len(rest)} more: " + "; ".join(f"{w}: {m}" for w, m in rest)
+    return line
 
 
 def _parse_value(text):
@@ -254,12 +321,7 @@ def load_scene(path, scale=1.0, overrides=()):
     try:
         scene = Scene.model_validate(data)
     except ValidationError as e:
-        err = e.errors()[0]
-        more = len(e.errors()) - 1
-        got = f" (got {err['input']!r})" if err["type"] not in ("missing",) and not isinstance(
-            err.get("input"), dict) else ""
-        tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
-        raise SceneError(f"{path}: {_fmt_loc(err['loc'])}: {err['msg']}{got}{tail}") from None
+        raise SceneError(f"{path}: {_problems(e.errors())}") from None
     _cross_check(scene, path)
     if scale != 1.0:
         data.setdefault("simulation", {})["particle_spacing"] = (

@@ -20,16 +20,20 @@ def parse_frames(spec, count):
     try:
         if ":" in spec:
             parts = [int(p) if p.strip() else None for p in spec.split(":")]
-            if len(parts) > 3:
+            if len(parts) > 3 or parts[2:] == [0]:
                 raise ValueError
             chosen = list(range(count))[slice(*parts)]
-            if not chosen:
-                raise FormatError(f"--frames {spec}: selects no frame (the file has frames "
-                                  f"0..{count - 1})")
-            return sorted(chosen)
-        k = int(spec)
+        else:
+            chosen = None
+            k = int(spec)
     except ValueError:
         raise FormatError(f"--frames {spec}: expected START:STOP:STEP or a frame number") from None
+    if chosen is not None:
+        # the syntax is right; the range may still hold none of the file's frames
+        if not chosen:
+            raise FormatError(f"--frames {spec}: selects no frame (the file has {count} "
+                              f"frames, 0..{count - 1})")
+        return sorted(chosen)
     if not 0 <= k < count:
         raise FormatError(f"--frames {spec}: the file has frames 0..{count - 1}")
     return [k]

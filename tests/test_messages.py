@@ -1,0 +1,106 @@
+"""A new user's mistakes, in plain words (issue 16): the exact one-line texts.
+
+Each case runs the console entry point (``sphpipe.cli:run``) in this process and
+compares the whole stderr line. Before: "Extra inputs are not permitted (got 20)" with no
+suggestion; "Field required [and 1 more error]" hiding the unknown key next to it;
+"Input tag 'ball' found using 'shape' does not match any of the expected tags";
+`--frames 100:200` on a short file called the syntax wrong; `--color-by auto` was
+refused on the command line; `sphpipe` alone squashed its usage onto one line.
+"""
+
+import subprocess
+import sys
+
+import pytest
+
+from tiny_scene import TINY
+
+
+def _cli(args, capsys, monkeypatch, cwd):
+    from sphpipe import cli
+
+    monkeypatch.chdir(cwd)
+    monkeypatch.setattr(sys, "argv", ["sphpipe", *map(str, args)])
+    capsys.readouterr()
+    try:
+        cli.run()
+        code = 0
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 1
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+SCENE_CASES = {
+    "misspelt-table": (
+        lambda t: t.replace("[simulation]", "[simulaton]"),
+        "simulaton: unknown key `simulaton` (did you mean `simulation`?); 1 more: "
+        "simulation: required key missing"),
+    "misspelt-required-key": (
+        lambda t: t.replace("particle_spacing", "particle_spacng"),
+        "simulation.particle_spacng: unknown key `particle_spacng` (did you mean "
+        "`particle_spacing`?); 1 more: simulation.particle_spacing: required key missing"),
+    "unknown-shape": (
+        lambda t: t.replace('shape = "box"', 'shape = "ball"'),
+        "objects[0].shape: unknown shape 'ball' (expected one of box, sphere, cylinder, mesh)"),
+    "unknown-phase": (
+        lambda t: t.replace("gas_constant = 100.0", 'gas_constant = 100.0\nphase = "gas"'),
+        "materials.water.phase: expected 'liquid', 'elastic' or 'rigid' (got 'gas')"),
+    "key-of-another-shape": (
+        lambda t: t + "radius = 1.0\n",
+        "objects[0].radius: unknown key `radius` (expected one of: angular_velocity, "
+        "bonded_to, clamp, fixed, material, max, min, name, path, release_time, shape, "
+        "temperature, velocity)"),
+}
+
+
+@pytest.mark.parametrize("case", list(SCENE_CASES))
+def test_scene_mistakes_read_in_plain_words(case, tmp_path, capsys, monkeypatch):
+    edit, want = SCENE_CASES[case]
+    (tmp_path / "s.toml").write_text(edit(TINY), encoding="utf-8")
+    code, out, err = _cli(["simulate", "s.toml", "-o", "o.h5", "--no-progress"], capsys,
+                          monkeypatch, tmp_path)
+    assert code == 2 and out == ""
+    assert err == f"error: s.toml: {want}\n"
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory):
+    d = tmp_path_factory.mktemp("messages")
+    (d / "tiny.toml").write_text(TINY, encoding="utf-8")
+    r = subprocess.run([sys.executable, "-m", "sphpipe.cli", "simulate", "tiny.toml", "-o",
+                        "tiny.h5", "--no-progress"], cwd=d, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    return d / "tiny.h5"  # 2 frames: duration 0.01 s at 100 fps
+
+
+def test_an_empty_frame_range_names_the_file_frame_count(frames, capsys, monkeypatch):
+    code, out, err = _cli(["reconstruct", frames, "-o", "m", "--frames", "100:200",
+                           "--no-progress"], capsys, monkeypatch, frames.parent)
+    assert code == 2
+    assert err == ("error: --frames 100:200: selects no frame (the file has 2 frames, "
+                   "0..1)\n")
+    code, out, err = _cli(["reconstruct", frames, "-o", "m", "--frames", "1:x",
+                           "--no-progress"], capsys, monkeypatch, frames.parent)
+    assert err == "error: --frames 1:x: expected START:STOP:STEP or a frame number\n"
+
+
+def test_color_by_auto_is_accepted_on_the_command_line(frames, capsys, monkeypatch):
+    pytest.importorskip("pyvista")
+    code, out, err = _cli(["render", frames, "--particles", "-o", "png", "--color-by", "auto",
+                           "--resolution", "64x48", "--no-progress"], capsys, monkeypatch,
+                          frames.parent)
+    assert code == 0, err
+    assert out.startswith("rendered 2 images")
+
+
+def test_sphpipe_alone_prints_its_usage_on_lines_and_exits_2(capsys, monkeypatch, tmp_path):
+    code, out, err = _cli([], capsys, monkeypatch, tmp_path)
+    assert code == 2 and out == ""
+    lines = err.splitlines()
+    assert lines[0] == "Usage: sphpipe [OPTIONS] COMMAND [ARGS]..."
+    commands = {ln.split()[0] for ln in lines[lines.index("Commands:") + 1:] if ln.startswith("  ")
+                and not ln.startswith("    ")}
+    assert commands == {"info", "reconstruct", "render", "run", "simulate"}
+    assert "..." not in "\n".join(lines[lines.index("Commands:"):]), "descriptions cut off"
