@@ -174,35 +174,78 @@ def info(frames):
     click.echo(f"complete:   {'yes' if d['complete'] else 'no (run stopped early)'}")
 
 
+def _options(*decorators):
+    """Several click options as one decorator: a stage's options declared once, for its
+    own command and for run, which passes them on."""
+    def apply(f):
+        for d in reversed(decorators):
+            f = d(f)
+        return f
+    return apply
+
+
+_surface_options = _options(
+    click.option("--format", "fmt", default="ply", show_default=True,
+                 type=click.Choice(["ply", "vtu", "vtk", "obj", "stl"]),
+                 help="Mesh format; ply, vtu and vtk keep temperature, phase and object_id."),
+    click.option("--no-correction", is_flag=True,
+                 help="Plain Zhu & Bridson 2005 (f = 1) instead of the paper's correction."),
+    click.option("--influence-radius", type=float, default=None,
+                 help="i_r of Eq. 24 in metres (default 2 particle spacings)."),
+    click.option("--radius", type=float, default=None,
+                 help="R of Eq. 23 in metres (default 0.6 particle spacings)."),
+    click.option("--grid-spacing", type=float, default=None,
+                 help="Marching-cubes node spacing in metres (default half a particle "
+                      "spacing)."),
+    click.option("--by", "by", default=None, type=click.Choice(["phase"]),
+                 help="Separate surfaces: 'phase' writes frame_N_liquid and frame_N_solid "
+                      "meshes."),
+    click.option("--smooth", "smooth_iterations", default=0, show_default=True,
+                 type=click.IntRange(min=0),
+                 help="Taubin smoothing iterations after marching cubes (trimesh); 0 = off."),
+    click.option("--decimate", default=0.0, show_default=True,
+                 type=click.FloatRange(0.0, 0.99),
+                 help="Fraction of triangles to remove by quadric decimation "
+                      "(fast-simplification); 0 = off."),
+    click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1),
+                 help="Frames reconstructed at once, one process each (Numba threads are "
+                      "shared out among them)."),
+)
+
+_render_options = _options(
+    click.option("--color-by", type=click.Choice(["auto", "temperature", "phase", "object"]),
+                 default=None,
+                 help="Colour by temperature (fixed range from the scene), phase or object; "
+                      "auto: temperature when the objects start at different temperatures, "
+                      "else phase (as in the scene file) [default: the scene's "
+                      "render.color_by]."),
+    click.option("--resolution", default=None, metavar="WxH",
+                 help="Image size in pixels [default: the scene's, 1280x720]."),
+    click.option("--colormap", default=None, help="Matplotlib colormap for temperature."),
+    click.option("--shadows/--no-shadows", default=None, help="Cast shadows (slower)."),
+)
+
+
+def _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, by,
+                    smooth_iterations, decimate, workers):
+    """reconstruct_file's keywords from the surface options (lengths checked)."""
+    for name, val in (("--influence-radius", influence_radius), ("--radius", radius),
+                      ("--grid-spacing", grid_spacing)):
+        if val is not None and not val > 0:
+            _fail(f"{name}: expected a length greater than 0, got {val}")
+    return dict(fmt=fmt, correction=not no_correction, influence_radius=influence_radius,
+                radius=radius, grid_spacing=grid_spacing, by=by,
+                smooth_iterations=smooth_iterations, decimate=decimate, workers=workers)
+
+
 @main.command()
 @click.argument("frames", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
               help="Folder for the meshes (created if missing).")
-@click.option("--format", "fmt", default="ply", show_default=True,
-              type=click.Choice(["ply", "vtu", "vtk", "obj", "stl"]),
-              help="Mesh format; ply, vtu and vtk keep temperature, phase and object_id.")
 @click.option("--frames", "frame_spec", default=None, metavar="START:STOP:STEP",
               help="Frames to reconstruct (Python slice of frame numbers; default all).")
 @click.option("--force", is_flag=True, help="Rewrite meshes that exist with the same settings.")
-@click.option("--no-correction", is_flag=True,
-              help="Plain Zhu & Bridson 2005 (f = 1) instead of the paper's correction.")
-@click.option("--influence-radius", type=float, default=None,
-              help="i_r of Eq. 24 in metres (default 2 particle spacings).")
-@click.option("--radius", type=float, default=None,
-              help="R of Eq. 23 in metres (default 0.6 particle spacings).")
-@click.option("--grid-spacing", type=float, default=None,
-              help="Marching-cubes node spacing in metres (default half a particle spacing).")
-@click.option("--by", "by", default=None, type=click.Choice(["phase"]),
-              help="Separate surfaces: 'phase' writes frame_N_liquid and frame_N_solid meshes.")
-@click.option("--smooth", "smooth_iterations", default=0, show_default=True,
-              type=click.IntRange(min=0),
-              help="Taubin smoothing iterations after marching cubes (trimesh); 0 = off.")
-@click.option("--decimate", default=0.0, show_default=True, type=click.FloatRange(0.0, 0.99),
-              help="Fraction of triangles to remove by quadric decimation "
-                   "(fast-simplification); 0 = off.")
-@click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1),
-              help="Frames reconstructed at once, one process each (Numba threads are shared "
-                   "out among them).")
+@_surface_options
 @_progress_option
 def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence_radius,
                 radius, grid_spacing, by, smooth_iterations, decimate, workers, progress):
@@ -210,21 +253,16 @@ def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence
     from .io.frames import FormatError
     from .surface.run import reconstruct_file
 
-    for name, val in (("--influence-radius", influence_radius), ("--radius", radius),
-                      ("--grid-spacing", grid_spacing)):
-        if val is not None and not val > 0:
-            _fail(f"{name}: expected a length greater than 0, got {val}")
+    kwargs = _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, by,
+                             smooth_iterations, decimate, workers)
     bar = _Progress("reconstruct", progress)
 
     def report(done, total):
         bar(done, total)
 
     try:
-        r = reconstruct_file(frames, output, fmt=fmt, frames=frame_spec, force=force,
-                             correction=not no_correction, influence_radius=influence_radius,
-                             radius=radius, grid_spacing=grid_spacing, by=by,
-                             smooth_iterations=smooth_iterations, decimate=decimate,
-                             workers=workers, progress=report)
+        r = reconstruct_file(frames, output, frames=frame_spec, force=force, progress=report,
+                             **kwargs)
     except FormatError as e:
         _fail(str(e))
     finally:
@@ -259,16 +297,7 @@ def _resolution(text):
               help="Folder for the PNGs (and movie.mp4).")
 @click.option("--particles", is_flag=True,
               help="SOURCE is a frame file: draw its particles as spheres instead of meshes.")
-@click.option("--color-by", type=click.Choice(["auto", "temperature", "phase", "object"]),
-              default=None,
-              help="Colour by temperature (fixed range from the scene), phase or object; "
-                   "auto: temperature when the objects start at different temperatures, "
-                   "else phase (as in the scene file) [default: the scene's "
-                   "render.color_by].")
-@click.option("--resolution", default=None, metavar="WxH",
-              help="Image size in pixels [default: the scene's, 1280x720].")
-@click.option("--colormap", default=None, help="Matplotlib colormap for temperature.")
-@click.option("--shadows/--no-shadows", default=None, help="Cast shadows (slower).")
+@_render_options
 @click.option("--movie", is_flag=True, help="Also write movie.mp4 (H.264) from the PNGs.")
 @click.option("--force", is_flag=True, help="Redraw images that are up to date.")
 @_progress_option
@@ -303,13 +332,13 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, m
               help="Resolution factor: the particle spacing is divided by it.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
               help="Override a scene value (repeatable).")
-@click.option("--by", "by", default=None, type=click.Choice(["phase"]),
-              help="Separate liquid and solid surfaces.")
-@click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1),
-              help="Frames reconstructed at once.")
+@_surface_options
+@_render_options
 @click.option("--force", is_flag=True, help="Redo every stage.")
 @_progress_option
-def run_command(scene, output, scale, overrides, by, workers, force, progress):
+def run_command(scene, output, scale, overrides, fmt, no_correction, influence_radius, radius,
+                grid_spacing, by, smooth_iterations, decimate, workers, color_by, resolution,
+                colormap, shadows, force, progress):
     """Simulate, reconstruct and render SCENE into OUTPUT, skipping stages that are up to date.
 
     A simulation that was stopped or killed goes on from its checkpoint. SIGINT or
@@ -323,6 +352,10 @@ def run_command(scene, output, scale, overrides, by, workers, force, progress):
     from .sim.checkpoint import CheckpointError
     from .sim.signals import StopOnSignals
 
+    surface = _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, by,
+                              smooth_iterations, decimate, workers)
+    looks = dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
+                 shadows=shadows)
     bars = {}
 
     def report(stage, done, total):
@@ -339,8 +372,8 @@ def run_command(scene, output, scale, overrides, by, workers, force, progress):
     try:
         with StopOnSignals() as stop:
             report_lines, movie = run_pipeline(scene, output, scale=scale, overrides=overrides,
-                                               by=by, workers=workers, force=force,
-                                               progress=report, stop=stop)
+                                               force=force, progress=report, stop=stop,
+                                               surface=surface, looks=looks)
     except (SceneError, FormatError, RenderError, RenderUnavailable, CheckpointError) as e:
         close()
         _fail(str(e))

@@ -47,11 +47,14 @@ def _resumable(h5, loaded):
 
 
 def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=1,
-                 force=False, progress=None, stop=None):
+                 force=False, progress=None, stop=None, surface=None, looks=None):
     """Run every stage that is out of date; returns a list of (stage, message, did_work)
     (with ``.bad``: the damaged frames reconstruct skipped, one line each) and the movie.
 
-    ``progress(stage, done, total)`` is called as each stage advances; ``stop`` (see
+    ``surface``: reconstruct_file's keywords (fmt, correction, radius, ...; ``by`` and
+    ``workers`` may also be given alone), ``looks``: render_meshes' (color_by,
+    resolution, colormap, shadows; None leaves the scene's). ``progress(stage, done,
+    total)`` is called as each stage advances; ``stop`` (see
     sim.run.simulate) ends the simulation at a checkpoint (SimulationStopped). A frame
     file left by a stopped or killed run of the same scene goes on from its checkpoint. Raises SceneError,
     FormatError, RenderError or RenderUnavailable with one-line messages; a blow-up in the
@@ -87,12 +90,13 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
         how = f"frames {r.resumed_from}..{r.frames - 1} resumed" if resume else f"{r.frames} frames"
         report.append(("simulate", f"{how} of {r.particles} particles, "
                                    f"{r.wall_seconds:.1f} s -> {h5}", True))
-    r = reconstruct_file(h5, mesh_dir, by=by, workers=workers, force=force,
-                         progress=stage("reconstruct"))
+    surface = dict(dict(by=by, workers=workers), **(surface or {}))
+    r = reconstruct_file(h5, mesh_dir, force=force, progress=stage("reconstruct"), **surface)
     report.append(("reconstruct", f"{r['written']} meshes written, {r['skipped']} up to date "
                                   f"-> {mesh_dir}", r["written"] > 0))
     report.bad = r["bad"]
-    r = render_meshes(mesh_dir, png_dir, movie=True, force=force, progress=stage("render"))
+    r = render_meshes(mesh_dir, png_dir, movie=True, force=force, progress=stage("render"),
+                      **{k: v for k, v in (looks or {}).items() if v is not None})
     report.append(("render", f"{r['written']} images written, {r['skipped']} up to date; "
                              f"movie {r['movie']}", r["written"] > 0 or r.get("movie_written")))
     return report, r["movie"]

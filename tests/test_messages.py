@@ -104,3 +104,40 @@ def test_sphpipe_alone_prints_its_usage_on_lines_and_exits_2(capsys, monkeypatch
                 and not ln.startswith("    ")}
     assert commands == {"info", "reconstruct", "render", "run", "simulate"}
     assert "..." not in "\n".join(lines[lines.index("Commands:"):]), "descriptions cut off"
+
+
+# what run does not take from the stage commands, and why: it reconstructs and renders
+# every frame (the movie is of all of them), renders meshes, always writes the movie,
+# and has its own -o folder
+NOT_FOR_RUN = {"--frames", "--particles", "--movie", "-o", "--output"}
+
+
+def test_run_takes_every_option_of_reconstruct_and_render():
+    from sphpipe.cli import main
+
+    def options(name):
+        return {o for p in main.commands[name].params for o in (*p.opts, *p.secondary_opts)
+                if o.startswith("-")}
+
+    missing = (options("reconstruct") | options("render")) - options("run") - NOT_FOR_RUN
+    assert missing == set()
+
+
+def test_run_passes_the_stage_options_on(tmp_path):
+    """--format vtu, --smooth, --resolution and --color-by through run reach the meshes and
+    the images (tests/golden_cases.py's scene, 5 frames)."""
+    pytest.importorskip("pyvista")
+    import imageio.v3 as iio
+
+    import golden_cases as g
+
+    (tmp_path / "warm_cold.toml").write_text(g.SCENE, encoding="utf-8")
+    r = subprocess.run([sys.executable, "-m", "sphpipe.cli", "run", "warm_cold.toml", "-o", "out",
+                        "--no-progress", "--format", "vtu", "--smooth", "2",
+                        "--resolution", "160x120", "--color-by", "phase", "--no-shadows"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    meshes = sorted(p.name for p in (tmp_path / "out" / "meshes").glob("frame_*"))
+    assert meshes and all(n.endswith((".vtu", ".vtu.json")) for n in meshes), meshes
+    img = iio.imread(tmp_path / "out" / "png" / "frame_000000.png")
+    assert img.shape[:2] == (120, 160)
