@@ -8,6 +8,7 @@ suggestion; "Field required [and 1 more error]" hiding the unknown key next to i
 refused on the command line; `sphpipe` alone squashed its usage onto one line.
 """
 
+import os
 import subprocess
 import sys
 
@@ -141,3 +142,36 @@ def test_run_passes_the_stage_options_on(tmp_path):
     assert meshes and all(n.endswith((".vtu", ".vtu.json")) for n in meshes), meshes
     img = iio.imread(tmp_path / "out" / "png" / "frame_000000.png")
     assert img.shape[:2] == (120, 160)
+
+
+def test_a_moved_run_folder_still_names_its_frame_file_and_the_series_skips_empty_meshes(
+        tmp_path):
+    """Sidecars name the frame file relative to the meshes, so a run folder moved as a
+    whole finds its scene again (render's settings come from it). A part with no
+    particle in a frame (here --by phase's solid part: the tiny scene is all liquid) keeps
+    its empty mesh file, marked "vertices": 0 in its sidecar, and the series leaves it
+    out, so ParaView never opens an empty mesh."""
+    import json
+    import shutil
+
+    from sphpipe.render.images import source_of
+    from sphpipe.scene import load_scene
+    from sphpipe.sim.run import simulate
+    from sphpipe.surface.run import reconstruct_file
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "tiny.toml").write_text(TINY, encoding="utf-8")
+    simulate(load_scene(run / "tiny.toml"), run / "tiny.h5")
+    reconstruct_file(run / "tiny.h5", run / "meshes", by="phase")
+    moved = tmp_path / "elsewhere"
+    shutil.move(run, moved)
+    mesh = moved / "meshes" / "frame_000000_liquid.ply"
+    assert os.path.samefile(source_of([str(mesh)]), moved / "tiny.h5")
+    with open(moved / "meshes" / "frame_000000_solid.ply.json") as fh:
+        assert json.load(fh)["vertices"] == 0  # tiny is all liquid
+    assert (moved / "meshes" / "frame_000000_solid.ply").exists()
+    with open(moved / "meshes" / "surface_solid.ply.series") as fh:
+        assert json.load(fh)["files"] == []
+    with open(moved / "meshes" / "surface_liquid.ply.series") as fh:
+        assert len(json.load(fh)["files"]) == 2

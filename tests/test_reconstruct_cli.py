@@ -154,7 +154,11 @@ def _check_mesh_and_sidecar(folder, name, frames_path, frame, params=None):
         side = json.load(fh)
     want = params or SurfaceParams.from_spacing(0.02).as_dict()
     assert side["params"] == pytest.approx(want)
-    assert side["source"] == os.path.abspath(frames_path)
+    # relative to the mesh folder (issue 16: an absolute path pointed elsewhere once the
+    # output folder moved)
+    assert not os.path.isabs(side["source"])
+    assert os.path.samefile(os.path.join(folder, side["source"]), frames_path)
+    assert side["vertices"] == len(m.points)
     assert side["frame"] == frame
     assert side["time"] == pytest.approx(TIMES[frame])
     return side

@@ -46,13 +46,16 @@ def mesh_sequence(mesh_dir):
 
 
 def source_of(mesh_paths):
-    """The frame file named by the meshes' sidecars, or None."""
+    """The frame file named by the meshes' sidecars (relative to the mesh's folder, or
+    absolute in sidecars of older versions), or None."""
     for p in mesh_paths:
         try:
             with open(f"{p}.json") as fh:
-                return json.load(fh).get("source")
+                src = json.load(fh).get("source")
         except (OSError, ValueError):
             continue
+        if src:
+            return os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(p)), src))
     return None
 
 

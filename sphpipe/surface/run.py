@@ -92,7 +92,10 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
                 decimate=decimate)
         except ValueError as e:
             raise FormatError(f"{frames_path}: surface parameters: {e}") from None
-        meta = {"source": os.path.abspath(str(frames_path)), "params": params.as_dict(),
+        # the frame file relative to the meshes: a run folder moved or copied as a whole
+        # still names its own frame file (render reads the scene's settings from it)
+        source = os.path.relpath(os.path.abspath(str(frames_path)), os.path.abspath(str(out_dir)))
+        meta = {"source": source, "params": params.as_dict(),
                 "by": by}
         chosen = parse_frames(frames, len(names))
         os.makedirs(out_dir, exist_ok=True)
@@ -158,7 +161,8 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
         # keep meshes of earlier calls (other --frames) that still exist for frames this
         # file has; list them in time order
         listed = sorted(((n, t) for n, t in entries[tag].items()
-                         if n in current and os.path.exists(os.path.join(out_dir, n))),
+                         if n in current and os.path.exists(os.path.join(out_dir, n))
+                         and not _empty(os.path.join(out_dir, n))),
                         key=lambda e: (e[1], e[0]))
         write_series(path, listed)
     parts = len(PARTS[by])
@@ -196,6 +200,17 @@ def _remove_stale(out_dir, source, count):
     return removed
 
 
+def _empty(path):
+    """Whether the mesh ``path`` has no vertex (its sidecar says so): a frame with no
+    particle of that part. The file stays (render draws the frame without it), but the
+    series leaves it out, so ParaView never opens an empty mesh."""
+    try:
+        with open(f"{path}.json") as fh:
+            return json.load(fh).get("vertices", 1) == 0
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def _up_to_date(path, meta, digest):
     side = f"{path}.json"
     if not (os.path.exists(path) and os.path.exists(side)):
@@ -229,7 +244,8 @@ def _one_frame(job, k, digest):
         write_mesh(path, mesh, job["fmt"], metadata=dict(job["meta"], frame=k,
                                                          time=float(data["time"]),
                                                          positions=digest, part=tag.strip("_")
-                                                         or "all"))
+                                                         or "all",
+                                                         vertices=int(len(mesh.vertices))))
 
 
 def _read_series(path):
