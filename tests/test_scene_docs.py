@@ -72,3 +72,37 @@ def test_page_has_intro_overrides_and_example(page):
     assert "--set key.path=value" in page and "objects[0]" in page and "objects.column" in page
     example = (ROOT / "scenes" / "dam_break.toml").read_text(encoding="utf-8")
     assert "```toml\n" + example.rstrip("\n") + "\n```" in page
+
+
+def test_the_heat_example_in_the_docs_does_what_it_says(tmp_path):
+    """docs/scene.md's heat and phase-change example (scenes/wax_ball_hot_plate.toml,
+    included verbatim) at --scale 0.5 (81 particles, 1.5 s): the ball starts all rigid;
+    it melts from the foot up (while both phases are present, the liquid lies lower than
+    what is still rigid); it ends all liquid, run out over the plate (its top below a
+    quarter of the ball's height)."""
+    import h5py
+    import numpy as np
+
+    from sphpipe.phases import Phase
+    from sphpipe.scene import load_scene
+    from sphpipe.scene.docs import HEAT_EXAMPLE
+    from sphpipe.sim.run import simulate
+
+    text = HEAT_EXAMPLE.read_text(encoding="utf-8")
+    assert text.rstrip("\n") in PAGE.read_text(encoding="utf-8")
+    out = tmp_path / "wax.h5"
+    r = simulate(load_scene(HEAT_EXAMPLE, scale=0.5), out)
+    assert r.error is None
+    both = 0
+    with h5py.File(out, "r") as f:
+        names = sorted(f["frames"])
+        for k, name in enumerate(names):
+            ph, z = f["frames"][name]["phase"][()], f["frames"][name]["position"][()][:, 2]
+            liquid, rigid = ph == Phase.LIQUID, ph == Phase.RIGID
+            if k == 0:
+                assert rigid.all()
+            if liquid.any() and rigid.any():
+                both += 1
+                assert z[liquid].mean() < z[rigid].mean(), name
+        assert both >= 10  # it melts over a third of a second or more, not at once
+        assert np.all(ph == Phase.LIQUID) and z.max() < 0.25 * 0.04

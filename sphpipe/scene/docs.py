@@ -22,6 +22,8 @@ from . import schema
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "scenes" / "dam_break.toml"
 EXAMPLE_NAME = "scenes/dam_break.toml"
+HEAT_EXAMPLE = Path(__file__).resolve().parents[2] / "scenes" / "wax_ball_hot_plate.toml"
+HEAT_EXAMPLE_NAME = "scenes/wax_ball_hot_plate.toml"
 
 
 # ---------------------------------------------------------------------------
@@ -269,6 +271,14 @@ Particles are placed on one cubic lattice of side `simulation.particle_spacing`,
 anchored at the container's lower corner; where objects overlap, the object listed
 first keeps the site. A box keeps the sites whose whole lattice cell lies inside it,
 other shapes the sites whose centre lies inside them.
+
+The walls are layers of boundary particles *outside* the container: ceil(h/s) + 1
+layers (3 at the default `smoothing_ratio` of 2), the first half a spacing beyond each
+face, so the floor's wall particles lie between `container.min` z minus that many
+spacings and `container.min` z (none above an open top). A heated floor or wall is
+therefore a heat source box that reaches past the container's face, e.g.
+`min = [-1, -1, -1], max = [1, 1, 0]` for the floor of a box whose `min` z is 0 (the
+example at the end).
 """
 
 OVERRIDES = """\
@@ -310,7 +320,15 @@ def render(example=EXAMPLE):
     parts += [OVERRIDES.rstrip("\n"), ""]
     text = Path(example).read_text(encoding="utf-8").rstrip("\n")
     parts += ["## Example", "", f"A complete scene, `{EXAMPLE_NAME}`:", "", "```toml", text,
-              "```"]
+              "```", ""]
+    heat = HEAT_EXAMPLE.read_text(encoding="utf-8").rstrip("\n")
+    parts += ["## A heat and phase-change example", "",
+              f"`{HEAT_EXAMPLE_NAME}`: a rigid wax ball on a plate at 400 K melts from its "
+              "foot up and runs out over the plate as liquid (tests/test_scene_docs.py runs "
+              "it at `--scale 0.5` and checks that it does). The plate is the floor's wall "
+              "particles, inside the heat source's box below z = 0; the material names the "
+              "solid phase, the two temperatures of the change and a diffusivity, without "
+              "which it could never warm up.", "", "```toml", heat, "```"]
     return "\n".join(parts) + "\n"
 
 

@@ -104,10 +104,17 @@ class Material(_Strict):
     rest_density: Float = Field(gt=0, le=1e5, description="Rest density rho0 (kg/m^3).")
     gas_constant: Float = Field(
         gt=0, le=1e9,
-        description="Stiffness k of p = k (rho - rho0) (m^2/s^2); sqrt(k) is the speed of sound.")
+        description="Stiffness k of p = k (rho - rho0) (m^2/s^2); sqrt(k) is the speed of "
+                    "sound. Required for every material: for a liquid it is the equation of "
+                    "state of `wcsph` (with `dfsph` it only bounds contact); for an elastic or "
+                    "rigid material it is the stiffness of contact with other bodies, walls "
+                    "and liquid (and, with `body_pressure`, of pressure inside the body).")
     viscosity: Float = Field(
         0.0, ge=0, le=1e6,
-        description="Dynamic viscosity mu (Pa s) of the SPH viscosity force (Mueller 2003, Eq. 8).")
+        description="Dynamic viscosity mu (Pa s) of the SPH viscosity force (Mueller 2003, Eq. 8). "
+                    "Its explicit step bound is dt <= 0.125 s^2 rho / mu (s the spacing): 1 Pa s "
+                    "of water at 1 cm caps dt at 12.5 ms; `dfsph` integrates a liquid's "
+                    "viscosity implicitly where that bound would be the least.")
     phase: Literal["liquid", "elastic", "rigid"] = Field(
         "liquid", description="`liquid` (SPH fluid), `elastic` (bonded elastic body, "
                               "Solenthaler 2007 §Elastic Bodies; the keys below apply to it) or "
@@ -124,7 +131,9 @@ class Material(_Strict):
                                          "becomes plastic (1/s; creep * dt per step, at most 1).")
     damping: Float = Field(
         0.0, ge=0, le=1e9, description="Viscosity of the solid on its Green strain rate "
-                                        "(Pa s, Kelvin-Voigt); 0: undamped.")
+                                        "(Pa s, Kelvin-Voigt); 0: undamped. It bounds the step "
+                                        "like a viscosity: dt <= 0.125 s^2 rho / damping "
+                                        "(explicit, on either solver).")
     fracture_limit: Float = Field(
         float("inf"), allow_inf_nan=True, gt=1, description="Bond stretch ratio |r_ij| / |x_ij| at which a bond "
                                         "breaks (-); default: never.")
