@@ -92,7 +92,11 @@ def simulate(scene, output, scale, overrides, resume, progress):
     """Simulate SCENE (a TOML file) and write frames to OUTPUT.
 
     SIGINT (Ctrl-C) or SIGTERM finish the step in progress, write a checkpoint and exit
-    (130 or 143); `sphpipe simulate --resume OUTPUT` then goes on from there."""
+    (130 or 143); `sphpipe simulate --resume OUTPUT` then goes on from there.
+
+    \b
+    Example:
+      sphpipe simulate scenes/dam_break.toml -o out/dam_break.h5 --scale 0.5"""
     import os
 
     from .io.frames import FormatError
@@ -158,7 +162,11 @@ def _stopped_line(result, output):
 @main.command()
 @click.argument("frames", type=click.Path(dir_okay=False))
 def info(frames):
-    """Print a summary of a frame file."""
+    """Print a summary of a frame file.
+
+    \b
+    Example:
+      sphpipe info out/dam_break.h5"""
     from .io.frames import FormatError, info as frame_info
 
     try:
@@ -249,7 +257,11 @@ def _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, 
 @_progress_option
 def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence_radius,
                 radius, grid_spacing, by, smooth_iterations, decimate, workers, progress):
-    """Reconstruct one surface mesh per frame of FRAMES into OUTPUT."""
+    """Reconstruct one surface mesh per frame of FRAMES into OUTPUT.
+
+    \b
+    Example:
+      sphpipe reconstruct out/dam_break.h5 -o out/meshes --smooth 5"""
     from .io.frames import FormatError
     from .surface.run import reconstruct_file
 
@@ -303,7 +315,11 @@ def _resolution(text):
 @_progress_option
 def render(source, output, particles, color_by, resolution, colormap, shadows, movie, force,
            progress):
-    """Render the meshes in SOURCE (a folder from `sphpipe reconstruct`) to OUTPUT."""
+    """Render the meshes in SOURCE (a folder from `sphpipe reconstruct`) to OUTPUT.
+
+    \b
+    Example:
+      sphpipe render out/meshes -o out/png --movie"""
     from .render.images import render_meshes, render_particles
     from .render.offscreen import RenderUnavailable
     from .render.settings import RenderError
@@ -343,7 +359,11 @@ def run_command(scene, output, scale, overrides, fmt, no_correction, influence_r
 
     A simulation that was stopped or killed goes on from its checkpoint. SIGINT or
     SIGTERM during the simulation write a checkpoint and exit (130 or 143); run the same
-    command again to go on."""
+    command again to go on.
+
+    \b
+    Example:
+      sphpipe run scenes/dam_break.toml -o out/dam_break --format vtu"""
     from .io.frames import FormatError
     from .pipeline import SimulationFailed, SimulationStopped, run_pipeline
     from .render.offscreen import RenderUnavailable

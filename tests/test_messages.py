@@ -175,3 +175,17 @@ def test_a_moved_run_folder_still_names_its_frame_file_and_the_series_skips_empt
         assert json.load(fh)["files"] == []
     with open(moved / "meshes" / "surface_liquid.ply.series") as fh:
         assert len(json.load(fh)["files"]) == 2
+
+
+@pytest.mark.parametrize("command", ["simulate", "info", "reconstruct", "render", "run"])
+def test_every_command_help_shows_an_example(command):
+    """`sphpipe CMD --help` ends with an example of CMD on its own line."""
+    from click.testing import CliRunner
+
+    from sphpipe.cli import main
+
+    r = CliRunner().invoke(main, [command, "--help"])
+    assert r.exit_code == 0
+    lines = r.output.splitlines()
+    i = lines.index("  Example:")
+    assert lines[i + 1].startswith(f"    sphpipe {command} "), lines[i + 1]
