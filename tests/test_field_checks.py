@@ -84,3 +84,30 @@ def test_the_run_names_quantity_particle_frame_and_step(tmp_path, monkeypatch):
     assert "temperature of particle" in r.error and "is nan K" in r.error, r.error
     assert "blow-up while computing frame" in r.error and "at step" in r.error, r.error
     assert r.frames >= 2
+
+
+def test_a_released_object_leaves_its_heat_source(tmp_path):
+    """An object hanging in a heat source's box until its release_time is held at the
+    source's temperature while it hangs; once released it is free, and the source no
+    longer sets its temperature (it did: the source's list of held particles was made
+    once, at the start). The block sits in 280 K water after its release, so it cools."""
+    text = TINY.replace("gas_constant = 100.0", "gas_constant = 100.0\ndiffusivity = 1e-3") \
+        .replace("duration = 0.01", "duration = 0.3").replace(
+            'material = "water"\nmin = [0.0, 0.0, 0.0]\nmax = [0.15, 0.15, 0.15]\n',
+            'material = "water"\nmin = [0.0, 0.0, 0.0]\nmax = [0.3, 0.3, 0.1]\n'
+            'temperature = 280.0\n') + (
+        '\n[[objects]]\nname = "block"\nshape = "box"\nmaterial = "water"\n'
+        'min = [0.1, 0.1, 0.1]\nmax = [0.2, 0.2, 0.2]\nrelease_time = 0.05\n'
+        '\n[[heat_sources]]\nname = "lamp"\nmin = [0.05, 0.05, 0.1]\nmax = [0.25, 0.25, 0.25]\n'
+        'temperature = 350.0\n')
+    sol = _solver(tmp_path, text)
+    st = sol.state
+    block = st.object_id == 1
+    sol.advance_to(0.04)
+    before = st.temperature[st.object_id == 1]
+    sol.advance_to(0.3)
+    after = st.temperature[st.object_id == 1]
+    print(f"\nblock while it hangs: {before.min():.1f}..{before.max():.1f} K, after its "
+          f"release: {after.min():.1f}..{after.max():.1f} K")
+    assert block.any() and before.min() > 345.0  # set to 350 K at every heat pass
+    assert after.min() < 340.0, "the source still pins the released block"

@@ -199,7 +199,11 @@ class Heat:
                 np.copyto(self.bsource, 1.0, where=inside)
                 np.copyto(self.btemp, src.temperature, where=inside)
                 if len(held):
-                    state.temperature[self._where[held]] = src.temperature
+                    # only while they are still held: an object hanging until its
+                    # release_time, or matter that later joined a rigid body, moves on
+                    idx = self._where[held]
+                    idx = idx[~state.movable[idx] & (state.rigid_id[idx] < 0)]
+                    state.temperature[idx] = src.temperature
 
     def step(self, state, walls, grid, cell_start, dt, t, force=False):
         """Count dt; when the pending time reaches the heat interval (or ``force``), advance
