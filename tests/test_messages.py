@@ -14,22 +14,13 @@ import sys
 
 import pytest
 
+from cli_helpers import cli_here
 from tiny_scene import TINY
 
 
 def _cli(args, capsys, monkeypatch, cwd):
-    from sphpipe import cli
-
-    monkeypatch.chdir(cwd)
-    monkeypatch.setattr(sys, "argv", ["sphpipe", *map(str, args)])
-    capsys.readouterr()
-    try:
-        cli.run()
-        code = 0
-    except SystemExit as e:
-        code = e.code if isinstance(e.code, int) else 1
-    out, err = capsys.readouterr()
-    return code, out, err
+    r = cli_here(args, capsys, monkeypatch, cwd)
+    return r.returncode, r.stdout, r.stderr
 
 
 SCENE_CASES = {

@@ -17,6 +17,7 @@ import sys
 import h5py
 import numpy as np
 import pytest
+from cli_helpers import cli_here
 
 from sphpipe.surface.mesh import SurfaceParams
 
@@ -53,29 +54,6 @@ def _cli(args, cwd):
         args = [*args, "--no-progress"]
     return subprocess.run([sys.executable, "-m", "sphpipe.cli", *map(str, args)], cwd=cwd,
                           capture_output=True, text=True, timeout=300, env=dict(os.environ))
-
-
-def _cli_here(args, capsys, monkeypatch, cwd):
-    """The console entry point ``sphpipe.cli:run`` in this process (no interpreter start,
-    for the error cases): (exit code, stdout, stderr). An exception other than SystemExit
-    is what a child process would print as a traceback, so it is put into stderr as one."""
-    import traceback
-
-    from sphpipe import cli
-
-    monkeypatch.chdir(cwd)
-    monkeypatch.setattr(sys, "argv", ["sphpipe", *map(str, args)])
-    capsys.readouterr()
-    try:
-        cli.run()
-        code = 0
-    except SystemExit as e:
-        code = e.code if isinstance(e.code, int) else 1
-    except Exception:  # noqa: BLE001  (the point is to catch anything)
-        sys.stderr.write(traceback.format_exc())
-        code = 1
-    out, err = capsys.readouterr()
-    return subprocess.CompletedProcess(args, code, out, err)
 
 
 def _ok(r):
@@ -244,7 +222,7 @@ BAD_SPECS = ["x", "1.5", "7", "-1", "0:3:0", "1:2:3:4", "5:10"]
 @pytest.mark.parametrize("spec", BAD_SPECS)
 def test_bad_frames_spec_is_one_line_exit_2(frames, tmp_path, spec, capsys, monkeypatch):
     out = tmp_path / "mesh"
-    line = _one_line_error(_cli_here(["reconstruct", frames, "-o", out, "--frames", spec],
+    line = _one_line_error(cli_here(["reconstruct", frames, "-o", out, "--frames", spec],
                                      capsys, monkeypatch, tmp_path))
     assert "--frames" in line and spec in line, line
     assert not out.exists() or not os.listdir(out), "nothing written for a bad --frames"
@@ -259,7 +237,7 @@ def test_input_that_is_not_a_frame_file_is_one_line_exit_2(tmp_path, kind, capsy
         with h5py.File(bad, "w") as f:
             f.attrs["format"] = "something-else"
     out = tmp_path / "mesh"
-    line = _one_line_error(_cli_here(["reconstruct", bad, "-o", out], capsys, monkeypatch,
+    line = _one_line_error(cli_here(["reconstruct", bad, "-o", out], capsys, monkeypatch,
                                      tmp_path))
     assert str(bad) in line, line
     assert not out.exists() or not os.listdir(out)
@@ -340,7 +318,7 @@ def test_workers_give_the_same_meshes_as_one_process(frames, tmp_path):
                                   ["--by", "object"]])
 def test_bad_post_options_are_one_line_exit_2(frames, tmp_path, args, capsys, monkeypatch):
     out = tmp_path / "mesh"
-    line = _one_line_error(_cli_here(["reconstruct", frames, "-o", out, *args], capsys,
+    line = _one_line_error(cli_here(["reconstruct", frames, "-o", out, *args], capsys,
                                      monkeypatch, tmp_path))
     assert args[0] in line, line
     assert not out.exists()

@@ -95,8 +95,8 @@ class FrameWriter:
         try:
             self.f = h5py.File(path, "r+")
         except OSError as e:
-            why = " ".join(str(e).split()).split(" (")[0][:120]
-            raise FormatError(f"{path}: cannot reopen the frame file to resume ({why})") from None
+            raise FormatError(f"{path}: cannot reopen the frame file to resume "
+                              f"({os_error_text(e)})") from None
         if self.f.attrs.get("format") != FORMAT or "frames" not in self.f:
             self.f.close()
             raise FormatError(f"{path}: not a sphpipe frame file (root attribute format != "

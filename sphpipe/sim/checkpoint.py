@@ -31,6 +31,7 @@ import h5py
 import numpy as np
 
 from .. import __version__
+from ..io.frames import os_error_text
 
 FORMAT = "sphpipe-checkpoint"
 FORMAT_VERSION = 1
@@ -110,8 +111,7 @@ def read_attrs(path):
         with h5py.File(path, "r") as f:
             a = dict(f.attrs)
     except OSError as e:
-        why = " ".join(str(e).split()).split(" (")[0][:120]
-        raise CheckpointError(f"{path}: unreadable checkpoint ({why})") from None
+        raise CheckpointError(f"{path}: unreadable checkpoint ({os_error_text(e)})") from None
     if a.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a sphpipe checkpoint (root attribute format != "
                               f"'{FORMAT}')")

@@ -86,6 +86,7 @@ class ElasticForces:
         self.strain = np.zeros(n)
         self.energy = np.zeros(n)
         self.broken = np.zeros(len(self.bonds.nbr), dtype=np.bool_)
+        self.kmat = None  # correction matrices, made by the first (full) refresh
         self.update_moduli(state)
         self.refresh()
 
@@ -120,7 +121,7 @@ class ElasticForces:
         self.correct = sv.is_elastic & self.correct_table
         self.kmat = elastic.reference_geometry(
             self.bonds, self.rest_volume, self.h, self.correct,
-            kmat=None if changed is None or not hasattr(self, "kmat") else self.kmat,
+            kmat=None if changed is None else self.kmat,
             changed=changed)
         b = self.bonds
         self.force_pids = force_receivers(b.offsets, b.nbr, b.active, sv.is_rigid,

@@ -155,7 +155,7 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
                 done += 1
                 if progress:
                     progress(done, len(chosen))
-    removed = _remove_stale(out_dir, meta["source"], len(names))
+    removed = _remove_stale(out_dir, len(names))
     current = {mesh_name(k, fmt, tag) for k in range(len(names)) for tag, _ in PARTS[by]}
     for tag, path in series.items():
         # keep meshes of earlier calls (other --frames) that still exist for frames this
@@ -175,10 +175,10 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
 _MESH = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.\w+$")
 
 
-def _remove_stale(out_dir, source, count):
+def _remove_stale(out_dir, count):
     """Delete the meshes (and sidecars) that ``sphpipe reconstruct`` wrote into
-    ``out_dir`` for frame numbers >= ``count`` (the frame file ``source`` has no such
-    frames; a mesh without a sidecar is not ours and stays); returns how many meshes.
+    ``out_dir`` for frame numbers >= ``count`` (the frame file has no such frames; a mesh
+    without a sidecar is not ours and stays); returns how many meshes.
     The sidecar's source is not compared: a run folder that was moved or copied names
     its old path."""
     removed = 0
