@@ -22,11 +22,11 @@ duration = 1.0
 fps = 10
 particle_spacing = 0.01
 gravity = {gravity}
-
+{sim}
 [container]
 min = [0.0, 0.0, 0.0]
 max = [{size}, {size}, {height}]
-
+{container}
 [materials.jelly]
 rest_density = 1000.0
 gas_constant = {k}
@@ -34,7 +34,7 @@ phase = "elastic"
 youngs_modulus = {young}
 poisson_ratio = 0.3
 damping = {damping}
-"""
+{mat}"""
 
 CUBE = """
 [[objects]]
@@ -48,9 +48,11 @@ max = {hi}
 
 def solver_for(tmp_path, young=1e5, gravity="[0.0, 0.0, 0.0]", size=0.3, height=0.3,
                cubes=(("cube", [0.12, 0.12, 0.12], [0.18, 0.18, 0.18]),), extra="", k=100.0,
-               damping=0.0):
+               damping=0.0, sim="", container="", mat=""):
+    """A solver over BASE with the cubes; ``sim``, ``container``, ``mat``: more keys
+    (lines) of [simulation], [container] and the material."""
     text = BASE.format(gravity=gravity, size=size, height=height, young=young, k=k,
-                       damping=damping) + "".join(
+                       damping=damping, sim=sim, container=container, mat=mat) + "".join(
         CUBE.format(name=n, lo=list(lo), hi=list(hi)) for n, lo, hi in cubes) + extra
     path = tmp_path / f"scene_{abs(hash(text))}.toml"
     path.write_text(text, encoding="utf-8")
@@ -276,7 +278,7 @@ def test_skipping_the_inside_of_bodies_changes_no_force(tmp_path):
     same to the last bit as with no particle skipped. Use: most of an 8^3 cube's inside
     is skipped."""
     text = BASE.format(gravity="[0.0, 0.0, -9.81]", size=0.3, height=0.3, young=1e5, k=100.0,
-                       damping=0.0) + """
+                       damping=0.0, sim="", container="", mat="") + """
 [materials.water]
 rest_density = 1000.0
 gas_constant = 100.0

@@ -212,6 +212,10 @@ def _cross_check(scene, path):
     if not sim.dt_min < sim.dt_max:
         raise SceneError(f"{path}: simulation.dt_min: expected less than dt_max ({sim.dt_max}), "
                          f"got {sim.dt_min}")
+    if sim.elasticity == "implicit" and sim.solver == "wcsph":
+        raise SceneError(f"{path}: simulation.elasticity: \"implicit\" is a part of the "
+                         f"dfsph step; expected solver = \"dfsph\" or \"auto\" with it, "
+                         f"got solver = \"wcsph\"")
     seen = set()
     for i, obj in enumerate(scene.objects):
         mat = _check_name_and_material(scene, f"{path}: objects[{i}]", obj, seen)

@@ -18,6 +18,9 @@ from pydantic import BaseModel, ConfigDict, Field, Strict
 # beyond it is a typo, and arithmetic on it would overflow (issue 18's fuzzing: 1e300
 # in a corner raised OverflowError in the build).
 LIMIT = 1e6
+# zero-energy-mode control of implicit elasticity (sim/implicit_elastic.py), measured on
+# the clamped cantilever of tests/test_implicit_elastic.py
+ZERO_ENERGY_CONTROL = 0.5
 Float = Annotated[float, Strict()]
 Coord = Annotated[float, Strict(), Field(ge=-LIMIT, le=LIMIT)]
 Vec3 = tuple[Coord, Coord, Coord]
@@ -70,6 +73,21 @@ class Simulation(_Strict):
         100, ge=1, le=10000,
         description="`dfsph`: most iterations of either solve in one step (-); a solve that "
                     "stops there leaves its error in the frame attributes.")
+    elasticity: Literal["explicit", "implicit"] = Field(
+        "explicit",
+        description="Elastic forces. `explicit`: evaluated at the start of each step "
+                    "(Solenthaler 2007), so elastic bodies bound the step by their P-wave "
+                    "speed sqrt((lambda + 2G) / rho0). `implicit`: one backward-Euler step of "
+                    "the same strain energy, solved by conjugate gradients on the bond graph, "
+                    "with the materials' `zero_energy_control`; the step is then bound by the "
+                    "flow (needs `solver = \"dfsph\"` or `auto`, which then picks it).")
+    elastic_tolerance: Float = Field(
+        1e-3, gt=0, le=0.1,
+        description="`implicit` elasticity: relative residual the conjugate-gradient solve "
+                    "leaves, against the step's load (-).")
+    elastic_iterations: Annotated[int, Strict()] = Field(
+        200, ge=1, le=10000,
+        description="`implicit` elasticity: most conjugate-gradient iterations in one step (-).")
     artificial_viscosity: Float = Field(
         0.1, ge=0, le=2.0,
         description="Numerical viscosity alpha (Monaghan 1992): adds the kinematic viscosity "
@@ -161,6 +179,13 @@ class Material(_Strict):
                     "k rho0. Default: 1 for a material with a melting_point (measured: a body "
                     "refrozen from a liquid without it sags and shakes through the SPH "
                     "gradient's zero-energy modes), else 0 (the stiffness is E alone).")
+    zero_energy_control: Float = Field(
+        ZERO_ENERGY_CONTROL, ge=0, le=100,
+        description="`implicit` elasticity: stiffness gamma of the zero-energy-mode term "
+                    "gamma E v / 2 sum_j w_ij |F_i x_ij - r_ij|^2 (the non-affine part of the "
+                    "bonds' deformation, which the SPH strain does not see: it makes bars a "
+                    "few particles thick bend too easily), in units of E (-). It changes no "
+                    "affine deformation; 0 leaves it out.")
     gradient_correction: Annotated[bool, Strict()] = Field(
         True, description="Bonet-Lok kernel-gradient correction of grad u (beyond the paper: "
                           "exact for affine deformation at surfaces too; measured in tests).")

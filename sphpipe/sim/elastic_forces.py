@@ -87,6 +87,7 @@ class ElasticForces:
         self.energy = np.zeros(n)
         self.broken = np.zeros(len(self.bonds.nbr), dtype=np.bool_)
         self.kmat = None  # correction matrices, made by the first (full) refresh
+        self.version = 0  # counts refreshes (implicit_elastic.py follows the geometry)
         self.update_moduli(state)
         self.refresh()
 
@@ -126,6 +127,7 @@ class ElasticForces:
         b = self.bonds
         self.force_pids = force_receivers(b.offsets, b.nbr, b.active, sv.is_rigid,
                                           sv.is_elastic)
+        self.version += 1
 
     def forces(self, state, dt):
         """Strain, plastic flow and stress, then acc += elastic force / m (in place)."""

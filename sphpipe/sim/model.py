@@ -50,6 +50,7 @@ class Materials:
     damping: np.ndarray = None        # (M,) Pa s, viscosity on the Green strain rate
     fracture_limit: np.ndarray = None  # (M,) stretch ratio, inf = none
     correction: np.ndarray = None     # (M,) bool, Bonet-Lok gradient correction
+    zero_energy: np.ndarray = None    # (M,) -, zero-energy-mode control (implicit_elastic.py)
     rigid: np.ndarray = None          # (M,) bool: rigid-body material (sim/rigid.py)
     solid_kind: np.ndarray = None     # (M,) int8: PHASE_ELASTIC/RIGID below t_solid, 0 never
     t_melt: np.ndarray = None         # (M,) K, +inf: never melts
@@ -114,6 +115,10 @@ class Model:
     density_tolerance, divergence_tolerance : float, the incompressible solves' error
         bounds (-), see the scene keys of the same names.
     max_iterations : int, most iterations of either incompressible solve in one step.
+    elasticity : str, "explicit" (sim/elastic_forces.py) or "implicit"
+        (sim/implicit_elastic.py, with ``dfsph``).
+    elastic_tolerance : float, relative residual of the implicit elastic solve (-).
+    elastic_iterations : int, most CG iterations of the implicit elastic solve.
     """
 
     spacing: float
@@ -138,6 +143,9 @@ class Model:
     density_tolerance: float = 5e-4
     divergence_tolerance: float = 1e-3
     max_iterations: int = 100
+    elasticity: str = "explicit"
+    elastic_tolerance: float = 1e-3
+    elastic_iterations: int = 200
 
     @property
     def sound_speed(self):
@@ -158,12 +166,12 @@ class Model:
 
     @property
     def nu_max(self):
-        """Largest kinematic viscosity (mu, or an elastic material's damping) / rho0
-        (m^2/s): the explicit diffusion bound of the time step (heat keeps its own bound by
-        sub-cycling, sim/heat.py)."""
+        """Largest kinematic viscosity (mu, or an elastic material's damping with
+        explicit elasticity) / rho0 (m^2/s): the explicit diffusion bound of the time
+        step (heat keeps its own bound by sub-cycling, sim/heat.py)."""
         m = self.materials
         nu = m.viscosity / m.rest_density
-        if m.damping is not None:
+        if m.damping is not None and self.elasticity == "explicit":
             nu = np.maximum(nu, np.where(m.elastic, m.damping, 0.0) / m.rest_density)
         return float(np.max(nu))
 
@@ -285,12 +293,15 @@ def object_motion(x, velocity, angular_velocity):
     return np.asarray(velocity, dtype=np.float64)[:, None] + np.cross(w, arm.T).T
 
 
-def resolve_solver(name, materials):
+def resolve_solver(name, materials, elasticity="explicit"):
     """The pressure solver a scene's ``simulation.solver`` names: ``auto`` is ``dfsph``
-    unless a material can be elastic (schema: elastic bodies bound the step by their
-    P-wave speed under either solver, and WCSPH's step is the cheaper one)."""
+    unless a material can be elastic and the elasticity is explicit (schema: explicit
+    elastic bodies bound the step by their P-wave speed under either solver, and WCSPH's
+    step is the cheaper one); implicit elasticity is a part of ``dfsph``'s step."""
     if name != "auto":
         return name
+    if elasticity == "implicit":
+        return "dfsph"
     return "wcsph" if bool(np.any(materials.elastic)) else "dfsph"
 
 
@@ -358,6 +369,7 @@ def build(loaded):
         damping=np.array([sc.materials[k].damping for k in names]),
         fracture_limit=np.array([sc.materials[k].fracture_limit for k in names]),
         correction=np.array([sc.materials[k].gradient_correction for k in names]),
+        zero_energy=np.array([sc.materials[k].zero_energy_control for k in names]),
         rigid=np.array([sc.materials[k].phase == "rigid" for k in names]),
         body_pressure=np.array([
             sc.materials[k].body_pressure if sc.materials[k].body_pressure is not None
@@ -404,7 +416,10 @@ def build(loaded):
                   lo=lo, hi=hi, open_top=sc.container.open_top,
                   wall_friction=sc.container.wall_friction, cfl=sim.cfl,
                   dt_min=sim.dt_min, dt_max=sim.dt_max, materials=mats,
-                  solver=resolve_solver(sim.solver, mats),
+                  solver=resolve_solver(sim.solver, mats, sim.elasticity),
+                  elasticity=sim.elasticity,
+                  elastic_tolerance=sim.elastic_tolerance,
+                  elastic_iterations=sim.elastic_iterations,
                   density_tolerance=sim.density_tolerance,
                   divergence_tolerance=sim.divergence_tolerance,
                   max_iterations=sim.max_iterations,

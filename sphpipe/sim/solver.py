@@ -17,6 +17,7 @@ from .bodies import SolidBodies
 from .elastic_forces import ElasticForces
 from .emitter import Emitters, parking_layers
 from .heat import Heat
+from .implicit_elastic import ImplicitElasticity
 from .model import object_motion
 from .neighbours import Grid, SortedGrid, gather, gather_vec
 from .phase import PhaseChange
@@ -57,6 +58,15 @@ class Solver:
         self.bodies = SolidBodies(model, state)
         self.rigid = RigidBodies(state.n, model.spacing)
         self.elastic = ElasticForces(model, state, self.bodies)
+        # with implicit elasticity, the backward-Euler solve of those forces (dfsph's step)
+        self.elastic_solve = None
+        if model.elasticity == "implicit":
+            mats = model.materials
+            gamma = (np.zeros(state.n) if mats.zero_energy is None
+                     else mats.zero_energy[self.bodies.material])
+            self.elastic_solve = ImplicitElasticity(self.elastic, gamma,
+                                                    model.elastic_tolerance,
+                                                    model.elastic_iterations)
         self.recount_bodies()
         self.emitters = Emitters(model.emitters, state, self.grid, self.bodies.held,
                                  model.gravity)

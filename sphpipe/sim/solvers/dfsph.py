@@ -83,7 +83,7 @@ class DFSPH:
             self.wave_speed = float(wave[mats.elastic].max())
         self.touching = False
         self.last = {"density_iterations": 0, "divergence_iterations": 0,
-                     "viscosity_iterations": 0,
+                     "viscosity_iterations": 0, "elastic_iterations": 0,
                      "density_error": 0.0, "divergence_error": 0.0,
                      "compression_mean": 0.0, "compression_max": 0.0}
 
@@ -181,7 +181,12 @@ class DFSPH:
         inc.non_pressure(st.x, st.v, nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bnbr, nl.bgrad,
                          w.x, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
                          self.solve, m.h, m.v0, m.wall_friction, m.gravity, self.implicit, st.a)
-        sv.elastic.forces(st, dt)
+        if sv.elastic_solve is not None and dt > 0.0:
+            # elastic forces backward in time, the other forces as their load
+            sv.elastic_solve.step(st, dt)
+            self.last["elastic_iterations"] = sv.elastic_solve.iterations
+        else:
+            sv.elastic.forces(st, dt)
 
     # -- the strategy ------------------------------------------------------------------
     def prime(self):
@@ -202,7 +207,8 @@ class DFSPH:
         m, st = sv.model, sv.state
         c = 0.0
         signal = "flow"
-        if self.wave_speed > 0.0 and inc.free_elastic(st.body_id, st.movable, st.waiting):
+        if (self.wave_speed > 0.0 and sv.elastic_solve is None
+                and inc.free_elastic(st.body_id, st.movable, st.waiting)):
             c, signal = max(self.wave_speed, self.contact_speed), "elastic"
         elif self.touching:
             c, signal = self.contact_speed, "contact"

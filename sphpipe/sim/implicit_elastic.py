@@ -1,0 +1,481 @@
+"""Implicit elastic forces: one backward-Euler step of the bodies' strain energy, solved
+matrix-free by conjugate gradients on the bond graph, with implicit zero-energy-mode
+control. The elastic step then no longer bounds the time step (the P-wave speed drops
+out of it), and bending is right at coarse resolution.
+
+The energy is the project's own (sim/elastic.py: Saint-Venant-Kirchhoff on the Green
+strain of the SPH deformation gradient F_i, local reference shape per bond, plasticity
+and fracture as there), plus a zero-energy-mode term. Backward Euler, linearised at the
+start of the step (Baraff & Witkin 1998), for the velocities v' of the free elastic
+particles:
+
+    (M + dt D + dt^2 H) v' = M v + dt (f_other + f(x))
+
+H the Gauss-Newton part of the energy's Hessian (the material stiffness, always positive
+semi-definite: the geometric stiffness of the stress is left out, as in projected Newton
+methods), D the Kelvin-Voigt damping on the Green strain rate (``damping``, here
+implicit). Written as increments: with F_i's change dF_i = sum_j (w_j - w_i) d_ij^T
+under a velocity field w, dE = sym(F^T dF), dsig = lam tr(dE) I + 2 G dE and dP = F dsig,
+the product H w is minus the force sim/elastic.py gives for P = dP. Particles that do not
+move on their own (clamped, held, rigid ones bonded to an elastic body) are Dirichlet
+rows with their own velocity.
+
+Zero-energy modes (after Ganzenmueller 2015, Kugelstadt et al. 2021): with the Bonet-Lok
+correction, F_i is the weighted least-squares fit of the bond vectors,
+F_i = argmin_F sum_j w_ij |F x_ij - r_ij|^2 with w_ij = -v_j W'(|x_ij|) / |x_ij|, so the
+fit's residuals e_ij = F_i x_ij - r_ij are the non-affine part of the deformation that
+the strain does not see (the zero-energy modes, e.g. of bending a bar a few particles
+thick). We add the energy
+
+    U_z = sum_i (gamma E_i v_i / 2) sum_j w_ij |e_ij|^2.
+
+Because F_i minimises the residual, dU_z/dF_i = 0 and the force is the residual's pair
+force with F held fixed (envelope theorem): on i, +c_i w_ij e_ij, on j, -c_i w_ij e_ij.
+It is exactly antisymmetric (momentum) and exerts no torque (the fit's normal equations,
+sum_j w_ij e_ij x_ij^T = 0), is zero for every affine deformation (so it changes no
+stretch or shear stiffness), and it is quadratic in the positions (e is linear in them),
+so its Hessian is exact and constant. gamma is the material's ``zero_energy_control``;
+particles whose correction is off (a film one or two particles thick, elastic.py) are
+not fitted and take no such term.
+
+Momentum: the forces given to the step are f(x) - (dt D + dt^2 H) v' / dt evaluated with
+the solved v', a sum of antisymmetric pair terms whatever the CG residual, so the total
+momentum changes by round-off only. Angular momentum is conserved by f(x) exactly and by
+the linearised term to first order in dt (tests/test_implicit_elastic.py measures it).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from . import elastic
+from .zero_energy import bond_weights, residual_flow
+
+
+# ------------------------------------------------------------------------- kernels
+
+@njit(cache=True, parallel=True)
+def deformation(y, where, pids, offsets, nbr, x0, d, active, identity, out):
+    """out (N, 9) row-major by pid: sum_j u_ji d_ij^T with u_ji = y_j - y_i + x0_ij (pass
+    a zero x0 for a velocity field), plus I when ``identity`` (F from positions)."""
+    for e in prange(pids.shape[0]):
+        p = pids[e]
+        jm = elastic._grad_u_t(y, where, p, where[p], offsets, nbr, x0, d, active)
+        for k in range(9):
+            out[p, k] = jm[k]
+        if identity:
+            out[p, 0] += 1.0
+            out[p, 4] += 1.0
+            out[p, 8] += 1.0
+
+
+@njit(cache=True, parallel=True)
+def stress_increment(pids, F, dF, lam, shear, damping, a, b, dP):
+    """dP = F dsig of dF (N, 9 by pid) with dsig = lam' tr(dE) I + 2 G' dE, dE = sym(F^T dF),
+    lam' = a lam, G' = a G + b damping (a = dt^2, b = dt: the system's stiffness and
+    damping parts)."""
+    for e in prange(pids.shape[0]):
+        p = pids[e]
+        f00, f01, f02 = F[p, 0], F[p, 1], F[p, 2]
+        f10, f11, f12 = F[p, 3], F[p, 4], F[p, 5]
+        f20, f21, f22 = F[p, 6], F[p, 7], F[p, 8]
+        g00, g01, g02 = dF[p, 0], dF[p, 1], dF[p, 2]
+        g10, g11, g12 = dF[p, 3], dF[p, 4], dF[p, 5]
+        g20, g21, g22 = dF[p, 6], dF[p, 7], dF[p, 8]
+        # dE = (F^T dF + dF^T F) / 2
+        exx = f00 * g00 + f10 * g10 + f20 * g20
+        eyy = f01 * g01 + f11 * g11 + f21 * g21
+        ezz = f02 * g02 + f12 * g12 + f22 * g22
+        exy = 0.5 * (f00 * g01 + f10 * g11 + f20 * g21 + g00 * f01 + g10 * f11 + g20 * f21)
+        eyz = 0.5 * (f01 * g02 + f11 * g12 + f21 * g22 + g01 * f02 + g11 * f12 + g21 * f22)
+        ezx = 0.5 * (f02 * g00 + f12 * g10 + f22 * g20 + g02 * f00 + g12 * f10 + g22 * f20)
+        lt = a * lam[p] * (exx + eyy + ezz)
+        g2 = 2.0 * (a * shear[p] + b * damping[p])
+        sxx = lt + g2 * exx
+        syy = lt + g2 * eyy
+        szz = lt + g2 * ezz
+        sxy = g2 * exy
+        syz = g2 * eyz
+        szx = g2 * ezx
+        dP[p, 0] = f00 * sxx + f01 * sxy + f02 * szx
+        dP[p, 1] = f00 * sxy + f01 * syy + f02 * syz
+        dP[p, 2] = f00 * szx + f01 * syz + f02 * szz
+        dP[p, 3] = f10 * sxx + f11 * sxy + f12 * szx
+        dP[p, 4] = f10 * sxy + f11 * syy + f12 * syz
+        dP[p, 5] = f10 * szx + f11 * syz + f12 * szz
+        dP[p, 6] = f20 * sxx + f21 * sxy + f22 * szx
+        dP[p, 7] = f20 * sxy + f21 * syy + f22 * syz
+        dP[p, 8] = f20 * szx + f21 * syz + f22 * szz
+
+
+@njit(cache=True, parallel=True)
+def pair_forces(y, where, recv, offsets, nbr, rev, x0, active, vd, vd_rev, P, F, vol, wgt,
+                coef, scale, plastic, rot, ep, out):
+    """out (3, N by pid) = the stress forces of P (sim/elastic.elastic_forces: sum_j
+    v_k P_k d_kj - v_j P_j d_jk) plus ``scale`` times the zero-energy-mode forces of the
+    field y (positions by solver index through ``where``, or a velocity field) with the
+    fits F: +c_k w_kj e_kj from k's own term, -c_j w_jk e_jk from each partner's, where
+    e_kj = F_k x0_kj - (y_k - y_j) and c = ``coef`` (0 where not fitted). With
+    ``plastic``, the residuals are taken less their plastic part R ep (``rot`` (N, 9) the
+    rotations of the fits, ``ep`` (3, B) per bond slot in the rest frame: residual_flow).
+    Gathered per receiver, no atomics."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        yk0, yk1, yk2 = y[0, i], y[1, i], y[2, i]
+        s0 = s1 = s2 = 0.0
+        f0 = f1 = f2 = 0.0
+        z0 = z1 = z2 = 0.0
+        ck = coef[k]
+        for b in range(offsets[k], offsets[k + 1]):
+            if not active[b]:
+                continue
+            j = nbr[b]
+            s0 += vd[0, b]
+            s1 += vd[1, b]
+            s2 += vd[2, b]
+            b0, b1, b2 = vd_rev[0, b], vd_rev[1, b], vd_rev[2, b]
+            f0 += P[j, 0] * b0 + P[j, 1] * b1 + P[j, 2] * b2
+            f1 += P[j, 3] * b0 + P[j, 4] * b1 + P[j, 5] * b2
+            f2 += P[j, 6] * b0 + P[j, 7] * b1 + P[j, 8] * b2
+            cj = coef[j]
+            if ck == 0.0 and cj == 0.0:
+                continue
+            jj = where[j]
+            r0 = yk0 - y[0, jj]
+            r1 = yk1 - y[1, jj]
+            r2 = yk2 - y[2, jj]
+            x00, x01, x02 = x0[0, b], x0[1, b], x0[2, b]
+            if ck != 0.0:  # k's own fit: e_kj = F_k x0_kj - r_kj, force +c_k w_kj e_kj
+                wk = ck * vol[j] * wgt[b]
+                e0 = F[k, 0] * x00 + F[k, 1] * x01 + F[k, 2] * x02 - r0
+                e1 = F[k, 3] * x00 + F[k, 4] * x01 + F[k, 5] * x02 - r1
+                e2 = F[k, 6] * x00 + F[k, 7] * x01 + F[k, 8] * x02 - r2
+                if plastic:
+                    p0, p1, p2 = ep[0, b], ep[1, b], ep[2, b]
+                    e0 -= rot[k, 0] * p0 + rot[k, 1] * p1 + rot[k, 2] * p2
+                    e1 -= rot[k, 3] * p0 + rot[k, 4] * p1 + rot[k, 5] * p2
+                    e2 -= rot[k, 6] * p0 + rot[k, 7] * p1 + rot[k, 8] * p2
+                z0 += wk * e0
+                z1 += wk * e1
+                z2 += wk * e2
+            if cj != 0.0:  # j's fit: e_jk = F_j x0_jk - r_jk = -(F_j x0_kj - r_kj), -c_j w_jk e_jk
+                wj = cj * vol[k] * wgt[b]
+                e0 = F[j, 0] * x00 + F[j, 1] * x01 + F[j, 2] * x02 - r0
+                e1 = F[j, 3] * x00 + F[j, 4] * x01 + F[j, 5] * x02 - r1
+                e2 = F[j, 6] * x00 + F[j, 7] * x01 + F[j, 8] * x02 - r2
+                if plastic:
+                    c = rev[b]
+                    p0, p1, p2 = ep[0, c], ep[1, c], ep[2, c]
+                    e0 += rot[j, 0] * p0 + rot[j, 1] * p1 + rot[j, 2] * p2
+                    e1 += rot[j, 3] * p0 + rot[j, 4] * p1 + rot[j, 5] * p2
+                    e2 += rot[j, 6] * p0 + rot[j, 7] * p1 + rot[j, 8] * p2
+                z0 += wj * e0
+                z1 += wj * e1
+                z2 += wj * e2
+        out[0, k] = (P[k, 0] * s0 + P[k, 1] * s1 + P[k, 2] * s2 - f0) + scale * z0
+        out[1, k] = (P[k, 3] * s0 + P[k, 4] * s1 + P[k, 5] * s2 - f1) + scale * z1
+        out[2, k] = (P[k, 6] * s0 + P[k, 7] * s1 + P[k, 8] * s2 - f2) + scale * z2
+
+
+@njit(cache=True, parallel=True)
+def system_apply(recv, free, mass, w, kw, out):
+    """out = M w + kw on the free rows, 0 on the others (Dirichlet); kw = -(dt D + dt^2 H) w
+    comes in as the force increment, so out = M w - kw."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        if free[k]:
+            for c in range(3):
+                out[c, k] = mass[k] * w[c, k] - kw[c, k]
+        else:
+            for c in range(3):
+                out[c, k] = 0.0
+
+
+@njit(cache=True)
+def dot(recv, a, b):
+    s = 0.0
+    for e in range(recv.shape[0]):
+        k = recv[e]
+        s += a[0, k] * b[0, k] + a[1, k] * b[1, k] + a[2, k] * b[2, k]
+    return s
+
+
+@njit(cache=True, parallel=True)
+def axpy(recv, alpha, x, y):
+    """y += alpha x on the rows recv."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        for c in range(3):
+            y[c, k] += alpha * x[c, k]
+
+
+@njit(cache=True, parallel=True)
+def precondition(recv, inv_diag, r, z):
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        for c in range(3):
+            z[c, k] = inv_diag[k] * r[c, k]
+
+
+@njit(cache=True, parallel=True)
+def search_update(recv, z, beta, p):
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        for c in range(3):
+            p[c, k] = z[c, k] + beta * p[c, k]
+
+
+@njit(cache=True, parallel=True)
+def jacobi_diagonal(recv, free, offsets, nbr, rev, active, d, vol, lam, shear, damping,
+                    coef, wgt, mass, a, b, out):
+    """1 / diag(M + dt D + dt^2 H) per free row (an estimate: the isotropic part of each
+    bond's 3x3 block, (lam' + 2 G') v |d|^2 from both ends, plus the zero-energy term's
+    pair weights); 0 on Dirichlet rows."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        if not free[k]:
+            out[k] = 0.0
+            continue
+        s = 0.0
+        for q in range(offsets[k], offsets[k + 1]):
+            if not active[q]:
+                continue
+            j = nbr[q]
+            c = rev[q]
+            # w_k enters F_j through d_jk (j's stress) and F_k through -sum d_kj
+            mj = a * (lam[j] + 2.0 * shear[j]) + 2.0 * b * damping[j]
+            s += mj * vol[j] * (d[0, c] ** 2 + d[1, c] ** 2 + d[2, c] ** 2)
+            s += a * (coef[k] * vol[j] + coef[j] * vol[k]) * wgt[q]
+        out[k] = 1.0 / (mass[k] + s)
+
+
+@njit(cache=True, parallel=True)
+def set_acceleration(recv, where, mass, force, acc):
+    """acc += force / m on the receivers (force by pid, acc by solver index)."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        for c in range(3):
+            acc[c, i] += force[c, k] / mass[k]
+
+
+@njit(cache=True, parallel=True)
+def gather_rows(recv, where, src, dst, scale):
+    """dst[:, pid] = scale * src[:, where[pid]] for the receivers."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        for c in range(3):
+            dst[c, k] = scale * src[c, i]
+
+
+def young_of(lam, shear):
+    """E (Pa) from the Lame parameters: E = G (3 lam + 2 G) / (lam + G)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        e = shear * (3.0 * lam + 2.0 * shear) / (lam + shear)
+    return np.where(lam + shear > 0.0, e, 0.0)
+
+
+@njit(cache=True, parallel=True)
+def right_hand_side(recv, free, where, mass, acc, f, kv, dt, rhs):
+    """rhs = dt (m a_other + f(x)) + Kf(v) on the free rows, 0 on the others."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        for c in range(3):
+            rhs[c, k] = dt * (mass[k] * acc[c, i] + f[c, k]) + kv[c, k] if free[k] else 0.0
+
+
+@njit(cache=True, parallel=True)
+def effective_forces(recv, where, mass, f, kv, kdv, dt, acc):
+    """acc += (f(x) + (Kf(v) + Kf(dv)) / dt) / m: the step's elastic force at the solved
+    velocities, on every receiver (free and Dirichlet rows alike)."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        for c in range(3):
+            acc[c, i] += (f[c, k] + (kv[c, k] + kdv[c, k]) / dt) / mass[k]
+
+
+@njit(cache=True, parallel=True)
+def clear_dirichlet(recv, free, a):
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        if not free[k]:
+            for c in range(3):
+                a[c, k] = 0.0
+
+
+@njit(cache=True, parallel=True)
+def free_rows(recv, where, is_elastic, movable, waiting, free):
+    """free[pid]: an elastic particle that moves on its own (not held, not waiting)."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        free[k] = is_elastic[k] and movable[i] and not waiting[i]
+
+
+class ImplicitElasticity:
+    """The backward-Euler elastic step of one run over its :class:`ElasticForces`
+    (moduli, plastic strain, bond table and its gradients), in pid order.
+
+    ``step(state, dt)`` adds the step's elastic accelerations to ``state.a`` (after the
+    other non-pressure forces, which enter the solve as a known load). ``iterations`` and
+    ``residual`` (relative) describe the last solve.
+    """
+
+    def __init__(self, forces, zero_energy, tolerance=1e-3, max_iterations=200):
+        self.el = forces
+        n = len(forces.mass)
+        nb = len(forces.bonds.nbr)
+        self.gamma = np.ascontiguousarray(zero_energy, dtype=np.float64)
+        self.tolerance = float(tolerance)
+        self.max_iterations = int(max_iterations)
+        z3 = lambda: np.zeros((3, n))  # noqa: E731
+        self.f, self.vel, self.dv, self.rhs = z3(), z3(), z3(), z3()
+        self.r, self.z, self.p, self.q, self.kv, self.kw = z3(), z3(), z3(), z3(), z3(), z3()
+        self.F = np.zeros((n, 9))
+        self.dF = np.zeros((n, 9))
+        self.dP = np.zeros((n, 9))
+        self.coef = np.zeros(n)
+        self.inv_diag = np.zeros(n)
+        self.free = np.zeros(n, dtype=np.bool_)
+        self.fitted = np.zeros(n, dtype=np.bool_)
+        self.young = np.zeros(n)
+        self.wgt = np.zeros(nb)
+        self.zero_x0 = np.zeros((3, nb))
+        self.rot = np.zeros((n, 9))
+        self.ep = np.zeros((3, nb))  # plastic residual per bond slot, rest frame
+        self.ident = np.arange(n, dtype=np.int64)
+        self.no_damping = np.zeros(n)
+        self.version = -1
+        self.iterations = 0
+        self.residual = 0.0
+
+    def _geometry(self):
+        """What follows the bond table (after a refresh): the least-squares weights, which
+        particles' F is the Bonet-Lok fit, no stale stress increments."""
+        el, b = self.el, self.el.bonds
+        self.version = el.version
+        bond_weights(b.offsets, b.nbr, b.x0, b.active, float(el.h), self.wgt)
+        eye = np.eye(3)[:, :, None]
+        self.fitted = el.correct & ~np.all(el.kmat == eye, axis=(0, 1))
+        self.dP[:] = 0.0
+        self.F[:] = 0.0
+        self.dF[:] = 0.0
+        self.ep[:, ~b.active] = 0.0  # a slot freed (and maybe taken again) starts unstrained
+
+    def force_increment(self, w, dt, out):
+        """out = Kf(w) = -(dt D + dt^2 H) w: the change of the elastic forces (by pid) under
+        the velocity field w over dt (stress part linearised, zero-energy part exact)."""
+        el, b = self.el, self.el.bonds
+        deformation(w, self.ident, el.pids, b.offsets, b.nbr, self.zero_x0, b.d, b.active,
+                    False, self.dF)
+        stress_increment(el.pids, self.F, self.dF, el.lam, el.shear, el.damping, dt * dt, dt,
+                         self.dP)
+        pair_forces(w, self.ident, el.force_pids, b.offsets, b.nbr, b.rev, b.x0, b.active,
+                    b.vd, b.vd_rev, self.dP, self.dF, b.vol, self.wgt, self.coef, dt * dt,
+                    False, self.rot, self.ep, out)
+
+    def _apply(self, w, dt, out):
+        self.force_increment(w, dt, self.kw)
+        system_apply(self.el.force_pids, self.free, self.el.mass, w, self.kw, out)
+
+    def step(self, state, dt):
+        """acc += the step's elastic force / m, backward Euler over dt (state.a holds the
+        other non-pressure forces, the solve's known load)."""
+        if not self.el.n:
+            return
+        self.prepare(state, dt)
+        el, b = self.el, self.el.bonds
+        where, recv = el.solids.where, el.force_pids
+        # the system: free rows, Jacobi preconditioner, right-hand side
+        free_rows(recv, where, el.solids.is_elastic, state.movable, state.waiting, self.free)
+        jacobi_diagonal(recv, self.free, b.offsets, b.nbr, b.rev, b.active, b.d, b.vol,
+                        el.lam, el.shear, el.damping, self.coef, self.wgt, el.mass, dt * dt,
+                        dt, self.inv_diag)
+        gather_rows(recv, where, state.v, self.vel, 1.0)
+        self.force_increment(self.vel, dt, self.kv)
+        right_hand_side(recv, self.free, where, el.mass, state.a, self.f, self.kv, dt, self.rhs)
+        # the velocity change dv: preconditioned conjugate gradients from last step's
+        clear_dirichlet(recv, self.free, self.dv)
+        self._solve(dt, state)
+        # the step's elastic forces at v + dv (antisymmetric pair terms: momentum exact)
+        self.force_increment(self.dv, dt, self.kw)
+        effective_forces(recv, where, el.mass, self.f, self.kv, self.kw, dt, state.a)
+
+    def prepare(self, state, dt):
+        """Strain, plastic flow and stress at the current positions, the fits F, the
+        zero-energy coefficients, and the elastic force there -> ``self.f`` (by pid)."""
+        el = self.el
+        if self.version != el.version:
+            self._geometry()
+        el.solids.locate(state)
+        b, where, recv = el.bonds, el.solids.where, el.force_pids
+        # strain, plastic flow, stress at x (the damping is in the implicit system)
+        elastic.strain_stress(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d,
+                              b.active, el.lam, el.shear, el.yield_strain, el.plastic_limit,
+                              el.creep, self.no_damping, dt, el.eps_p, el.eps_prev, el.piola,
+                              el.strain, el.energy)
+        # the fits F at x and the zero-energy coefficients c = gamma E v
+        deformation(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d, b.active, True,
+                    self.F)
+        self.young[:] = young_of(el.lam, el.shear)
+        np.multiply(self.gamma, self.young, out=self.coef)
+        self.coef *= b.vol
+        self.coef[~(self.fitted & el.solids.is_elastic)] = 0.0
+        # plastic flow of the zero-energy residuals (as the strain's, above)
+        plastic = bool(np.isfinite(el.yield_strain[el.pids]).any())
+        if plastic:
+            residual_flow(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.active, b.vol,
+                          self.wgt, self.F, self.coef, el.yield_strain, el.plastic_limit,
+                          el.creep, dt, self.rot, self.ep)
+        # f(x): stress and zero-energy forces at the start of the step
+        pair_forces(state.x, where, recv, b.offsets, b.nbr, b.rev, b.x0, b.active, b.vd,
+                    b.vd_rev, el.piola, self.F, b.vol, self.wgt, self.coef, 1.0, plastic,
+                    self.rot, self.ep, self.f)
+
+    def _solve(self, dt, state):
+        recv = self.el.force_pids
+        r, z, p, q = self.r, self.z, self.p, self.q
+        # the scale the residual is measured against: the step's load (the right-hand
+        # side, or the impulses of the other forces and of the elastic force at x, which
+        # balance in a body at rest)
+        gather_rows(recv, self.el.solids.where, state.a, q, dt)
+        for c in range(3):
+            q[c] *= self.el.mass
+        clear_dirichlet(recv, self.free, q)
+        ref = max(dot(recv, self.rhs, self.rhs), dot(recv, q, q),
+                  dt * dt * self._free_dot(self.f))
+        ref = math.sqrt(ref)
+        self._apply(self.dv, dt, q)
+        r[:] = self.rhs
+        axpy(recv, -1.0, q, r)
+        precondition(recv, self.inv_diag, r, z)
+        p[:] = z
+        rz = dot(recv, r, z)
+        it = 0
+        res = math.sqrt(dot(recv, r, r))
+        while res > self.tolerance * ref and it < self.max_iterations and ref > 0.0:
+            self._apply(p, dt, q)
+            pq = dot(recv, p, q)
+            if pq <= 0.0:
+                break
+            alpha = rz / pq
+            axpy(recv, alpha, p, self.dv)
+            axpy(recv, -alpha, q, r)
+            precondition(recv, self.inv_diag, r, z)
+            rz_new = dot(recv, r, z)
+            search_update(recv, z, rz_new / rz if rz > 0.0 else 0.0, p)
+            rz = rz_new
+            res = math.sqrt(dot(recv, r, r))
+            it += 1
+        self.iterations = it
+        self.residual = res / ref if ref > 0.0 else 0.0
+
+    def _free_dot(self, a):
+        self.z[:] = a
+        clear_dirichlet(self.el.force_pids, self.free, self.z)
+        return dot(self.el.force_pids, self.z, self.z)
