@@ -1,4 +1,6 @@
-"""The paper's scenes on both pressure solvers, side by side in one invocation (issue 12).
+"""The paper's scenes on both pressure solvers, side by side in one invocation (issue 12),
+and on ``dfsph`` with implicit elasticity (``dfsph+implicit``, issue 13) where a scene
+has elastic materials.
 
 Each scene runs in a child process per solver (2 Numba threads) from t = 0 to ``--until``
 seconds (the whole scene by default; the full-scale outcomes are checked by
@@ -24,7 +26,11 @@ from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
 scene, solver, scale, until = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4])
-loaded = load_scene(scene, scale=scale, overrides=[f'simulation.solver="{solver}"'])
+solver, _, elasticity = solver.partition("+")
+overrides = [f'simulation.solver="{solver}"']
+if elasticity:
+    overrides.append(f'simulation.elasticity="{elasticity}"')
+loaded = load_scene(scene, scale=scale, overrides=overrides)
 until = min(until, loaded.scene.simulation.duration) if until > 0 else loaded.scene.simulation.duration
 model, st, bx = build(loaded)
 sv = Solver(model, st, bx)
@@ -49,26 +55,31 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     env = dict(os.environ, NUMBA_NUM_THREADS=str(args.threads))
-    print(f"{'scene':<22} {'solver':<6} {'particles':>9} {'steps':>7} {'mean dt':>9} "
+    print(f"{'scene':<22} {'solver':<14} {'particles':>9} {'steps':>7} {'mean dt':>9} "
           f"{'wall s':>8} {'s/frame':>8}  bound")
     for name in args.scenes:
         res = {}
-        for solver in ("wcsph", "dfsph"):
+        text = (SCENES / f"{name}.toml").read_text(encoding="utf-8")
+        configs = ["wcsph", "dfsph"] + (["dfsph+implicit"] if '"elastic"' in text else [])
+        for solver in configs:
             out = subprocess.run([sys.executable, "-c", CHILD, str(SCENES / f"{name}.toml"),
                                   solver, str(args.scale), str(args.until)], env=env,
                                  capture_output=True, text=True)
             line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
             if not line:
-                print(f"{name:<22} {solver:<6} failed: {out.stderr.strip().splitlines()[-1:]}")
+                print(f"{name:<22} {solver:<14} failed: {out.stderr.strip().splitlines()[-1:]}")
                 continue
             r = res[solver] = json.loads(line[0][7:])
             per_frame = r["wall"] / (r["sim"] * 30.0)
             bound = ", ".join(f"{k} {v / r['steps']:.0%}" for k, v in sorted(
                 r["bounds"].items(), key=lambda kv: -kv[1]))
-            print(f"{name:<22} {solver:<6} {r['n']:>9} {r['steps']:>7} {r['sim'] / r['steps']:>9.2e} "
+            print(f"{name:<22} {solver:<14} {r['n']:>9} {r['steps']:>7} {r['sim'] / r['steps']:>9.2e} "
                   f"{r['wall']:>8.1f} {per_frame:>8.2f}  {bound}", flush=True)
-        if len(res) == 2:
-            print(f"{name:<22} dfsph / wcsph wall time: {res['dfsph']['wall'] / res['wcsph']['wall']:.2f}x")
+        for other in configs[1:]:
+            if other in res and "wcsph" in res:
+                print(f"{name:<22} {other} / wcsph wall time: "
+                      f"{res[other]['wall'] / res['wcsph']['wall']:.2f}x "
+                      f"(speed-up {res['wcsph']['wall'] / res[other]['wall']:.2f}x)")
 
 
 if __name__ == "__main__":

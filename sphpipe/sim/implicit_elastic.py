@@ -128,6 +128,9 @@ def pair_forces(y, where, recv, offsets, nbr, rev, x0, active, vd, vd_rev, P, F,
         f0 = f1 = f2 = 0.0
         z0 = z1 = z2 = 0.0
         ck = coef[k]
+        k00, k01, k02, k10, k11, k12, k20, k21, k22 = (F[k, 0], F[k, 1], F[k, 2], F[k, 3],
+                                                       F[k, 4], F[k, 5], F[k, 6], F[k, 7],
+                                                       F[k, 8])
         for b in range(offsets[k], offsets[k + 1]):
             if not active[b]:
                 continue
@@ -149,9 +152,9 @@ def pair_forces(y, where, recv, offsets, nbr, rev, x0, active, vd, vd_rev, P, F,
             x00, x01, x02 = x0[0, b], x0[1, b], x0[2, b]
             if ck != 0.0:  # k's own fit: e_kj = F_k x0_kj - r_kj, force +c_k w_kj e_kj
                 wk = ck * vol[j] * wgt[b]
-                e0 = F[k, 0] * x00 + F[k, 1] * x01 + F[k, 2] * x02 - r0
-                e1 = F[k, 3] * x00 + F[k, 4] * x01 + F[k, 5] * x02 - r1
-                e2 = F[k, 6] * x00 + F[k, 7] * x01 + F[k, 8] * x02 - r2
+                e0 = k00 * x00 + k01 * x01 + k02 * x02 - r0
+                e1 = k10 * x00 + k11 * x01 + k12 * x02 - r1
+                e2 = k20 * x00 + k21 * x01 + k22 * x02 - r2
                 if plastic:
                     p0, p1, p2 = ep[0, b], ep[1, b], ep[2, b]
                     e0 -= rot[k, 0] * p0 + rot[k, 1] * p1 + rot[k, 2] * p2
@@ -228,75 +231,73 @@ def search_update(recv, z, beta, p):
 
 
 @njit(cache=True, parallel=True)
-def jacobi_diagonal(recv, free, offsets, nbr, rev, active, d, vol, lam, shear, damping,
-                    coef, wgt, mass, a, b, out):
-    """1 / diag(M + dt D + dt^2 H) per free row (an estimate: the isotropic part of each
-    bond's 3x3 block, (lam' + 2 G') v |d|^2 from both ends, plus the zero-energy term's
-    pair weights); 0 on Dirichlet rows."""
-    for e in prange(recv.shape[0]):
-        k = recv[e]
-        if not free[k]:
-            out[k] = 0.0
-            continue
-        s = 0.0
+def geometry_sums(offsets, nbr, rev, active, d, vol, wgt, gd, gw):
+    """Per particle k, what its Jacobi diagonal needs of the bond geometry: gd = sum_j
+    v_j |d_jk|^2 (w_k enters F_j through d_jk; 1/m) and gw = sum_j w_kj, the
+    least-squares weights (1/m^2)."""
+    n = offsets.shape[0] - 1
+    for k in prange(n):
+        a = 0.0
+        c = 0.0
         for q in range(offsets[k], offsets[k + 1]):
-            if not active[q]:
-                continue
-            j = nbr[q]
-            c = rev[q]
-            # w_k enters F_j through d_jk (j's stress) and F_k through -sum d_kj
-            mj = a * (lam[j] + 2.0 * shear[j]) + 2.0 * b * damping[j]
-            s += mj * vol[j] * (d[0, c] ** 2 + d[1, c] ** 2 + d[2, c] ** 2)
-            s += a * (coef[k] * vol[j] + coef[j] * vol[k]) * wgt[q]
-        out[k] = 1.0 / (mass[k] + s)
+            if active[q]:
+                j = nbr[q]
+                r = rev[q]
+                a += vol[j] * (d[0, r] ** 2 + d[1, r] ** 2 + d[2, r] ** 2)
+                c += vol[j] * wgt[q]
+        gd[k] = a
+        gw[k] = c
 
 
 @njit(cache=True, parallel=True)
-def set_acceleration(recv, where, mass, force, acc):
-    """acc += force / m on the receivers (force by pid, acc by solver index)."""
+def jacobi_diagonal(recv, free, gd, gw, lam, shear, damping, coef, mass, a, b, out):
+    """1 / diag(M + dt D + dt^2 H) per free row, estimated from the particle's own moduli
+    and its bond sums (geometry_sums): m + (dt^2 (lam + 2G) + 2 dt eta) gd + 2 dt^2 c gw;
+    0 on Dirichlet rows."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        if free[k]:
+            s = (a * (lam[k] + 2.0 * shear[k]) + 2.0 * b * damping[k]) * gd[k]
+            out[k] = 1.0 / (mass[k] + s + 2.0 * a * coef[k] * gw[k])
+        else:
+            out[k] = 0.0
+
+
+@njit(cache=True, parallel=True)
+def start_velocity(recv, where, v, dv, out):
+    """out = v + dv on the receivers (v by solver index, dv and out by pid)."""
     for e in prange(recv.shape[0]):
         k = recv[e]
         i = where[k]
         for c in range(3):
-            acc[c, i] += force[c, k] / mass[k]
+            out[c, k] = v[c, i] + dv[c, k]
 
 
 @njit(cache=True, parallel=True)
-def gather_rows(recv, where, src, dst, scale):
-    """dst[:, pid] = scale * src[:, where[pid]] for the receivers."""
+def first_residual(recv, free, where, mass, acc, f, kf, dv, dt, r, load):
+    """r = dt (m a_other + f(x)) + Kf(v + dv) - M dv (the residual of the guess dv) and
+    load = dt (m a_other + f(x)) on the free rows, 0 on the others."""
     for e in prange(recv.shape[0]):
         k = recv[e]
         i = where[k]
         for c in range(3):
-            dst[c, k] = scale * src[c, i]
-
-
-def young_of(lam, shear):
-    """E (Pa) from the Lame parameters: E = G (3 lam + 2 G) / (lam + G)."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        e = shear * (3.0 * lam + 2.0 * shear) / (lam + shear)
-    return np.where(lam + shear > 0.0, e, 0.0)
+            if free[k]:
+                load[c, k] = dt * (mass[k] * acc[c, i] + f[c, k])
+                r[c, k] = load[c, k] + kf[c, k] - mass[k] * dv[c, k]
+            else:
+                load[c, k] = 0.0
+                r[c, k] = 0.0
 
 
 @njit(cache=True, parallel=True)
-def right_hand_side(recv, free, where, mass, acc, f, kv, dt, rhs):
-    """rhs = dt (m a_other + f(x)) + Kf(v) on the free rows, 0 on the others."""
+def effective_forces(recv, where, mass, f, kf, dt, acc):
+    """acc += (f(x) + Kf(v') / dt) / m: the step's elastic force at the solved velocities
+    v', on every receiver (free and Dirichlet rows alike)."""
     for e in prange(recv.shape[0]):
         k = recv[e]
         i = where[k]
         for c in range(3):
-            rhs[c, k] = dt * (mass[k] * acc[c, i] + f[c, k]) + kv[c, k] if free[k] else 0.0
-
-
-@njit(cache=True, parallel=True)
-def effective_forces(recv, where, mass, f, kv, kdv, dt, acc):
-    """acc += (f(x) + (Kf(v) + Kf(dv)) / dt) / m: the step's elastic force at the solved
-    velocities, on every receiver (free and Dirichlet rows alike)."""
-    for e in prange(recv.shape[0]):
-        k = recv[e]
-        i = where[k]
-        for c in range(3):
-            acc[c, i] += (f[c, k] + (kv[c, k] + kdv[c, k]) / dt) / mass[k]
+            acc[c, i] += (f[c, k] + kf[c, k] / dt) / mass[k]
 
 
 @njit(cache=True, parallel=True)
@@ -315,6 +316,13 @@ def free_rows(recv, where, is_elastic, movable, waiting, free):
         k = recv[e]
         i = where[k]
         free[k] = is_elastic[k] and movable[i] and not waiting[i]
+
+
+def young_of(lam, shear):
+    """E (Pa) from the Lame parameters: E = G (3 lam + 2 G) / (lam + G)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        e = shear * (3.0 * lam + 2.0 * shear) / (lam + shear)
+    return np.where(lam + shear > 0.0, e, 0.0)
 
 
 class ImplicitElasticity:
@@ -341,6 +349,8 @@ class ImplicitElasticity:
         self.dP = np.zeros((n, 9))
         self.coef = np.zeros(n)
         self.inv_diag = np.zeros(n)
+        self.gd = np.zeros(n)
+        self.gw = np.zeros(n)
         self.free = np.zeros(n, dtype=np.bool_)
         self.fitted = np.zeros(n, dtype=np.bool_)
         self.young = np.zeros(n)
@@ -360,6 +370,8 @@ class ImplicitElasticity:
         el, b = self.el, self.el.bonds
         self.version = el.version
         bond_weights(b.offsets, b.nbr, b.x0, b.active, float(el.h), self.wgt)
+        geometry_sums(b.offsets, b.nbr, b.rev, b.active, b.d, b.vol, self.wgt, self.gd,
+                      self.gw)
         eye = np.eye(3)[:, :, None]
         self.fitted = el.correct & ~np.all(el.kmat == eye, axis=(0, 1))
         self.dP[:] = 0.0
@@ -389,22 +401,23 @@ class ImplicitElasticity:
         if not self.el.n:
             return
         self.prepare(state, dt)
-        el, b = self.el, self.el.bonds
+        el = self.el
         where, recv = el.solids.where, el.force_pids
-        # the system: free rows, Jacobi preconditioner, right-hand side
+        # the system: free rows, Jacobi preconditioner
         free_rows(recv, where, el.solids.is_elastic, state.movable, state.waiting, self.free)
-        jacobi_diagonal(recv, self.free, b.offsets, b.nbr, b.rev, b.active, b.d, b.vol,
-                        el.lam, el.shear, el.damping, self.coef, self.wgt, el.mass, dt * dt,
-                        dt, self.inv_diag)
-        gather_rows(recv, where, state.v, self.vel, 1.0)
-        self.force_increment(self.vel, dt, self.kv)
-        right_hand_side(recv, self.free, where, el.mass, state.a, self.f, self.kv, dt, self.rhs)
-        # the velocity change dv: preconditioned conjugate gradients from last step's
+        jacobi_diagonal(recv, self.free, self.gd, self.gw, el.lam, el.shear, el.damping,
+                        self.coef, el.mass, dt * dt, dt, self.inv_diag)
+        # the first guess dv (last step's) and its residual; kv = Kf(v + dv), which the
+        # iterations keep up to date with dv
         clear_dirichlet(recv, self.free, self.dv)
-        self._solve(dt, state)
+        start_velocity(recv, where, state.v, self.dv, self.vel)
+        self.force_increment(self.vel, dt, self.kv)
+        first_residual(recv, self.free, where, el.mass, state.a, self.f, self.kv, self.dv, dt,
+                       self.r, self.rhs)
+        # the velocity change dv: preconditioned conjugate gradients
+        self._solve(dt)
         # the step's elastic forces at v + dv (antisymmetric pair terms: momentum exact)
-        self.force_increment(self.dv, dt, self.kw)
-        effective_forces(recv, where, el.mass, self.f, self.kv, self.kw, dt, state.a)
+        effective_forces(recv, where, el.mass, self.f, self.kv, dt, state.a)
 
     def prepare(self, state, dt):
         """Strain, plastic flow and stress at the current positions, the fits F, the
@@ -437,34 +450,26 @@ class ImplicitElasticity:
                     b.vd_rev, el.piola, self.F, b.vol, self.wgt, self.coef, 1.0, plastic,
                     self.rot, self.ep, self.f)
 
-    def _solve(self, dt, state):
+    def _solve(self, dt):
+        """CG on (M + dt D + dt^2 H) dv = r from self.r (the guess's residual); kv follows
+        dv. The residual is measured against the step's load (dt (m a_other + f(x)), which
+        balances in a body at rest) or the first residual, the larger."""
         recv = self.el.force_pids
         r, z, p, q = self.r, self.z, self.p, self.q
-        # the scale the residual is measured against: the step's load (the right-hand
-        # side, or the impulses of the other forces and of the elastic force at x, which
-        # balance in a body at rest)
-        gather_rows(recv, self.el.solids.where, state.a, q, dt)
-        for c in range(3):
-            q[c] *= self.el.mass
-        clear_dirichlet(recv, self.free, q)
-        ref = max(dot(recv, self.rhs, self.rhs), dot(recv, q, q),
-                  dt * dt * self._free_dot(self.f))
-        ref = math.sqrt(ref)
-        self._apply(self.dv, dt, q)
-        r[:] = self.rhs
-        axpy(recv, -1.0, q, r)
+        ref = math.sqrt(max(dot(recv, self.rhs, self.rhs), dot(recv, r, r)))
         precondition(recv, self.inv_diag, r, z)
         p[:] = z
         rz = dot(recv, r, z)
         it = 0
         res = math.sqrt(dot(recv, r, r))
-        while res > self.tolerance * ref and it < self.max_iterations and ref > 0.0:
-            self._apply(p, dt, q)
+        while res > self.tolerance * ref and it < self.max_iterations:
+            self._apply(p, dt, q)  # q = A p; self.kw = Kf(p)
             pq = dot(recv, p, q)
             if pq <= 0.0:
                 break
             alpha = rz / pq
             axpy(recv, alpha, p, self.dv)
+            axpy(recv, alpha, self.kw, self.kv)
             axpy(recv, -alpha, q, r)
             precondition(recv, self.inv_diag, r, z)
             rz_new = dot(recv, r, z)
@@ -474,8 +479,3 @@ class ImplicitElasticity:
             it += 1
         self.iterations = it
         self.residual = res / ref if ref > 0.0 else 0.0
-
-    def _free_dot(self, a):
-        self.z[:] = a
-        clear_dirichlet(self.el.force_pids, self.free, self.z)
-        return dot(self.el.force_pids, self.z, self.z)
