@@ -1,6 +1,11 @@
-"""Throughput of the solver with elastic bodies (issue: elastic bodies, Speed).
+"""Throughput of the solver with elastic bodies (issue: elastic bodies, Speed), on both
+elastic paths (issue 13): the scenes' own (``auto``: WCSPH with explicit elastic forces)
+and ``dfsph`` with ``elasticity = "implicit"``. Each prints particle-steps per second
+and wall seconds per simulated second (what a user waits for: the implicit path's steps
+are dearer and longer).
 
-Three 40k scenes in one run, each in fresh subprocesses (see bench_fluid.py):
+Three 40k scenes, each on both paths, in one run, each in fresh subprocesses (see
+bench_fluid.py):
 
 - ``scenes/elastic_block_in_water.toml``: 32,000 fluid + 8,000 elastic particles
   (target: at least 1.5 million particle-steps per second on 2 cores);
@@ -20,9 +25,14 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_fluid import ROOT, SCENE as DAM_BREAK, compare  # noqa: E402
 
+IMPLICIT = ('simulation.solver="dfsph"', 'simulation.elasticity="implicit"')
 CASES = (
-    ("elastic block in water", ROOT / "scenes" / "elastic_block_in_water.toml", 1.5),
-    ("fully elastic block", ROOT / "benchmarks" / "elastic_block_40k.toml", 0.8),
+    ("elastic block in water, explicit", ROOT / "scenes" / "elastic_block_in_water.toml", 1.5),
+    ("elastic block in water, implicit", ROOT / "scenes" / "elastic_block_in_water.toml",
+     None, IMPLICIT),
+    ("fully elastic block, explicit", ROOT / "benchmarks" / "elastic_block_40k.toml", 0.8),
+    ("fully elastic block, implicit", ROOT / "benchmarks" / "elastic_block_40k.toml", None,
+     IMPLICIT),
     ("dam break (fluid only)", DAM_BREAK, None),
 )
 

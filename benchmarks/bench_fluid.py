@@ -11,6 +11,7 @@ another process loads the machine (DESIGN.md).
 """
 
 import argparse
+import json
 import os
 import shutil
 import statistics
@@ -23,12 +24,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "dam_break.toml"
 
 CHILD = r"""
-import sys, time
+import json, sys, time
 t0 = time.perf_counter()
 from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
-loaded = load_scene(sys.argv[1], scale=float(sys.argv[2]))
+overrides = json.loads(sys.argv[5]) if len(sys.argv) > 5 else []
+loaded = load_scene(sys.argv[1], scale=float(sys.argv[2]), overrides=overrides)
 model, state, bx = build(loaded)
 solver = Solver(model, state, bx)
 solver.prime()
@@ -38,50 +40,57 @@ t_ready = time.perf_counter() - t0
 steps = int(sys.argv[3])
 for r in range(int(sys.argv[4])):
     t1 = time.perf_counter()
+    s1 = solver.time
     for _ in range(steps):
         solver.step(solver.choose_dt())
     el = time.perf_counter() - t1
-    print("RUN", state.n, len(bx), steps, el, flush=True)
+    print("RUN", state.n, len(bx), steps, el, solver.time - s1, flush=True)
 print("STARTUP", t_ready, flush=True)
 """
 
 
-def run_child(cache_dir, scale, steps, repeats, scene=SCENE):
+def run_child(cache_dir, scale, steps, repeats, scene=SCENE, overrides=()):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
     out = subprocess.run([sys.executable, "-c", CHILD, str(scene), str(scale), str(steps),
-                          str(repeats)], env=env, capture_output=True, text=True, check=True)
+                          str(repeats), json.dumps(list(overrides))], env=env,
+                         capture_output=True, text=True, check=True)
     runs, startup = [], None
     for line in out.stdout.splitlines():
         parts = line.split()
         if parts[0] == "RUN":
-            runs.append((int(parts[1]), int(parts[2]), int(parts[3]), float(parts[4])))
+            runs.append((int(parts[1]), int(parts[2]), int(parts[3]), float(parts[4]),
+                         float(parts[5])))
         elif parts[0] == "STARTUP":
             startup = float(parts[1])
     return runs, startup
 
 
-def measure(scene, scale, steps, repeats, cold=True, cold_steps=1):
+def measure(scene, scale, steps, repeats, cold=True, cold_steps=1, overrides=(), sim=None):
     """Time ``scene`` in fresh subprocesses on an empty Numba cache.
 
     The cold run (``cold_steps`` steps) fills the cache; code first reached later in a
     run (phase change, say) would otherwise be compiled inside the timed steps.
     Returns (moving particles, wall particles, median seconds per step, cold start-up s
-    or None, warm start-up s)."""
+    or None, warm start-up s); ``sim`` (a list) receives the median wall seconds per
+    simulated second. ``overrides``: scene --set assignments."""
     cache = Path(tempfile.mkdtemp(prefix="sphpipe-numba-"))
     try:
-        t_cold = run_child(cache, scale, cold_steps, 1, scene)[1] if cold else None
-        runs, warm = run_child(cache, scale, steps, repeats, scene)
+        t_cold = run_child(cache, scale, cold_steps, 1, scene, overrides)[1] if cold else None
+        runs, warm = run_child(cache, scale, steps, repeats, scene, overrides)
     finally:
         shutil.rmtree(cache, ignore_errors=True)
     n, nb = runs[0][0], runs[0][1]
     per_step = statistics.median(r[3] / r[2] for r in runs)
+    if sim is not None:
+        sim.append(statistics.median(r[3] / r[4] for r in runs))
     return n, nb, per_step, t_cold, warm
 
 
 def compare(cases, argv=None, cold_steps=1):
-    """Time each (label, scene, target million particle-steps/s or None) with
-    :func:`measure` and print the rates and their ratio to the last case (the yardstick
-    of the same run). Command-line options --steps, --repeats, --scale."""
+    """Time each (label, scene, target million particle-steps/s or None[, overrides])
+    with :func:`measure` and print the rates, the wall seconds per simulated second, and
+    the rates' ratio to the last case (the yardstick of the same run). Command-line
+    options --steps, --repeats, --scale."""
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=3)
@@ -89,14 +98,17 @@ def compare(cases, argv=None, cold_steps=1):
     args = ap.parse_args(argv)
     print(f"threads: {os.environ.get('NUMBA_NUM_THREADS', 'all cores')} ({os.cpu_count()} cpus)")
     rates = {}
-    for label, scene, target in cases:
+    for label, scene, target, *more in cases:
+        sim = []
         n, nb, per_step, cold, warm = measure(scene, args.scale, args.steps, args.repeats,
-                                              cold_steps=cold_steps)
+                                              cold_steps=cold_steps,
+                                              overrides=more[0] if more else (), sim=sim)
         rates[label] = n / per_step / 1e6
         verdict = ("" if target is None else
                    f"  target {target:.1f}: {'met' if rates[label] >= target else 'MISSED'}")
         print(f"{label}: {n} particles + {nb} wall; {per_step * 1e3:.2f} ms/step; "
-              f"{rates[label]:.2f} million particle-steps/s{verdict}; start-up cold "
+              f"{rates[label]:.2f} million particle-steps/s{verdict}; "
+              f"{sim[0]:.1f} wall s per simulated s; start-up cold "
               f"{cold:.1f} s, cached {warm:.1f} s")
     base = rates[cases[-1][0]]
     for label, rate in rates.items():

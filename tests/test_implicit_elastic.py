@@ -62,6 +62,7 @@ def test_the_solve_applies_the_hessian_of_the_energy(tmp_path):
     rows = sol.elastic.force_pids
     assert np.abs(imp.coef[rows]).min() > 0, "every particle of a cube is fitted"
     err = np.abs(kw[:, rows] - dt * dt * derivative[:, rows]).max()
+    print(f"\nlargest difference {err / np.abs(kw[:, rows]).max():.2e} of the largest entry")
     assert err < 1e-6 * np.abs(kw[:, rows]).max(), err
 
 
