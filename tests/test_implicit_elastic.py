@@ -63,7 +63,7 @@ def test_the_solve_applies_the_hessian_of_the_energy(tmp_path):
     assert np.abs(imp.coef[rows]).min() > 0, "every particle of a cube is fitted"
     err = np.abs(kw[:, rows] - dt * dt * derivative[:, rows]).max()
     print(f"\nlargest difference {err / np.abs(kw[:, rows]).max():.2e} of the largest entry")
-    assert err < 1e-6 * np.abs(kw[:, rows]).max(), err
+    assert err < 3e-7 * np.abs(kw[:, rows]).max(), err  # measured 6.2e-8
 
 
 def test_zero_energy_term_leaves_affine_deformations_alone(tmp_path):
@@ -249,17 +249,19 @@ velocity = [2.0, 0.0, 0.0]
 
 def test_a_stiff_block_rests_on_the_floor_at_the_flow_step(tmp_path):
     """A 6^3 block of E = 1e7 Pa (P-wave speed 116 m/s) dropped 2 cm onto the floor. The
-    explicit path's step is bound by cfl s / c_p = 34 us; on the implicit path the step
-    keeps the flow and contact bounds only (contact: cfl s / sqrt(k) = 400 us), and the
-    block must land and come to rest (every particle under 1 cm/s after 0.5 s: measured,
-    at rest from 0.35 s) with no blow-up, at a mean step at least 8x the explicit bound
-    (issue: about ten times). The contact of the equation of state is an undamped spring
-    (the block bounces for good on either path, measured): the walls' friction with the
-    block's viscosity (20 Pa s) takes the bounce's energy."""
+    explicit path's step is bound by cfl s / c_p = 34 us, and its contact with the floor
+    (the equation of state's, sqrt(k) = 10 m/s) by 400 us; on the implicit path both are
+    in the elastic solve, and the block must land and come to rest (every particle under
+    1 cm/s after 0.5 s: measured, at rest from about 0.35 s) with no blow-up, at a mean
+    step at least 20x the explicit bound (issue: about ten times; measured 29x: dt_max,
+    1 ms, bounds the step), with no particle below the floor's surface layer."""
     sol = implicit_solver(tmp_path, young=1e7, gravity="[0.0, 0.0, -9.81]", damping=0.0,
-                          cubes=(("block", [0.12, 0.12, 0.02], [0.18, 0.18, 0.08]),),
-                          container="wall_friction = 1.0\n", mat="viscosity = 20.0\n")
-    run(sol, 0.5)
+                          cubes=(("block", [0.12, 0.12, 0.02], [0.18, 0.18, 0.08]),))
+    bounds = set()
+    sol.prime()
+    while sol.time < 0.5:
+        sol.step(sol.choose_dt())
+        bounds.add(sol.scheme.bound)
     m = sol.model
     lam, g = elastic.lame(1e7, 0.3)
     explicit_dt = m.cfl * m.spacing / np.sqrt((lam + 2 * g) / 1000.0)
@@ -268,7 +270,56 @@ def test_a_stiff_block_rests_on_the_floor_at_the_flow_step(tmp_path):
     zmin = float(sol.state.x[2].min())
     print(f"\nsteps {sol.steps}, mean dt {mean_dt * 1e6:.0f} us (explicit bound "
           f"{explicit_dt * 1e6:.0f} us, x{mean_dt / explicit_dt:.1f}), max |v| {vmax:.2e} m/s, "
-          f"lowest particle z {zmin * 1e3:.1f} mm, bound {sol.scheme.bound}")
-    assert mean_dt > 8.0 * explicit_dt
+          f"lowest particle z {zmin * 1e3:.1f} mm, bounds {sorted(bounds)}")
+    assert mean_dt > 20.0 * explicit_dt
+    assert "contact" not in bounds and "elastic" not in bounds
     assert vmax < 0.01
-    assert zmin > 0.0
+    assert zmin > 0.25 * m.spacing
+
+
+def test_two_cubes_collide_implicitly_and_keep_their_momentum(tmp_path):
+    """Two 6^3 cubes (E = 1e5 Pa) meet head-on at 1 m/s each in zero gravity. On the
+    implicit path their contact (the equation of state's) is in the elastic solve too
+    (implicit_contact.py), as D^T kappa D: pairs exchange equal and opposite forces, so
+    the total momentum changes by round-off only (1e-12 of M v asserted; 5e-18
+    measured), the cubes stay two bodies and never come closer than 0.3 spacings
+    (measured 0.49; explicit 0.42), and neither contact nor the P-wave speed bounds the
+    step: the mean step is at least 2.5x the explicit path's P-wave bound (measured: the
+    step stays at dt_max, 1 ms, 2.9x). Backward Euler takes energy out of the impact:
+    the kinetic energy left is printed (measured 0.31 of before, 0.79 explicit)."""
+    extra = 'velocity = [1.0, 0.0, 0.0]\n' + """
+[[objects]]
+name = "b"
+shape = "box"
+material = "jelly"
+min = [0.125, 0.13, 0.13]
+max = [0.185, 0.19, 0.19]
+velocity = [-1.0, 0.0, 0.0]
+"""
+    sol = implicit_solver(tmp_path, young=1e5, extra=extra,
+                          cubes=(("a", [0.06, 0.13, 0.13], [0.12, 0.19, 0.19]),))
+    st = sol.state
+    mass = float(st.mass.sum())
+    p0 = (st.mass * st.v).sum(axis=1)
+    k0 = 0.5 * float((st.mass * (st.v ** 2).sum(axis=0)).sum())
+    sol.prime()
+    gap, bounds = np.inf, set()
+    while sol.time < 0.1:
+        sol.step(sol.choose_dt())
+        bounds.add(sol.scheme.bound)
+        x, obj = sol.state.x, sol.state.object_id
+        gap = min(gap, x[0, obj == 1].min() - x[0, obj == 0].max())
+    st = sol.state
+    p1 = (st.mass * st.v).sum(axis=1)
+    k1 = 0.5 * float((st.mass * (st.v ** 2).sum(axis=0)).sum())
+    m = sol.model
+    lam, g = elastic.lame(1e5, 0.3)
+    explicit_dt = m.cfl * m.spacing / np.sqrt((lam + 2 * g) / 1000.0)
+    print(f"\n|dP| / (M v) {np.abs(p1 - p0).max() / mass:.1e}, closest {gap / m.spacing:.2f} S, "
+          f"mean dt {sol.time / sol.steps * 1e3:.2f} ms (x{sol.time / sol.steps / explicit_dt:.1f} "
+          f"the explicit bound), bounds {sorted(bounds)}, kinetic energy left {k1 / k0:.2f}")
+    assert np.abs(p1 - p0).max() < 1e-12 * mass
+    assert sorted(set(st.body_id.tolist())) == [0, 1]
+    assert gap > 0.3 * m.spacing
+    assert "contact" not in bounds and "elastic" not in bounds
+    assert sol.time / sol.steps > 2.5 * explicit_dt

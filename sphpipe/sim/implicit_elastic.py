@@ -360,6 +360,7 @@ class ImplicitElasticity:
         self.ep = np.zeros((3, nb))  # plastic residual per bond slot, rest frame
         self.ident = np.arange(n, dtype=np.int64)
         self.no_damping = np.zeros(n)
+        self.contact = None  # this step's ImplicitContact (set by step)
         self.version = -1
         self.iterations = 0
         self.residual = 0.0
@@ -390,14 +391,20 @@ class ImplicitElasticity:
         pair_forces(w, self.ident, el.force_pids, b.offsets, b.nbr, b.rev, b.x0, b.active,
                     b.vd, b.vd_rev, self.dP, self.dF, b.vol, self.wgt, self.coef, dt * dt,
                     False, self.rot, self.ep, out)
+        if self.contact is not None:
+            self.contact.increment(w, dt * dt, out)
 
     def _apply(self, w, dt, out):
         self.force_increment(w, dt, self.kw)
         system_apply(self.el.force_pids, self.free, self.el.mass, w, self.kw, out)
 
-    def step(self, state, dt):
+    def step(self, state, dt, contact=None):
         """acc += the step's elastic force / m, backward Euler over dt (state.a holds the
-        other non-pressure forces, the solve's known load)."""
+        other non-pressure forces, the solve's known load). ``contact``: an
+        implicit_contact.ImplicitContact of this step, or None: the stiffness of the
+        contact forces in state.a, taken implicitly too (their change over the step
+        joins the elastic forces')."""
+        self.contact = contact
         if not self.el.n:
             return
         self.prepare(state, dt)
@@ -407,6 +414,8 @@ class ImplicitElasticity:
         free_rows(recv, where, el.solids.is_elastic, state.movable, state.waiting, self.free)
         jacobi_diagonal(recv, self.free, self.gd, self.gw, el.lam, el.shear, el.damping,
                         self.coef, el.mass, dt * dt, dt, self.inv_diag)
+        if self.contact is not None:
+            self.contact.diagonal(dt * dt, self.inv_diag)
         # the first guess dv (last step's) and its residual; kv = Kf(v + dv), which the
         # iterations keep up to date with dv
         clear_dirichlet(recv, self.free, self.dv)

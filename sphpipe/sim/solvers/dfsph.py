@@ -21,7 +21,9 @@ import numpy as np
 
 from .. import boundary, fluid, incompressible as inc, integrate
 from ..model import lattice_distances
+from ..implicit_contact import ImplicitContact
 from ..neighbour_list import NeighbourList
+from ...phases import Phase
 from ..viscosity import ImplicitViscosity
 
 
@@ -64,6 +66,9 @@ class DFSPH:
         self.bound = "flow"   # what bounds the step (choose_dt)
         self.implicit = False  # this step's liquid viscosity is implicit (choose_dt)
         self.err = np.zeros(n)
+        # implicit elasticity: the contact stiffness of elastic particles
+        self.contact = ImplicitContact(n) if solver.elastic_solve is not None else None
+        self._no_one = np.zeros(n, dtype=np.bool_)
         self.P = np.zeros(n)
         self.react = np.zeros((3, n))
         # divergence-free solve only where a particle has 3/4 of a lattice's neighbours
@@ -113,8 +118,11 @@ class DFSPH:
                     st.movable, st.mass, st.rigid_id, self._share, self.bsum, self.wsum,
                     self.inv_alpha)
         self.bodies = inc.free_solids(st.body_id, st.movable, st.rigid_id)
+        # with implicit elasticity the contact of elastic particles is implicit too (its
+        # stiffness joins the elastic solve): only rigid bodies' contact bounds the step
         self.touching = self.bodies and inc.body_contacts(
-            nl.off, nl.end, nl.nbr, nl.boff, nl.bend, st.body_id, st.movable, st.rigid_id,
+            nl.off, nl.end, nl.nbr, nl.boff, nl.bend, st.body_id,
+            st.movable if sv.elastic_solve is None else self._no_one, st.rigid_id,
             self.solve, self.touch)
 
     def apply(self, P, dt, total):
@@ -182,8 +190,11 @@ class DFSPH:
                          w.x, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
                          self.solve, m.h, m.v0, m.wall_friction, m.gravity, self.implicit, st.a)
         if sv.elastic_solve is not None and dt > 0.0:
-            # elastic forces backward in time, the other forces as their load
-            sv.elastic_solve.step(st, dt)
+            # elastic forces backward in time, the other forces as their load, with the
+            # stiffness of the contact forces on elastic particles (implicit_contact.py)
+            self.contact.build(st, nl, self.solve, m.materials.gas_constant,
+                               int(Phase.ELASTIC))
+            sv.elastic_solve.step(st, dt, self.contact)
             self.last["elastic_iterations"] = sv.elastic_solve.iterations
         else:
             sv.elastic.forces(st, dt)
