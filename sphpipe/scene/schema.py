@@ -79,12 +79,18 @@ class Simulation(_Strict):
                     "(Solenthaler 2007), so elastic bodies bound the step by their P-wave "
                     "speed sqrt((lambda + 2G) / rho0). `implicit`: one backward-Euler step of "
                     "the same strain energy, solved by conjugate gradients on the bond graph, "
-                    "with the materials' `zero_energy_control`; the step is then bound by the "
-                    "flow (needs `solver = \"dfsph\"` or `auto`, which then picks it).")
+                    "with the materials' `zero_energy_control`, and the stiffness of elastic "
+                    "bodies' contact with walls and other bodies in the same solve: neither "
+                    "the P-wave nor the contact speed then bounds the step (rigid bodies' "
+                    "contact still does). Needs `solver = \"dfsph\"` or `auto`, which then "
+                    "picks it. Measured slower than `explicit` on the paper's scenes at "
+                    "dt_max = 1 ms (README).")
     elastic_tolerance: Float = Field(
         1e-3, gt=0, le=0.1,
         description="`implicit` elasticity: relative residual the conjugate-gradient solve "
-                    "leaves, against the step's load (-).")
+                    "leaves, against the step's load (-). Measured: 1e-2 took 40% fewer "
+                    "iterations on fig01_merge but let a dropped E = 1e7 Pa block bounce "
+                    "off the floor at 2 m/s.")
     elastic_iterations: Annotated[int, Strict()] = Field(
         200, ge=1, le=10000,
         description="`implicit` elasticity: most conjugate-gradient iterations in one step (-).")
