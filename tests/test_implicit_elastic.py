@@ -323,3 +323,23 @@ velocity = [-1.0, 0.0, 0.0]
     assert gap > 0.3 * m.spacing
     assert "contact" not in bounds and "elastic" not in bounds
     assert sol.time / sol.steps > 2.5 * explicit_dt
+
+
+def test_a_checkpointed_implicit_run_goes_on_bit_for_bit(tmp_path):
+    """The implicit solve's state (last step's velocity change, the CG's warm start, the
+    zero-energy residuals' plastic part, the contact list) travels in the checkpoint's
+    pickle of the solver: a copy made mid-run and stepped on gives the same positions to
+    the last bit as the original."""
+    import pickle
+
+    sol = implicit_solver(tmp_path, young=1e6, gravity="[0.0, 0.0, -9.81]",
+                          cubes=(("block", [0.12, 0.12, 0.02], [0.18, 0.18, 0.08]),))
+    sol.elastic.yield_strain[:] = 0.001  # plastic flow of strain and residuals too
+    run(sol, 0.1)
+    copy = pickle.loads(pickle.dumps(sol))
+    for s in (sol, copy):
+        for _ in range(20):
+            s.step(s.choose_dt())
+    assert sol.steps == copy.steps
+    assert np.array_equal(sol.state.x, copy.state.x)
+    assert np.array_equal(sol.elastic_solve.ep, copy.elastic_solve.ep)
