@@ -343,3 +343,26 @@ def test_a_checkpointed_implicit_run_goes_on_bit_for_bit(tmp_path):
     assert sol.steps == copy.steps
     assert np.array_equal(sol.state.x, copy.state.x)
     assert np.array_equal(sol.elastic_solve.ep, copy.elastic_solve.ep)
+
+
+def test_the_progress_line_says_what_bounds_the_step_and_the_elastic_iterations(tmp_path):
+    """The progress line (sim/run.FrameStats.summary) of an implicit run names the bound
+    of most steps since the last frame and the mean CG iterations of the elastic solve,
+    from the same counts as the frame attributes; a falling cube bounds no step by its
+    P-wave speed (11.6 m/s at E = 1e5 Pa, the explicit path's bound)."""
+    from sphpipe.sim.run import FrameStats
+
+    sol = implicit_solver(tmp_path, young=1e5, gravity="[0.0, 0.0, -9.81]")
+    stats = FrameStats(sol)
+    sol.prime()
+    its = []
+    for _ in range(10):
+        sol.step(sol.choose_dt())
+        stats.add(sol)
+        its.append(sol.scheme.stats()["elastic_iterations"])
+    a = stats.attrs()
+    line = stats.summary()
+    print("\n" + line)
+    assert a["step_bound"] in ("dt_max", "flow", "force") and a["step_bound"] in line
+    assert a["elastic_iterations"] == pytest.approx(np.mean(its)) and np.mean(its) > 0
+    assert f" el {a['elastic_iterations']:.1f} " in line

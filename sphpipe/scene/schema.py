@@ -53,9 +53,10 @@ class Simulation(_Strict):
                     "to `density_tolerance`, its step bound by the flow speed; `gas_constant` "
                     "then only sets the stiffness of body-body contact and of elastic "
                     "materials' step bound. `auto`: `dfsph`, unless a material can be elastic "
-                    "(`phase = \"elastic\"`): elastic bodies bound either solver's step by their "
-                    "P-wave speed, and there WCSPH's cheaper step is faster (measured on "
-                    "fig01_merge: dfsph 1.33x WCSPH's time, the same steps).")
+                    "(`phase = \"elastic\"`) and `elasticity` is `explicit`: explicit elastic "
+                    "bodies bound either solver's step by their P-wave speed, and there WCSPH's "
+                    "cheaper step is faster (measured on fig01_merge: dfsph 1.33x WCSPH's "
+                    "time, the same steps).")
     cfl: Float = Field(
         0.4, gt=0, le=1.0,
         description="CFL number: dt <= cfl * spacing / (sqrt(k) + max|v|) with `wcsph`, "

@@ -52,11 +52,12 @@ class FrameStats:
 
     def __init__(self, solver):
         self.name = solver.scheme.name
+        self.implicit = solver.elastic_solve is not None
         self.reset()
 
     def reset(self):
         self.steps, self.time = 0, 0.0
-        self.it = self.itv = self.itw = 0.0
+        self.it = self.itv = self.itw = self.ite = 0.0
         self.it_max = 0
         self.err_sum, self.err_max = 0.0, 0.0
         self.bounds = {}
@@ -71,6 +72,7 @@ class FrameStats:
             self.it += s.get("density_iterations", 0)
             self.itv += s.get("divergence_iterations", 0)
             self.itw += s.get("viscosity_iterations", 0)
+            self.ite += s.get("elastic_iterations", 0)
             self.it_max = max(self.it_max, int(s.get("density_iterations", 0)))
             self.err_sum += s.get("compression_mean", 0.0)
             self.err_max = max(self.err_max, s.get("compression_max", 0.0))
@@ -80,7 +82,7 @@ class FrameStats:
         return {"solver": self.name, "steps_in_frame": self.steps, "dt_mean": self.time / n,
                 "step_bound": max(self.bounds, key=self.bounds.get) if self.bounds else "",
                 "density_iterations": self.it / n, "divergence_iterations": self.itv / n,
-                "viscosity_iterations": self.itw / n,
+                "viscosity_iterations": self.itw / n, "elastic_iterations": self.ite / n,
                 "density_iterations_max": self.it_max, "density_error_mean": self.err_sum / n,
                 "density_error_max": self.err_max}
 
@@ -89,8 +91,9 @@ class FrameStats:
         a = self.attrs()
         if self.name != "dfsph":
             return f"dt {a['dt_mean']:.1e}s"
+        elastic = f" el {a['elastic_iterations']:.1f}" if self.implicit else ""
         return (f"dt {a['dt_mean']:.1e}s ({a['step_bound']}) it {a['density_iterations']:.1f}/"
-                f"{a['divergence_iterations']:.1f}/{a['viscosity_iterations']:.1f} "
+                f"{a['divergence_iterations']:.1f}/{a['viscosity_iterations']:.1f}{elastic} "
                 f"err {100 * a['density_error_mean']:.3f}%")
 
 
