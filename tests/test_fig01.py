@@ -27,15 +27,25 @@ def run(name, t_end, overrides=()):
     return start, bodies(), float(np.mean(st.phase == 0)), sol
 
 
-@pytest.mark.parametrize("heated,solver", [(True, "auto"), (False, "auto"), (True, "dfsph")],
-                         ids=["heated", "not_heated", "heated_dfsph"])
+IMPLICIT = ('simulation.solver="dfsph"', 'simulation.elasticity="implicit"')
+
+
+def _solver(name):
+    """--set overrides for a solver name; "implicit": dfsph with implicit elasticity."""
+    return IMPLICIT if name == "implicit" else (f'simulation.solver="{name}"',)
+
+
+@pytest.mark.parametrize("heated,solver", [(True, "auto"), (False, "auto"), (True, "dfsph"),
+                                           (True, "implicit")],
+                         ids=["heated", "not_heated", "heated_dfsph", "heated_implicit"])
 def test_fig01_merge(heated, solver):
     """Two touching blocks, the floor under one heated (0-1.2 s) then the floor cooled:
     one body at 2.5 s, nothing liquid. Not heated (the hot plate set to 290 K): still two
     bodies, since bonds are never made by contact. ``auto`` runs these elastic blocks on
     WCSPH; the heated case also runs on DFSPH (melt, flow and refreeze through its
-    solve, elastic particles responding inside it)."""
-    over = (f'simulation.solver="{solver}"',)
+    solve, elastic particles responding inside it), and on DFSPH with implicit
+    elasticity (issue 13: the outcome as on the explicit path, at 1 ms steps)."""
+    over = _solver(solver)
     if not heated:
         over += ("heat_sources.hot_plate_under_left.temperature=290.0",)
     start, end, liquid, sol = run("fig01_merge", 2.5, over)
@@ -48,10 +58,12 @@ def test_fig01_merge(heated, solver):
         assert sol.phase_change.melted > 0 and sol.phase_change.frozen > 0
 
 
-def test_fig01_split():
+@pytest.mark.parametrize("solver", ["auto", "implicit"])
+def test_fig01_split(solver):
     """A block hanging from a heated clamp drops when the wax in the clamp melts; after
-    cooling, the clamp's wax and the fallen block are two bodies."""
-    start, end, liquid, sol = run("fig01_split", 2.5)
+    cooling, the clamp's wax and the fallen block are two bodies (also with implicit
+    elasticity, issue 13)."""
+    start, end, liquid, sol = run("fig01_split", 2.5, _solver(solver))
     st = sol.state
     print(f"\n{start} body -> {end}, liquid at the end {liquid:.2f}; lowest particle "
           f"{st.x[2].min():.3f} m")
