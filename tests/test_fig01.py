@@ -35,9 +35,11 @@ def _solver(name):
     return IMPLICIT if name == "implicit" else (f'simulation.solver="{name}"',)
 
 
-@pytest.mark.parametrize("heated,solver", [(True, "auto"), (False, "auto"), (True, "dfsph"),
-                                           (True, "implicit")],
-                         ids=["heated", "not_heated", "heated_dfsph", "heated_implicit"])
+@pytest.mark.parametrize("heated,solver", [
+    (True, "auto"), (False, "auto"), (True, "dfsph"),
+    # 10-40 s: kept for `make test-slow` (make test stays under 10 minutes from cold)
+    pytest.param(True, "implicit", marks=pytest.mark.slow)],
+    ids=["heated", "not_heated", "heated_dfsph", "heated_implicit"])
 def test_fig01_merge(heated, solver):
     """Two touching blocks, the floor under one heated (0-1.2 s) then the floor cooled:
     one body at 2.5 s, nothing liquid. Not heated (the hot plate set to 290 K): still two
