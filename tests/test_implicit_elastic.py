@@ -366,3 +366,17 @@ def test_the_progress_line_says_what_bounds_the_step_and_the_elastic_iterations(
     assert a["step_bound"] in ("dt_max", "flow", "force") and a["step_bound"] in line
     assert a["elastic_iterations"] == pytest.approx(np.mean(its)) and np.mean(its) > 0
     assert f" el {a['elastic_iterations']:.1f} " in line
+
+
+def test_implicit_elasticity_on_wcsph_is_refused_in_one_line(tmp_path):
+    """Implicit elasticity is a part of dfsph's step: a scene asking for it with
+    solver = "wcsph" gets one line naming the file, the key and what was expected;
+    with solver = "auto" it runs on dfsph."""
+    from sphpipe.scene import SceneError
+
+    with pytest.raises(SceneError) as err:
+        solver_for(tmp_path, sim='solver = "wcsph"\nelasticity = "implicit"\n')
+    text = str(err.value)
+    assert "\n" not in text and "simulation.elasticity" in text and "dfsph" in text
+    sol = solver_for(tmp_path, sim='elasticity = "implicit"\n')
+    assert sol.model.solver == "dfsph" and sol.elastic_solve is not None
