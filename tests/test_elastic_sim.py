@@ -230,17 +230,24 @@ def mean_over_periods(series):
     return float(np.trapezoid(w[sl], t[sl]) / (t[sl][-1] - t[sl][0]))
 
 
+IMPLICIT = 'solver = "dfsph"\nelasticity = "implicit"\n'
+
+
+@pytest.mark.parametrize("path", ["explicit", "implicit"])
 @pytest.mark.parametrize("limit", [np.inf, 0.002])
-def test_a_bar_loaded_and_unloaded_returns_or_stays_bent(tmp_path, limit):
+def test_a_bar_loaded_and_unloaded_returns_or_stays_bent(tmp_path, limit, path):
     """A clamped bar sags under gravity (the load); then gravity is switched off (the
     unload) and the bar swings about its new rest shape, whose position is the swing's
     mean over whole periods. Below the elastic limit it returns to its shape: the residual
     (plastic) strain is 0 (under 1%: issue) and the rest position is within a tenth of
     the sag of the start. With an elastic limit of 0.2% (the sag strains the bar to about
-    1%) a permanent bend remains, and no plastic strain exceeds the 5% plastic limit."""
+    1%) a permanent bend remains, and no plastic strain exceeds the 5% plastic limit.
+    On both elastic paths (issue 13: implicit elasticity, whose zero-energy term yields
+    with the material: measured 79% of the sag kept, 30% before it did)."""
     extra = 'clamp = [[0.0, 0.0, 0.0], [0.015, 0.3, 0.3]]\n'
     sol = solver_for(tmp_path, young=1.6e6, gravity="[0.0, 0.0, -9.81]",
-                     cubes=(("bar", [0.0, 0.13, 0.13], [0.16, 0.17, 0.17]),), extra=extra)
+                     cubes=(("bar", [0.0, 0.13, 0.13], [0.16, 0.17, 0.17]),), extra=extra,
+                     sim=IMPLICIT if path == "implicit" else "")
     el = sol.elastic
     el.yield_strain[el.pids] = limit
     el.plastic_limit[el.pids] = 0.05
@@ -260,7 +267,8 @@ def test_a_bar_loaded_and_unloaded_returns_or_stays_bent(tmp_path, limit):
         after.append((sol.time, *sag(sol)))
     rest = mean_over_periods(np.array(after))
     plastic = np.sqrt((el.eps_p[:3] ** 2).sum(axis=0) + 2 * (el.eps_p[3:] ** 2).sum(axis=0))
-    print(f"\nelastic limit {limit}: mean sag under load {loaded * 1e3:.2f} mm, rest position "
+    print(f"\n{path}, elastic limit {limit}: mean sag under load {loaded * 1e3:.2f} mm, "
+          f"rest position "
           f"after unloading {rest * 1e3:.2f} mm, plastic strain up to {plastic.max():.4f}")
     assert loaded > 2e-3, "the load must bend the bar"
     if limit == np.inf:

@@ -2,7 +2,8 @@
 zero-energy-mode control, inside DFSPH's step. What the issue asks to be shown on the
 implicit path: the solve's operator is the energy's Hessian, the zero-energy term leaves
 affine deformations alone and conserves momentum and angular momentum, absolute
-stiffness, objectivity, bending against Euler-Bernoulli, plasticity, fracture, and a
+stiffness, objectivity, bending against Euler-Bernoulli, fracture (plasticity: the
+load-unload test of tests/test_elastic_sim.py runs on both paths), and a
 stiff material stable at the flow step. Coarse bodies (1 cm spacing) keep each run to a
 few seconds; the sources and tolerances are given per test.
 """
@@ -13,9 +14,7 @@ import pytest
 from sphpipe.sim import elastic
 from sphpipe.sim.implicit_elastic import pair_forces
 
-from test_elastic_sim import mean_over_periods, run, solver_for
-
-IMPLICIT = 'solver = "dfsph"\nelasticity = "implicit"\n'
+from test_elastic_sim import IMPLICIT, run, solver_for
 CUBE = (("cube", [0.12, 0.12, 0.12], [0.18, 0.18, 0.18]),)
 
 
@@ -177,46 +176,6 @@ def test_a_spinning_body_stores_no_strain_and_keeps_its_momenta(tmp_path):
     assert abs(l1[2] / l0[2] - 1.0) < 1e-7
     assert abs(k1 / k0 - 1.0) < 5e-4
     assert strain < 3e-4 * k1
-
-
-@pytest.mark.parametrize("limit", [np.inf, 0.002])
-def test_plasticity_keeps_a_bend_on_the_implicit_path(tmp_path, limit):
-    """The load-unload test of tests/test_elastic_sim.py on the implicit path: a clamped
-    bar sags under gravity, then gravity is switched off. Below the elastic limit it
-    returns (rest within a tenth of the sag, no plastic strain over 1%); with a 0.2%
-    limit a permanent bend of at least 30% of the sag remains and the plastic strain
-    stays within its 5% cap."""
-    sol = implicit_solver(tmp_path, young=1.6e6, gravity="[0.0, 0.0, -9.81]",
-                          cubes=(("bar", [0.0, 0.13, 0.13], [0.16, 0.17, 0.17]),),
-                          extra='clamp = [[0.0, 0.0, 0.0], [0.015, 0.3, 0.3]]\n')
-    el = sol.elastic
-    el.yield_strain[el.pids] = limit
-    el.plastic_limit[el.pids] = 0.05
-    st = sol.state
-    tip = st.pid[st.x[0] > 0.15]
-    z0 = st.x[2, np.isin(st.pid, tip)].mean()
-
-    def sag(s):
-        return (z0 - s.state.x[2, np.isin(s.state.pid, tip)].mean(),)
-
-    loaded = mean_over_periods(run(sol, 0.3, probe=sag))
-    sol.model.gravity[:] = 0.0
-    t_unload = sol.time
-    after = []
-    while sol.time < t_unload + 0.3:
-        sol.step(sol.choose_dt())
-        after.append((sol.time, *sag(sol)))
-    rest = mean_over_periods(np.array(after))
-    plastic = np.sqrt((el.eps_p[:3] ** 2).sum(axis=0) + 2 * (el.eps_p[3:] ** 2).sum(axis=0))
-    print(f"\nlimit {limit}: sag {loaded * 1e3:.2f} mm, rest {rest * 1e3:.2f} mm, plastic "
-          f"strain up to {plastic.max():.4f}")
-    assert loaded > 2e-3
-    if limit == np.inf:
-        assert plastic.max() < 0.01
-        assert abs(rest) < 0.1 * loaded
-    else:
-        assert rest > 0.3 * loaded
-        assert plastic.max() <= 0.05 + 1e-12
 
 
 def test_a_bar_pulled_apart_fractures_into_two_bodies(tmp_path):

@@ -207,6 +207,22 @@ def displacement_gradients(x, where, elastic_pids, offsets, nbr, x0, d, active, 
                 out[r, q, p] = jm[3 * r + q]
 
 
+@njit(cache=True, inline="always")
+def piola_row(out, p, f00, f01, f02, f10, f11, f12, f20, f21, f22, sxx, syy, szz, sxy, syz,
+              szx):
+    """out[p] = F sigma, row-major (F given by rows, sigma symmetric by its six values):
+    the first Piola-Kirchhoff stress, or its increment F dsig (implicit_elastic.py)."""
+    out[p, 0] = f00 * sxx + f01 * sxy + f02 * szx
+    out[p, 1] = f00 * sxy + f01 * syy + f02 * syz
+    out[p, 2] = f00 * szx + f01 * syz + f02 * szz
+    out[p, 3] = f10 * sxx + f11 * sxy + f12 * szx
+    out[p, 4] = f10 * sxy + f11 * syy + f12 * syz
+    out[p, 5] = f10 * szx + f11 * syz + f12 * szz
+    out[p, 6] = f20 * sxx + f21 * sxy + f22 * szx
+    out[p, 7] = f20 * sxy + f21 * syy + f22 * syz
+    out[p, 8] = f20 * szx + f21 * syz + f22 * szz
+
+
 @njit(cache=True, parallel=True)
 def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shear,
                   yield_strain, plastic_limit, creep, damping, dt, eps_p, eps_prev, piola,
@@ -302,15 +318,8 @@ def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shea
         eps_prev[4, p] = eyz
         eps_prev[5, p] = ezx
         # first Piola-Kirchhoff P = F sigma, row-major
-        piola[p, 0] = f00 * sxx + f01 * sxy + f02 * szx
-        piola[p, 1] = f00 * sxy + f01 * syy + f02 * syz
-        piola[p, 2] = f00 * szx + f01 * syz + f02 * szz
-        piola[p, 3] = f10 * sxx + f11 * sxy + f12 * szx
-        piola[p, 4] = f10 * sxy + f11 * syy + f12 * syz
-        piola[p, 5] = f10 * szx + f11 * syz + f12 * szz
-        piola[p, 6] = f20 * sxx + f21 * sxy + f22 * szx
-        piola[p, 7] = f20 * sxy + f21 * syy + f22 * syz
-        piola[p, 8] = f20 * szx + f21 * syz + f22 * szz
+        piola_row(piola, p, f00, f01, f02, f10, f11, f12, f20, f21, f22,
+                  sxx, syy, szz, sxy, syz, szx)
 
 
 @njit(cache=True, parallel=True)

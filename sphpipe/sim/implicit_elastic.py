@@ -98,15 +98,8 @@ def stress_increment(pids, F, dF, lam, shear, damping, a, b, dP):
         sxy = g2 * exy
         syz = g2 * eyz
         szx = g2 * ezx
-        dP[p, 0] = f00 * sxx + f01 * sxy + f02 * szx
-        dP[p, 1] = f00 * sxy + f01 * syy + f02 * syz
-        dP[p, 2] = f00 * szx + f01 * syz + f02 * szz
-        dP[p, 3] = f10 * sxx + f11 * sxy + f12 * szx
-        dP[p, 4] = f10 * sxy + f11 * syy + f12 * syz
-        dP[p, 5] = f10 * szx + f11 * syz + f12 * szz
-        dP[p, 6] = f20 * sxx + f21 * sxy + f22 * szx
-        dP[p, 7] = f20 * sxy + f21 * syy + f22 * syz
-        dP[p, 8] = f20 * szx + f21 * syz + f22 * szz
+        elastic.piola_row(dP, p, f00, f01, f02, f10, f11, f12, f20, f21, f22,
+                          sxx, syy, szz, sxy, syz, szx)
 
 
 @njit(cache=True, parallel=True)
@@ -318,11 +311,16 @@ def free_rows(recv, where, is_elastic, movable, waiting, free):
         free[k] = is_elastic[k] and movable[i] and not waiting[i]
 
 
-def young_of(lam, shear):
-    """E (Pa) from the Lame parameters: E = G (3 lam + 2 G) / (lam + G)."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        e = shear * (3.0 * lam + 2.0 * shear) / (lam + shear)
-    return np.where(lam + shear > 0.0, e, 0.0)
+@njit(cache=True, parallel=True)
+def zero_energy_coefficients(gamma, lam, shear, vol, fitted, is_elastic, coef):
+    """c = gamma E v per pid, E = G (3 lam + 2 G) / (lam + G) from the (temperature-
+    scaled) Lame parameters; 0 where the particle is not elastic or its F is no fit."""
+    for p in prange(coef.shape[0]):
+        c = 0.0
+        if fitted[p] and is_elastic[p] and lam[p] + shear[p] > 0.0:
+            young = shear[p] * (3.0 * lam[p] + 2.0 * shear[p]) / (lam[p] + shear[p])
+            c = gamma[p] * young * vol[p]
+        coef[p] = c
 
 
 class ImplicitElasticity:
@@ -353,7 +351,6 @@ class ImplicitElasticity:
         self.gw = np.zeros(n)
         self.free = np.zeros(n, dtype=np.bool_)
         self.fitted = np.zeros(n, dtype=np.bool_)
-        self.young = np.zeros(n)
         self.wgt = np.zeros(nb)
         self.zero_x0 = np.zeros((3, nb))
         self.rot = np.zeros((n, 9))
@@ -361,6 +358,7 @@ class ImplicitElasticity:
         self.ident = np.arange(n, dtype=np.int64)
         self.no_damping = np.zeros(n)
         self.contact = None  # this step's ImplicitContact (set by step)
+        self.plastic = False  # any elastic particle can yield (set with the geometry)
         self.version = -1
         self.iterations = 0
         self.residual = 0.0
@@ -379,6 +377,7 @@ class ImplicitElasticity:
         self.F[:] = 0.0
         self.dF[:] = 0.0
         self.ep[:, ~b.active] = 0.0  # a slot freed (and maybe taken again) starts unstrained
+        self.plastic = bool(np.isfinite(el.yield_strain[el.pids]).any())
 
     def force_increment(self, w, dt, out):
         """out = Kf(w) = -(dt D + dt^2 H) w: the change of the elastic forces (by pid) under
@@ -444,12 +443,10 @@ class ImplicitElasticity:
         # the fits F at x and the zero-energy coefficients c = gamma E v
         deformation(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d, b.active, True,
                     self.F)
-        self.young[:] = young_of(el.lam, el.shear)
-        np.multiply(self.gamma, self.young, out=self.coef)
-        self.coef *= b.vol
-        self.coef[~(self.fitted & el.solids.is_elastic)] = 0.0
+        zero_energy_coefficients(self.gamma, el.lam, el.shear, b.vol, self.fitted,
+                                 el.solids.is_elastic, self.coef)
         # plastic flow of the zero-energy residuals (as the strain's, above)
-        plastic = bool(np.isfinite(el.yield_strain[el.pids]).any())
+        plastic = self.plastic
         if plastic:
             residual_flow(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.active, b.vol,
                           self.wgt, self.F, self.coef, el.yield_strain, el.plastic_limit,
