@@ -46,6 +46,28 @@ def _resumable(h5, loaded):
         return False
 
 
+def simulate_stage(loaded, h5, force=False, progress=None, stop=None):
+    """The simulate stage of ``run``: nothing when ``h5`` is complete and made from this
+    very scene (unless ``force``), on from the checkpoint of a stopped or killed run of
+    it, else from the start. Returns (message, did_work); raises SimulationFailed or
+    SimulationStopped."""
+    from .sim.run import simulate
+
+    if not force and _simulation_up_to_date(h5, loaded):
+        if not os.path.exists(h5[:-3] + ".xdmf"):
+            write_xdmf(h5)
+        return f"up to date ({h5})", False
+    resume = not force and _resumable(h5, loaded)
+    r = simulate(loaded, h5, progress=progress, stop=stop, resume=resume)
+    if r.error:
+        raise SimulationFailed(r.error)
+    if r.interrupted:
+        raise SimulationStopped(r.interrupted, f"t = {r.time:.4g} s, {r.frames} of "
+                                               f"{r.total_frames} frames in {h5}")
+    how = f"frames {r.resumed_from}..{r.frames - 1} resumed" if resume else f"{r.frames} frames"
+    return (f"{how} of {r.particles} particles, {r.wall_seconds:.1f} s -> {h5}", True)
+
+
 def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=1,
                  force=False, progress=None, stop=None, surface=None, looks=None):
     """Run every stage that is out of date; returns a list of (stage, message, did_work)
@@ -61,7 +83,6 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
     simulation raises SimulationFailed and leaves the later stages alone.
     """
     from .render.images import render_meshes
-    from .sim.run import simulate
     from .surface.run import reconstruct_file
 
     loaded = load_scene(scene_path, scale=scale, overrides=overrides)
@@ -75,21 +96,8 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
     def stage(name):
         return (lambda done, total, *rest: progress(name, done, total)) if progress else None
 
-    if not force and _simulation_up_to_date(h5, loaded):
-        report.append(("simulate", f"up to date ({h5})", False))
-        if not os.path.exists(h5[:-3] + ".xdmf"):
-            write_xdmf(h5)
-    else:
-        resume = not force and _resumable(h5, loaded)
-        r = simulate(loaded, h5, progress=stage("simulate"), stop=stop, resume=resume)
-        if r.error:
-            raise SimulationFailed(r.error)
-        if r.interrupted:
-            raise SimulationStopped(r.interrupted, f"t = {r.time:.4g} s, {r.frames} of "
-                                                   f"{r.total_frames} frames in {h5}")
-        how = f"frames {r.resumed_from}..{r.frames - 1} resumed" if resume else f"{r.frames} frames"
-        report.append(("simulate", f"{how} of {r.particles} particles, "
-                                   f"{r.wall_seconds:.1f} s -> {h5}", True))
+    msg, did = simulate_stage(loaded, h5, force=force, progress=stage("simulate"), stop=stop)
+    report.append(("simulate", msg, did))
     surface = dict(dict(by=by, workers=workers), **(surface or {}))
     r = reconstruct_file(h5, mesh_dir, force=force, progress=stage("reconstruct"), **surface)
     report.append(("reconstruct", f"{r['written']} meshes written, {r['skipped']} up to date "

@@ -94,7 +94,7 @@ def test_sphpipe_alone_prints_its_usage_on_lines_and_exits_2(capsys, monkeypatch
     assert lines[0] == "Usage: sphpipe [OPTIONS] COMMAND [ARGS]..."
     commands = {ln.split()[0] for ln in lines[lines.index("Commands:") + 1:] if ln.startswith("  ")
                 and not ln.startswith("    ")}
-    assert commands == {"info", "reconstruct", "render", "run", "simulate"}
+    assert commands == {"batch", "info", "reconstruct", "render", "run", "simulate", "sweep"}
     assert "..." not in "\n".join(lines[lines.index("Commands:"):]), "descriptions cut off"
 
 
@@ -113,6 +113,19 @@ def test_run_takes_every_option_of_reconstruct_and_render():
 
     missing = (options("reconstruct") | options("render")) - options("run") - NOT_FOR_RUN
     assert missing == set()
+
+
+def test_sweep_and_batch_take_every_option_of_run():
+    """What run passes to its stages, a sweep or batch passes to every run (--workers
+    there counts Dask workers: the frames are spread over them)."""
+    from sphpipe.cli import main
+
+    def options(name):
+        return {o for p in main.commands[name].params for o in (*p.opts, *p.secondary_opts)
+                if o.startswith("-")}
+
+    for name in ("sweep", "batch"):
+        assert options("run") - options(name) == set(), name
 
 
 def test_run_passes_the_stage_options_on(tmp_path):

@@ -10,6 +10,7 @@ the settings and each image's source, so a second run redraws only what changed.
 import json
 import os
 import re
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -179,12 +180,29 @@ class Canvas:
         self.p.close()
 
 
-def write_png(path, img):
-    import imageio.v3 as iio
+def write_png(path, img, stamp=None):
+    """Write ``img`` to ``path`` atomically; ``stamp`` (text) goes into the PNG's own
+    ``sphpipe`` text chunk: what the image was drawn from, so that a task that is run
+    again (its worker died after writing) knows the image is done (png_stamp)."""
+    from PIL import Image, PngImagePlugin
 
+    info = PngImagePlugin.PngInfo()
+    if stamp is not None:
+        info.add_text("sphpipe", stamp)
     tmp = f"{path}.partial.png"
-    iio.imwrite(tmp, img)
+    Image.fromarray(np.asarray(img)).save(tmp, format="PNG", pnginfo=info)
     os.replace(tmp, path)
+
+
+def png_stamp(path):
+    """The ``sphpipe`` text chunk of the PNG ``path`` (write_png), or None."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            return im.text.get("sphpipe")
+    except (OSError, ValueError, SyntaxError):
+        return None
 
 
 def write_movie(path, pngs, fps):
@@ -205,7 +223,8 @@ def write_movie(path, pngs, fps):
 
 # ----------------------------------------------------------------------------- the loops
 
-def _load_manifest(out_dir):
+def load_manifest(out_dir):
+    """The folder's render.json ({} when there is none)."""
     try:
         with open(os.path.join(out_dir, MANIFEST)) as fh:
             return json.load(fh)
@@ -233,16 +252,30 @@ def _bounds(boxes):
     return lo, hi
 
 
-def render_sequence(frames, load, out_dir, settings, movie=False, force=False, progress=None,
-                    signature=None, extent=None):
-    """Shared loop: ``frames`` {k: source}, ``load(source)`` -> parts for Canvas.draw,
-    ``signature(source)`` -> JSON-able identity of the input, ``extent`` (lo, hi) of the
-    whole sequence for the camera fit. Returns dict(written, skipped, pngs, movie)."""
-    from .offscreen import configure
+@dataclass
+class RenderPlan:
+    """What a render of one sequence has to do: ``todo`` [(png, source, signature)] of
+    ``pngs`` (every frame's image), the ``settings`` and fitted ``camera``, the manifest
+    ``doc`` and its settings ``key``, ``force`` and ``count`` frames."""
 
+    out_dir: str
+    settings: object
+    camera: tuple
+    key: dict
+    doc: dict
+    todo: list
+    pngs: list
+    force: bool
+
+
+def plan_render(frames, out_dir, settings, force=False, signature=None, extent=None):
+    """The frames of ``frames`` {k: source} whose images in ``out_dir`` are missing or
+    stale (``signature(source)``: JSON-able identity of the input; ``extent`` (lo, hi) of
+    the whole sequence for the camera fit). Removes images of frames the source no
+    longer has. Returns a RenderPlan."""
     os.makedirs(out_dir, exist_ok=True)
     camera = settings.camera or fit_camera(extent, settings.resolution)
-    doc = _load_manifest(out_dir)
+    doc = load_manifest(out_dir)
     key = dict(settings.as_dict(), camera=[list(c) for c in camera])
     if doc.get("settings") != key:
         doc = {"settings": key, "frames": {}}
@@ -261,43 +294,94 @@ def render_sequence(frames, load, out_dir, settings, movie=False, force=False, p
             os.remove(os.path.join(out_dir, name))
     for name in set(doc["frames"]) - keep:
         del doc["frames"][name]
-    done = len(frames) - len(todo)
-    if progress:
-        progress(done, len(frames))
-    if todo:
-        configure()
-        canvas = Canvas(settings, camera)
-        try:
-            for png, src, sig in todo:
+    return RenderPlan(out_dir=out_dir, settings=settings, camera=camera, key=key, doc=doc,
+                      todo=todo, pngs=pngs, force=force)
+
+
+def render_frames(settings, camera, key, items, load, force=False, done=None):
+    """Draw and write the images ``items`` [(png, source, signature)] with one canvas;
+    an image whose stamp says it was drawn from the same source and settings is kept
+    unless ``force``. ``done(png, signature, wrote)`` after each. Runs in the process
+    that renders (the caller's, or a Dask worker's)."""
+    from .offscreen import configure
+
+    canvas = None
+    try:
+        for png, src, sig in items:
+            stamp = json.dumps([key, sig], sort_keys=True)
+            wrote = force or png_stamp(png) != stamp
+            if wrote:
+                if canvas is None:
+                    configure()
+                    canvas = Canvas(settings, camera)
                 canvas.draw(load(src))
-                write_png(png, canvas.image())
-                doc["frames"][os.path.basename(png)] = sig
-                _save_manifest(out_dir, doc)
-                done += 1
-                if progress:
-                    progress(done, len(frames))
-        finally:
+                write_png(png, canvas.image(), stamp)
+            if done:
+                done(png, sig, wrote)
+    finally:
+        if canvas is not None:
             canvas.close()
+
+
+def finish_render(plan, movie=False, wrote=0):
+    """After the plan's images are recorded in ``plan.doc`` (``wrote`` of them drawn):
+    the movie if asked (rewritten when an image changed) and the manifest. Returns
+    render_sequence's dict."""
+    doc, pngs = plan.doc, plan.pngs
     movie_path, movie_written = None, False
     if movie:
-        movie_path = os.path.join(out_dir, MOVIE)
+        movie_path = os.path.join(plan.out_dir, MOVIE)
         msig = [doc["frames"].get(os.path.basename(p)) for p in pngs]
-        if force or todo or not os.path.exists(movie_path) or doc.get("movie") != msig:
-            write_movie(movie_path, pngs, settings.movie_fps)
+        if plan.force or wrote or not os.path.exists(movie_path) or doc.get("movie") != msig:
+            write_movie(movie_path, pngs, plan.settings.movie_fps)
             movie_written = True
             doc["movie"] = msig
-            _save_manifest(out_dir, doc)
-    _save_manifest(out_dir, doc)
-    return {"written": len(todo), "skipped": len(frames) - len(todo), "pngs": pngs,
+    _save_manifest(plan.out_dir, doc)
+    return {"written": wrote, "skipped": len(pngs) - wrote, "pngs": pngs,
             "movie": movie_path, "movie_written": movie_written}
 
 
-def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **options):
-    """PNG per frame of the meshes in ``mesh_dir`` (liquid and solid parts together).
+def movie_up_to_date(plan):
+    """Whether the plan's movie exists and holds its images as they are now (the
+    manifest records the images' sources the movie was made from)."""
+    msig = [plan.doc["frames"].get(os.path.basename(p)) for p in plan.pngs]
+    return (os.path.exists(os.path.join(plan.out_dir, MOVIE)) and None not in msig
+            and plan.doc.get("movie") == msig)
 
-    ``options``: color_by, resolution, shadows, colormap, temperature_range (None: the
-    scene's, from the frame file the meshes came from, else the defaults).
-    """
+
+def render_sequence(frames, load, out_dir, settings, movie=False, force=False, progress=None,
+                    signature=None, extent=None):
+    """Shared loop: ``frames`` {k: source}, ``load(source)`` -> parts for Canvas.draw,
+    ``signature(source)`` -> JSON-able identity of the input, ``extent`` (lo, hi) of the
+    whole sequence for the camera fit. Returns dict(written, skipped, pngs, movie)."""
+    plan = plan_render(frames, out_dir, settings, force=force, signature=signature,
+                       extent=extent)
+    return _draw_plan(plan, load, movie, force, progress)
+
+
+def _draw_plan(plan, load, movie, force, progress):
+    """Draw a plan's images here, recording each in the manifest as it is written."""
+    count = [len(plan.pngs) - len(plan.todo), 0]
+    if progress:
+        progress(count[0], len(plan.pngs))
+
+    def done(png, sig, wrote):
+        plan.doc["frames"][os.path.basename(png)] = sig
+        _save_manifest(plan.out_dir, plan.doc)
+        count[0] += 1
+        count[1] += int(wrote)
+        if progress:
+            progress(count[0], len(plan.pngs))
+
+    render_frames(plan.settings, plan.camera, plan.key, plan.todo, load, force=force,
+                  done=done)
+    return finish_render(plan, movie=movie, wrote=count[1])
+
+
+def plan_meshes(mesh_dir, out_dir, force=False, **options):
+    """render_meshes' plan: the images of the meshes in ``mesh_dir`` that are missing or
+    stale in ``out_dir``, the settings from the frame file the meshes came from, the camera
+    fitted to every mesh. Returns a RenderPlan (draw its todo with load_meshes)."""
     frames = mesh_sequence(mesh_dir)
     settings = settings_for(source_of(next(iter(frames.values()))), **options)
     boxes = []
@@ -310,12 +394,23 @@ def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **
         boxes.append(settings.container[:2])
     if not boxes:
         raise RenderError(f"{mesh_dir}: every mesh is empty")
+    return plan_render(frames, out_dir, settings, force=force, signature=_signature,
+                       extent=_bounds(boxes))
 
-    def load(paths):
-        return [read_mesh(p) + ("mesh",) for p in paths]
 
-    return render_sequence(frames, load, out_dir, settings, movie=movie, force=force,
-                           progress=progress, signature=_signature, extent=_bounds(boxes))
+def load_meshes(paths):
+    """Canvas.draw's parts for one frame's mesh files."""
+    return [read_mesh(p) + ("mesh",) for p in paths]
+
+
+def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **options):
+    """PNG per frame of the meshes in ``mesh_dir`` (liquid and solid parts together).
+
+    ``options``: color_by, resolution, shadows, colormap, temperature_range (None: the
+    scene's, from the frame file the meshes came from, else the defaults).
+    """
+    plan = plan_meshes(mesh_dir, out_dir, force=force, **options)
+    return _draw_plan(plan, load_meshes, movie, force, progress)
 
 
 def render_particles(frames_path, out_dir, movie=False, force=False, progress=None, **options):

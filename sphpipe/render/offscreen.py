@@ -35,6 +35,11 @@ def _last_line(text):
     return re.split(r"(?:WARN|ERR|INFO)\| ", lines[-1])[-1][:160]
 
 
+# windows that passed the probe in this process: a worker rendering one frame per task
+# probes once, not at every task (2.5 s each, measured)
+_PASSED = set()
+
+
 class RenderUnavailable(RuntimeError):
     """No off-screen OpenGL window works here (str: one line for the user)."""
 
@@ -53,6 +58,9 @@ def configure(probe=True):
         return candidates[0]
     errors = []
     for name in candidates:
+        if name in _PASSED:
+            os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = name
+            return name
         env = dict(os.environ, VTK_DEFAULT_OPENGL_WINDOW=name)
         try:
             r = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True,
@@ -62,6 +70,7 @@ def configure(probe=True):
             continue
         if r.returncode == 0 and r.stdout.strip().endswith("ok"):
             os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = name
+            _PASSED.add(name)
             return name
         errors.append(f"{name}: {_last_line(r.stderr) or f'exit code {r.returncode}'}")
     raise RenderUnavailable(

@@ -4,6 +4,7 @@ import hashlib
 import json
 import os
 import re
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -76,12 +77,74 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
     Returns a dict: written, skipped, removed (mesh files), bad (one line per damaged
     frame), files, params.
     """
+    if workers < 1:
+        raise FormatError(f"--workers {workers}: expected 1 or more")
+    plan = plan_reconstruct(frames_path, out_dir, fmt=fmt, frames=frames, force=force,
+                            correction=correction, influence_radius=influence_radius,
+                            radius=radius, grid_spacing=grid_spacing, by=by,
+                            smooth_iterations=smooth_iterations, decimate=decimate)
+    done, total = plan.skipped, len(plan.chosen)
+    if progress:
+        progress(done, total)
+    written = 0
+    if workers == 1 or len(plan.todo) <= 1:
+        for k, digest in plan.todo:
+            try:
+                reconstruct_frame(plan.job, k, digest, force=True)
+                written += 1
+            except FormatError as e:
+                plan.bad.append(f"{frames_path}: {e}")
+            done += 1
+            if progress:
+                progress(done, total)
+    else:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        # spawn: Numba's thread pool does not survive a fork
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                    initializer=_init_worker, initargs=(threads,)) as pool:
+            futures = [pool.submit(reconstruct_frame, plan.job, k, digest, True)
+                       for k, digest in plan.todo]
+            for fut in cf.as_completed(futures):
+                try:
+                    fut.result()
+                    written += 1
+                except FormatError as e:
+                    plan.bad.append(f"{frames_path}: {e}")
+                done += 1
+                if progress:
+                    progress(done, total)
+    return finish_reconstruct(plan, written)
+
+
+@dataclass
+class ReconstructPlan:
+    """What a reconstruction of one frame file has to do: ``job`` (what reconstruct_frame
+    needs, picklable), ``todo`` [(frame, content digest)], ``chosen`` frames, how many
+    are ``skipped`` as up to date, ``bad`` (a line per damaged frame), and the series
+    entries that finish_reconstruct writes."""
+
+    job: dict
+    todo: list
+    chosen: list
+    skipped: int
+    bad: list
+    entries: dict
+    series: dict
+    count: int
+
+
+def plan_reconstruct(frames_path, out_dir, fmt="ply", frames=None, force=False,
+                     correction=True, influence_radius=None, radius=None, grid_spacing=None,
+                     by=None, smooth_iterations=0, decimate=0.0):
+    """The frames of ``frames_path`` whose meshes in ``out_dir`` are missing or stale
+    (reconstruct_file's arguments); creates ``out_dir``. Returns a ReconstructPlan."""
     if fmt not in FORMATS:
         raise FormatError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
     if by not in PARTS:
         raise FormatError(f"--by {by}: expected 'phase' or nothing")
-    if workers < 1:
-        raise FormatError(f"--workers {workers}: expected 1 or more")
     with open_frames(frames_path) as f:
         names = frame_names(f)
         spacing = float(f.attrs["particle_spacing"])
@@ -116,60 +179,36 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
                 continue
             for tag, _ in PARTS[by]:
                 entries[tag][mesh_name(k, fmt, tag)] = t
-            if not force and all(_up_to_date(os.path.join(out_dir, mesh_name(k, fmt, tag)),
-                                             meta, digest) for tag, _ in PARTS[by]):
+            if not force and _frame_up_to_date(out_dir, fmt, by, k, meta, digest):
                 skipped += 1
             else:
                 todo.append((k, digest))
-    done = skipped
-    if progress:
-        progress(done, len(chosen))
     job = dict(frames_path=str(frames_path), out_dir=str(out_dir), fmt=fmt, params=params,
                by=by, meta=meta)
-    written = 0
-    if workers == 1 or len(todo) <= 1:
-        for k, digest in todo:
-            try:
-                _one_frame(job, k, digest)
-                written += 1
-            except FormatError as e:
-                bad.append(f"{frames_path}: {e}")
-            done += 1
-            if progress:
-                progress(done, len(chosen))
-    else:
-        import concurrent.futures as cf
-        import multiprocessing as mp
+    return ReconstructPlan(job=job, todo=todo, chosen=chosen, skipped=skipped, bad=bad,
+                           entries=entries, series=series, count=len(names))
 
-        threads = max(1, (os.cpu_count() or 1) // workers)
-        # spawn: Numba's thread pool does not survive a fork
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                    initializer=_init_worker, initargs=(threads,)) as pool:
-            futures = [pool.submit(_one_frame, job, k, digest) for k, digest in todo]
-            for fut in cf.as_completed(futures):
-                try:
-                    fut.result()
-                    written += 1
-                except FormatError as e:
-                    bad.append(f"{frames_path}: {e}")
-                done += 1
-                if progress:
-                    progress(done, len(chosen))
-    removed = _remove_stale(out_dir, len(names))
-    current = {mesh_name(k, fmt, tag) for k in range(len(names)) for tag, _ in PARTS[by]}
-    for tag, path in series.items():
+
+def finish_reconstruct(plan, written):
+    """After the plan's frames are done (``written`` of them): remove meshes of frames
+    the file no longer has and write the ``.series`` indexes. Returns reconstruct_file's
+    dict."""
+    out_dir, fmt, by = plan.job["out_dir"], plan.job["fmt"], plan.job["by"]
+    removed = _remove_stale(out_dir, plan.count)
+    current = {mesh_name(k, fmt, tag) for k in range(plan.count) for tag, _ in PARTS[by]}
+    for tag, path in plan.series.items():
         # keep meshes of earlier calls (other --frames) that still exist for frames this
         # file has; list them in time order
-        listed = sorted(((n, t) for n, t in entries[tag].items()
+        listed = sorted(((n, t) for n, t in plan.entries[tag].items()
                          if n in current and os.path.exists(os.path.join(out_dir, n))
                          and not _empty(os.path.join(out_dir, n))),
                         key=lambda e: (e[1], e[0]))
         write_series(path, listed)
     parts = len(PARTS[by])
-    return {"written": written * parts, "skipped": skipped * parts, "removed": removed,
-            "bad": sorted(bad),
-            "files": [mesh_name(k, fmt, tag) for k in chosen for tag, _ in PARTS[by]],
-            "params": params.as_dict()}
+    return {"written": written * parts, "skipped": plan.skipped * parts, "removed": removed,
+            "bad": sorted(plan.bad),
+            "files": [mesh_name(k, fmt, tag) for k in plan.chosen for tag, _ in PARTS[by]],
+            "params": plan.job["params"].as_dict()}
 
 
 _MESH = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.\w+$")
@@ -230,8 +269,19 @@ def _init_worker(threads):
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
 
 
-def _one_frame(job, k, digest):
-    """Reconstruct and write frame ``k`` (every part of it); runs in a worker process."""
+def _frame_up_to_date(out_dir, fmt, by, k, meta, digest):
+    return all(_up_to_date(os.path.join(out_dir, mesh_name(k, fmt, tag)), meta, digest)
+               for tag, _ in PARTS[by])
+
+
+def reconstruct_frame(job, k, digest, force=False):
+    """Reconstruct and write frame ``k`` (every part of it), unless its meshes are up to
+    date and not ``force``; returns whether it wrote. Runs in a worker process (a local
+    one or a Dask worker): a task that is run again (its worker died after writing) finds
+    its meshes and writes nothing."""
+    if not force and _frame_up_to_date(job["out_dir"], job["fmt"], job["by"], k, job["meta"],
+                                       digest):
+        return False
     with open_frames(job["frames_path"]) as f:
         data = read_frame(f, k)
     pos = data["position"].astype(np.float64)
@@ -246,6 +296,7 @@ def _one_frame(job, k, digest):
                                                          positions=digest, part=tag.strip("_")
                                                          or "all",
                                                          vertices=int(len(mesh.vertices))))
+    return True
 
 
 def _read_series(path):

@@ -1,0 +1,310 @@
+"""Run a batch of points (scenes, or a sweep's grid) through the whole pipeline on a Dask
+cluster.
+
+This process plans and the workers do the work. Per point, in order: the simulation (one
+task); when it is done, the frames whose surfaces are missing or stale (a task per
+frame); when every surface is there, the images (a task per frame, the camera fitted
+to the whole sequence here); then the movie (a task). Planning uses the skip-if-done
+rules of `sphpipe run`, so a second run of the same batch submits nothing and starts no
+cluster. The cluster is started at the first task. A worker that dies loses only the task
+it was running, which the scheduler runs again elsewhere; tasks are idempotent
+(batch/tasks.py). The index (``sweep.json`` or ``batch.json``) is rewritten atomically
+as each point finishes, and the journal ``batch.log`` gets a line per output produced.
+"""
+
+import contextlib
+import dataclasses
+import os
+import time
+import uuid
+
+from ..io.frames import FormatError
+from ..render.settings import RenderError
+from ..scene import SceneError, load_scene
+from .cluster import ClusterSpec, open_client
+from .index import outcome, read_index, write_index
+from .points import BatchError
+from .tasks import movie_task, reconstruct_task, render_task, simulate_task
+
+JOURNAL = "batch.log"
+# recon and render tasks go before simulations still waiting, and movies before both:
+# a point's pictures arrive while the other points simulate
+PRIORITY = {"simulate": 0, "reconstruct": 1, "render": 1, "movie": 2}
+
+
+@dataclasses.dataclass
+class _Run:
+    """This process's view of one point while the batch runs."""
+
+    point: object
+    folder: str
+    loaded: object
+    frames: int              # frames the scene will have (its duration x fps + 1)
+    stage: str = "simulate"  # simulate, reconstruct, render, movie, done, failed
+    pending: int = 0         # tasks of the stage not yet back
+    plan: object = None
+    written: int = 0
+    did: bool = False        # a task of this point produced something in this batch
+    started: float | None = None
+    sim: dict | None = None
+    error: str | None = None
+    outcome: dict | None = None
+    ticks: int = 0           # of its units, how many are done
+    bad: list = dataclasses.field(default_factory=list)
+
+    @property
+    def h5(self):
+        return os.path.join(self.folder, f"{self.point.stem}.h5")
+
+    @property
+    def units(self):
+        """Tasks of this point in all: a simulation, a surface and an image per frame, a
+        movie."""
+        return 2 + 2 * self.frames
+
+
+@dataclasses.dataclass
+class BatchResult:
+    """``points``: the index records in point order; ``did_work``: anything produced;
+    ``failed``: names of the points that failed; ``index``: the index file."""
+
+    points: list
+    did_work: bool
+    failed: list
+    index: str
+
+
+def _frames_of(loaded):
+    sim = loaded.scene.simulation
+    return int(sim.duration * sim.fps + 1e-9) + 1
+
+
+def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, force=False,
+              progress=None, announce=None, index="sweep.json", about=None, client=None):
+    """Run every stage of every point that is out of date.
+
+    points : [Point]; each runs in ``out_dir``/<point.name>/ (<scene>.h5, meshes/, png/).
+    spec : ClusterSpec (None: a local cluster sized to this machine); ``client``: a
+        connected distributed.Client to use instead (then ``spec.threads`` is the Numba
+        threads per task).
+    surface : reconstruct_file's keywords (fmt, correction, influence_radius, radius,
+        grid_spacing, by, smooth_iterations, decimate); ``looks``: render_meshes' (None
+        values leave the scene's).
+    progress(done, total, info) : after each task; ``announce(line)``: the dashboard.
+    index : the index file's name in ``out_dir``; ``about``: what the batch is (the sweep's
+        scene, grid, scale), stored in the index beside the points.
+
+    Raises BatchError (a scene of a point is invalid: nothing is started). Returns a
+    BatchResult; a point whose simulation blew up or whose task failed is recorded as
+    failed with its one-line error, and the others go on.
+    """
+    spec = spec or ClusterSpec()
+    surface = dict(surface or {})
+    looks = {k: v for k, v in (looks or {}).items() if v is not None}
+    os.makedirs(out_dir, exist_ok=True)
+    index_path = os.path.join(out_dir, index)
+    log = os.path.join(os.path.abspath(out_dir), JOURNAL)
+    runs = []
+    for p in points:
+        try:
+            loaded = load_scene(p.scene, scale=scale, overrides=p.overrides)
+        except SceneError as e:
+            raise BatchError(f"point {p.name}: {e}" if p.values else str(e)) from None
+        runs.append(_Run(point=p, folder=os.path.join(out_dir, p.name), loaded=loaded,
+                         frames=_frames_of(loaded)))
+    old = read_index(index_path)
+    token = uuid.uuid4().hex[:8]
+    state = dict(done=0, client=None, threads=spec.threads)
+    futures = {}
+    stack = contextlib.ExitStack()
+
+    def save():
+        # a point not yet settled in this batch keeps its record of the last one
+        doc = dict(about or {}, points=[
+            old[r.point.name] if r.stage not in ("done", "failed") and r.point.name in old
+            else _record(r, old.get(r.point.name)) for r in runs])
+        write_index(index_path, doc)
+
+    def tick(run, n=1):
+        n = max(0, min(n, run.units - run.ticks))
+        run.ticks += n
+        state["done"] += n
+        if progress and n:
+            busy = sum(1 for r in runs if r.stage == "simulate" and r.pending)
+            progress(state["done"], sum(r.units for r in runs),
+                     f"{busy} simulating, {len(futures)} tasks out")
+
+    def submit(run, kind, fn, *args, label=""):
+        if state["client"] is None:
+            if client is not None:
+                state["client"] = client
+            else:
+                state["client"], threads = stack.enter_context(
+                    open_client(spec, points=len(runs), announce=announce))
+                state["threads"] = spec.threads if spec.scheduler else threads
+            from distributed import as_completed
+
+            state["ac"] = as_completed(loop=state["client"].loop)
+        if run.started is None:
+            run.started = time.monotonic()
+        args = [state["threads"] if a is _THREADS else a for a in args]
+        fut = state["client"].submit(fn, *args, key=f"{kind}-{run.point.name}{label}-{token}",
+                                     priority=PRIORITY[kind], pure=False)
+        futures[fut.key] = (fut, run, kind)
+        run.pending += 1
+        state["ac"].add(fut)
+
+    def settle(run, stage, error=None):
+        """The point is done or failed: its outcome read off its frame file, the rest of
+        its units counted, the index rewritten."""
+        run.stage, run.error = stage, error
+        if run.sim and "outcome" in run.sim:
+            run.outcome = run.sim["outcome"]
+        elif os.path.exists(run.h5):
+            try:
+                run.outcome = outcome(run.h5)
+            except (FormatError, OSError, KeyError, IndexError):
+                run.outcome = None
+        tick(run, run.units)
+        save()
+
+    def fail(run, line):
+        settle(run, "failed", line)
+
+    def advance(run):
+        """Plan the point's next stage here; submit its tasks, or move on when none."""
+        try:
+            while run.pending == 0 and run.stage not in ("done", "failed"):
+                if run.stage == "simulate":
+                    from ..pipeline import _simulation_up_to_date
+
+                    if force or not _simulation_up_to_date(run.h5, run.loaded):
+                        submit(run, "simulate", simulate_task, run.point, run.folder, scale,
+                               _THREADS, force, log)
+                        return
+                    tick(run)
+                    run.stage = "reconstruct"
+                elif run.stage == "reconstruct":
+                    from ..surface.run import plan_reconstruct
+
+                    run.plan = plan_reconstruct(run.h5, os.path.join(run.folder, "meshes"),
+                                                force=force, **surface)
+                    run.written = 0
+                    run.frames = len(run.plan.chosen)  # the file's own (a blow-up: fewer)
+                    tick(run, run.plan.skipped + len(run.plan.bad))
+                    run.bad = list(run.plan.bad)
+                    for k, digest in run.plan.todo:
+                        submit(run, "reconstruct", reconstruct_task, run.plan.job, k, digest,
+                               _THREADS, force, log, label=f"-{k:06d}")
+                    if run.plan.todo:
+                        return
+                    _finish_surfaces(run)
+                elif run.stage == "render":
+                    from ..render.images import plan_meshes
+
+                    run.plan = plan_meshes(os.path.join(run.folder, "meshes"),
+                                           os.path.join(run.folder, "png"), force=force,
+                                           **looks)
+                    run.written = 0
+                    tick(run, len(run.plan.pngs) - len(run.plan.todo))
+                    for item in run.plan.todo:
+                        submit(run, "render", render_task, run.plan.settings, run.plan.camera,
+                               run.plan.key, item, force, log,
+                               label=f"-{os.path.basename(item[0])[6:12]}")
+                    if run.plan.todo:
+                        return
+                    run.stage = "movie"
+                elif run.stage == "movie":
+                    from ..render.images import movie_up_to_date
+
+                    if force or run.written or not movie_up_to_date(run.plan):
+                        submit(run, "movie", movie_task, run.plan, log)
+                        return
+                    tick(run)
+                    run.stage = "done"
+        except (FormatError, RenderError, OSError) as e:
+            fail(run, str(e))
+            return
+        if run.stage == "done":
+            settle(run, "done")
+
+    def arrived(fut, run, kind):
+        run.pending -= 1
+        if fut.status != "finished":
+            exc = fut.exception()
+            text = " ".join(str(exc).split()) or type(exc).__name__
+            return fail(run, f"{kind} task failed: {type(exc).__name__}: {text}")
+        r = fut.result()
+        tick(run)
+        if kind == "simulate":
+            if "error" in r:
+                return fail(run, r["error"])
+            run.sim, run.did = r, run.did or r["wrote"]
+            run.stage = "reconstruct"
+        elif kind == "reconstruct":
+            if "error" in r:
+                run.bad.append(r["error"])
+            else:
+                run.written += int(r["wrote"])
+                run.did = run.did or r["wrote"]
+            if run.pending == 0:
+                _finish_surfaces(run)
+        elif kind == "render":
+            if "error" in r:
+                return fail(run, r["error"])
+            run.plan.doc["frames"][os.path.basename(r["png"])] = r["signature"]
+            run.written += int(r["wrote"])
+            run.did = run.did or r["wrote"]
+            if run.pending == 0:
+                run.stage = "movie"
+        elif kind == "movie":
+            run.did = run.did or r["wrote"]
+            return settle(run, "done")
+        advance(run)
+
+    with stack:
+        for run in runs:
+            advance(run)
+        for fut in state.get("ac") or ():
+            _, run, kind = futures.pop(fut.key)
+            arrived(fut, run, kind)
+    save()
+    records = [_record(r, old.get(r.point.name)) for r in runs]
+    return BatchResult(points=records, did_work=any(r.did for r in runs),
+                       failed=[r.point.name for r in runs if r.stage == "failed"],
+                       index=index_path)
+
+
+_THREADS = object()  # stands for the Numba threads per task, known once the cluster is up
+
+
+def _finish_surfaces(run):
+    from ..surface.run import finish_reconstruct
+
+    finish_reconstruct(run.plan, run.written)
+    run.stage = "render"
+
+
+def _record(run, old):
+    """The index record of ``run``; what was measured by an earlier batch (wall time,
+    the simulation's message) is kept when this one did nothing for the point."""
+    rec = {"name": run.point.name, "folder": run.point.name, "scene": run.point.scene,
+           "values": run.point.values, "overrides": list(run.point.overrides),
+           "status": {"done": "done", "failed": "failed"}.get(run.stage, "pending")}
+    if run.error:
+        rec["error"] = run.error
+    if run.bad:
+        rec["damaged_frames"] = sorted(run.bad)
+    if run.stage == "done":
+        rec["movie"] = os.path.join(run.point.name, "png", "movie.mp4")
+    if run.did and run.started is not None:
+        rec["wall_seconds"] = round(time.monotonic() - run.started, 2)
+        if run.sim and run.sim.get("wrote"):
+            rec["simulate_seconds"] = round(run.sim["seconds"], 2)
+    elif old:
+        for k in ("wall_seconds", "simulate_seconds"):
+            if k in old:
+                rec[k] = old[k]
+    if run.outcome is not None:
+        rec["outcome"] = run.outcome
+    return rec

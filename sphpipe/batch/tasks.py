@@ -1,0 +1,106 @@
+"""The tasks a batch sends to Dask workers: a point's simulation, a frame's surface, a
+frame's image, a point's movie. Each is idempotent: it first looks whether its output is
+already there and up to date (the skip-if-done rule of `sphpipe run`) and writes it
+atomically (a temporary name, then a rename), so a task that the scheduler runs again,
+because its worker died before reporting, produces nothing twice. Each returns a small
+dict; an error the user must see is returned as ``error`` (one line), not raised, so the
+scheduler does not retry what would fail again.
+"""
+
+import os
+import time
+
+from .index import journal, outcome
+
+
+def _numba_threads(threads):
+    """Numba threads for this task: ``threads``, at most what the worker was started with
+    (NUMBA_NUM_THREADS); None leaves the worker's own."""
+    if threads:
+        import numba
+
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+
+
+def simulate_task(point, folder, scale, threads=None, force=False, log=None):
+    """Simulate ``point`` (a Point) into ``folder``/<scene>.h5, unless the frame file is
+    complete and made from this very scene; a run killed before (its worker lost) goes on
+    from its checkpoint. Returns dict(wrote, message, seconds, outcome) or dict(error)."""
+    from ..io.frames import FormatError
+    from ..pipeline import SimulationFailed, simulate_stage
+    from ..scene import SceneError, load_scene
+    from ..sim.checkpoint import CheckpointError
+
+    started = time.time()
+    _numba_threads(threads)
+    h5 = os.path.join(folder, f"{point.stem}.h5")
+    try:
+        loaded = load_scene(point.scene, scale=scale, overrides=point.overrides)
+        os.makedirs(folder, exist_ok=True)
+        message, wrote = simulate_stage(loaded, h5, force=force)
+    except (SceneError, FormatError, CheckpointError, SimulationFailed) as e:
+        return {"error": str(e), "seconds": time.time() - started}
+    if wrote:
+        journal(log, h5, "simulate", started)
+    return {"wrote": wrote, "message": message, "seconds": time.time() - started,
+            "outcome": outcome(h5)}
+
+
+def reconstruct_task(job, frame, digest, threads=None, force=False, log=None):
+    """The surface mesh(es) of one frame (surface.run.reconstruct_frame). Returns
+    dict(frame, wrote) or dict(frame, error)."""
+    from ..io.frames import FormatError
+    from ..io.meshes import mesh_name
+    from ..surface.run import PARTS, reconstruct_frame
+
+    started = time.time()
+    _numba_threads(threads)
+    try:
+        wrote = reconstruct_frame(job, frame, digest, force=force)
+    except FormatError as e:
+        return {"frame": frame, "error": f"{job['frames_path']}: {e}"}
+    if wrote:
+        for tag, _ in PARTS[job["by"]]:
+            journal(log, os.path.join(job["out_dir"], mesh_name(frame, job["fmt"], tag)),
+                    "reconstruct", started)
+    return {"frame": frame, "wrote": wrote}
+
+
+def render_task(settings, camera, key, item, force=False, log=None):
+    """One frame's image (render.images.render_frames with one item). Returns
+    dict(png, signature, wrote) or dict(png, error)."""
+    from ..render.images import load_meshes, render_frames
+    from ..render.offscreen import RenderUnavailable
+    from ..render.settings import RenderError
+
+    started = time.time()
+    out = {}
+
+    def done(png, sig, wrote):
+        out.update(png=png, signature=sig, wrote=wrote)
+
+    try:
+        render_frames(settings, camera, key, [item], load_meshes, force=force, done=done)
+    except (RenderError, RenderUnavailable) as e:
+        return {"png": item[0], "error": str(e)}
+    if out["wrote"]:
+        journal(log, out["png"], "render", started)
+    return out
+
+
+def movie_task(plan, log=None):
+    """A point's movie from its images, and the render manifest (render.images.
+    finish_render), once every image of the plan is recorded in ``plan.doc``: written
+    when an image changed since the movie was made (the manifest on disk says which
+    images the movie holds), so a retried task does not make it twice. Returns
+    dict(movie, wrote)."""
+    from ..render.images import finish_render, load_manifest
+
+    started = time.time()
+    disk = load_manifest(plan.out_dir)
+    if disk.get("settings") == plan.key and "movie" in disk:
+        plan.doc["movie"] = disk["movie"]
+    r = finish_render(plan, movie=True)
+    if r["movie_written"]:
+        journal(log, r["movie"], "movie", started)
+    return {"movie": r["movie"], "wrote": r["movie_written"]}

@@ -1,0 +1,154 @@
+"""What the commands share: one-line errors, the progress display, and the options that
+several commands take (declared once: a stage's own command and `run`, `sweep` and
+`batch`, which pass them on)."""
+
+import sys
+
+import click
+
+
+def _fail(msg, code=2):
+    click.echo(f"error: {msg}", err=True)
+    sys.exit(code)
+
+
+class _Progress:
+    """Progress of a long stage: a tqdm bar on a terminal; without one (a batch job, a
+    log file) a plain line on stderr at the start, then every PROGRESS_INTERVAL seconds
+    (environment variable SPHPIPE_PROGRESS_INTERVAL, default 5) and at the end: done of
+    total, the stage's own figures, elapsed and estimated time left. ``show``: True (bar
+    even without a terminal), False (nothing), None (bar on a terminal, else lines)."""
+
+    def __init__(self, desc, show=None, unit="frame"):
+        self.desc, self.unit = desc, unit
+        tty = sys.stderr.isatty()
+        self.mode = None if show is False else ("bar" if show or tty else "lines")
+        self.bar = None
+        self.t0 = self.last = None
+        self.done0 = 0
+
+    def __call__(self, done, total, info=""):
+        if self.mode == "bar":
+            if self.bar is None:
+                from tqdm import tqdm
+                self.bar = tqdm(total=total, unit=self.unit, desc=self.desc, file=sys.stderr)
+            if info:
+                self.bar.set_postfix_str(info)
+            self.bar.update(done - self.bar.n)
+        elif self.mode == "lines":
+            import os
+            import time
+            now = time.monotonic()
+            every = float(os.environ.get("SPHPIPE_PROGRESS_INTERVAL", "5"))
+            if self.t0 is None:
+                self.t0, self.done0 = now, done
+            if self.last is not None and now - self.last < every and done < total:
+                return
+            self.last = now
+            el = now - self.t0
+            left = ""
+            if done > self.done0 and done < total:
+                left = f", {_clock(el / (done - self.done0) * (total - done))} left"
+            click.echo(f"{self.desc}: {self.unit} {done}/{total} {info} "
+                       f"({_clock(el)} elapsed{left})".replace("  ", " "), err=True)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def _clock(seconds):
+    s = int(round(seconds))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+
+
+_progress_option = click.option(
+    "--progress/--no-progress", default=None,
+    help="Progress bar (default: a bar when stderr is a terminal, else a plain line every "
+         "few seconds); --no-progress prints none.")
+
+
+def _options(*decorators):
+    """Several click options as one decorator: a stage's options declared once, for its
+    own command and for run, which passes them on."""
+    def apply(f):
+        for d in reversed(decorators):
+            f = d(f)
+        return f
+    return apply
+
+
+_surface_options = _options(
+    click.option("--format", "fmt", default="ply", show_default=True,
+                 type=click.Choice(["ply", "vtu", "vtk", "obj", "stl"]),
+                 help="Mesh format; ply, vtu and vtk keep temperature, phase and object_id."),
+    click.option("--no-correction", is_flag=True,
+                 help="Plain Zhu & Bridson 2005 (f = 1) instead of the paper's correction."),
+    click.option("--influence-radius", type=float, default=None,
+                 help="i_r of Eq. 24 in metres (default 2 particle spacings)."),
+    click.option("--radius", type=float, default=None,
+                 help="R of Eq. 23 in metres (default 0.6 particle spacings)."),
+    click.option("--grid-spacing", type=float, default=None,
+                 help="Marching-cubes node spacing in metres (default half a particle "
+                      "spacing)."),
+    click.option("--by", "by", default=None, type=click.Choice(["phase"]),
+                 help="Separate surfaces: 'phase' writes frame_N_liquid and frame_N_solid "
+                      "meshes."),
+    click.option("--smooth", "smooth_iterations", default=0, show_default=True,
+                 type=click.IntRange(min=0),
+                 help="Taubin smoothing iterations after marching cubes (trimesh); 0 = off."),
+    click.option("--decimate", default=0.0, show_default=True,
+                 type=click.FloatRange(0.0, 0.99),
+                 help="Fraction of triangles to remove by quadric decimation "
+                      "(fast-simplification); 0 = off."),
+)
+
+_workers_option = click.option(
+    "--workers", default=1, show_default=True, type=click.IntRange(min=1),
+    help="Frames reconstructed at once, one process each (Numba threads are shared out "
+         "among them).")
+
+_render_options = _options(
+    click.option("--color-by", type=click.Choice(["auto", "temperature", "phase", "object"]),
+                 default=None,
+                 help="Colour by temperature (fixed range from the scene), phase or object; "
+                      "auto: temperature when the objects start at different temperatures, "
+                      "else phase (as in the scene file) [default: the scene's "
+                      "render.color_by]."),
+    click.option("--resolution", default=None, metavar="WxH",
+                 help="Image size in pixels [default: the scene's, 1280x720]."),
+    click.option("--colormap", default=None, help="Matplotlib colormap for temperature."),
+    click.option("--shadows/--no-shadows", default=None, help="Cast shadows (slower)."),
+)
+
+
+def _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, by,
+                    smooth_iterations, decimate, workers=None):
+    """reconstruct_file's keywords from the surface options (lengths checked)."""
+    for name, val in (("--influence-radius", influence_radius), ("--radius", radius),
+                      ("--grid-spacing", grid_spacing)):
+        if val is not None and not val > 0:
+            _fail(f"{name}: expected a length greater than 0, got {val}")
+    kwargs = dict(fmt=fmt, correction=not no_correction, influence_radius=influence_radius,
+                  radius=radius, grid_spacing=grid_spacing, by=by,
+                  smooth_iterations=smooth_iterations, decimate=decimate)
+    return kwargs if workers is None else dict(kwargs, workers=workers)
+
+
+def _damaged(bad):
+    """One stderr line per damaged frame that was skipped, then exit 1."""
+    for line in bad:
+        click.echo(f"error: {line}; skipped", err=True)
+    if bad:
+        sys.exit(1)
+
+
+def _resolution(text):
+    if text is None:
+        return None
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        _fail(f"--resolution {text}: expected WIDTHxHEIGHT, e.g. 1280x720")
+    return (w, h)

@@ -1,0 +1,168 @@
+"""Sweeps on a real Dask LocalCluster (two worker processes on loopback): a 2 x 2 sweep
+of a coarse scene, a second run that does nothing, and a worker killed (SIGKILL) in the
+middle of a batch that still produces every output exactly once, with the same content
+as the undisturbed sweep.
+
+The scene is tests/golden_cases.py SCENE (two small blocks of water, 152 particles,
+5 frames, images of 320 x 240). One Numba thread per task, so that the runs are
+deterministic and the two workers fit the two cores of CI.
+"""
+
+import json
+import os
+import signal
+
+import h5py
+import meshio
+import numpy as np
+import pytest
+
+import golden_cases as g
+from sphpipe.batch import ClusterSpec, grid_points, open_client, outcome, run_batch
+from sphpipe.batch.index import read_journal
+
+pytest.importorskip("pyvista")
+
+GRID = [("objects.warm.temperature", [300.0, 330.0]),
+        ("materials.water.gas_constant", [100.0, 200.0])]
+FRAMES = g.SCENE_FRAMES
+# a point's outputs: its frame file, a mesh and an image per frame, the movie
+OUTPUTS = 1 + 2 * FRAMES + 1
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with open_client(ClusterSpec(workers=2, threads=1)) as (client, threads):
+        assert threads == 1 and len(client.scheduler_info()["workers"]) == 2
+        yield client
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    d = tmp_path_factory.mktemp("batch")
+    path = d / "warm_cold.toml"
+    path.write_text(g.SCENE)
+    return str(path)
+
+
+def _outputs(folder, name):
+    base = os.path.join(folder, name)
+    return ([os.path.join(base, "warm_cold.h5")]
+            + [os.path.join(base, "meshes", f"frame_{k:06d}.ply") for k in range(FRAMES)]
+            + [os.path.join(base, "png", f"frame_{k:06d}.png") for k in range(FRAMES)]
+            + [os.path.join(base, "png", "movie.mp4")])
+
+
+def _files(folder):
+    out = {}
+    for root, _, names in os.walk(folder):
+        for n in names:
+            p = os.path.join(root, n)
+            out[os.path.relpath(p, folder)] = os.stat(p).st_mtime_ns
+    return out
+
+
+@pytest.fixture(scope="module")
+def swept(cluster, scene, tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("sweep"))
+    points = grid_points(scene, GRID)
+    seen = []
+    r = run_batch(points, out, spec=ClusterSpec(threads=1), client=cluster,
+                  progress=lambda done, total, info: seen.append((done, total)))
+    return out, points, r, seen
+
+
+def test_a_2x2_sweep_gives_four_runs_and_the_index(swept):
+    out, points, r, seen = swept
+    names = [p.name for p in points]
+    assert sorted(d for d in os.listdir(out) if os.path.isdir(os.path.join(out, d))) == sorted(names)
+    assert not r.failed and r.did_work
+    for p in points:
+        for path in _outputs(out, p.name):
+            assert os.path.getsize(path) > 0, path
+        with h5py.File(os.path.join(out, p.name, "warm_cold.h5"), "r") as f:
+            assert bool(f.attrs["complete"]) and len(f["frames"]) == FRAMES
+            # the point's grid values reached its simulation
+            assert f.attrs["overrides"] == "\n".join(p.overrides)
+    with open(os.path.join(out, "sweep.json")) as fh:
+        index = json.load(fh)["points"]
+    assert [e["name"] for e in index] == names
+    for e, p in zip(index, points):
+        assert e["status"] == "done" and e["values"] == p.values
+        assert e["outcome"] == outcome(os.path.join(out, p.name, "warm_cold.h5"))
+        assert e["outcome"]["frames"] == FRAMES and e["outcome"]["particles"] == 152
+        assert e["outcome"]["bodies"] == 0 and e["outcome"]["solid_share"] == 0.0
+        assert e["wall_seconds"] > 0
+    # the stiffer liquid (gas_constant 200) runs another flow than the softer one
+    speed = {tuple(e["values"].values()): e["outcome"]["max_speed"] for e in index}
+    assert speed[(300.0, 100.0)] != speed[(300.0, 200.0)]
+    # the bar counted every task of every point, and ended at its total
+    assert seen[-1] == (4 * (2 + 2 * FRAMES), 4 * (2 + 2 * FRAMES))
+
+
+def test_every_output_of_the_sweep_was_produced_once(swept):
+    out, points, _, _ = swept
+    produced = [os.path.join(out, e["output"]) for e in read_journal(os.path.join(out, "batch.log"))]
+    expected = [q for p in points for q in _outputs(out, p.name)]
+    assert sorted(produced) == sorted(expected)  # each once, none missing, nothing else
+
+
+def test_a_second_run_of_the_sweep_does_nothing(swept):
+    out, points, _, _ = swept
+    before = _files(out)
+    with open(os.path.join(out, "sweep.json")) as fh:
+        text = fh.read()
+    # nothing to do starts no cluster: this scheduler address has nobody behind it
+    r = run_batch(points, out, spec=ClusterSpec(scheduler="tcp://127.0.0.1:9"))
+    assert not r.did_work and not r.failed
+    assert [e["status"] for e in r.points] == ["done"] * 4
+    with open(os.path.join(out, "sweep.json")) as fh:
+        assert fh.read() == text
+    assert _files(out) == before, "an up-to-date sweep must not touch any file"
+
+
+def test_a_worker_killed_mid_batch_loses_only_its_task(cluster, swept, scene, tmp_path):
+    """SIGKILL of a worker process while it renders: the scheduler runs its task again
+    on the other worker (and the restarted one); every output is produced exactly once
+    and equals the undisturbed sweep's."""
+    ref, _, _, _ = swept
+    points = grid_points(scene, [(GRID[0][0], [300.0]), GRID[1]])
+    out = str(tmp_path)
+    pids = cluster.run(os.getpid)
+    killed = []
+
+    def progress(done, total, info):
+        # both simulations and every surface are done: images are being drawn
+        if not killed and done >= 2 * (1 + FRAMES) + 1:
+            busy = [w for w, tasks in cluster.processing().items() if tasks]
+            if busy:
+                os.kill(pids[busy[0]], signal.SIGKILL)
+                killed.append(pids[busy[0]])
+
+    r = run_batch(points, out, spec=ClusterSpec(threads=1), client=cluster, progress=progress)
+    assert killed, "no worker was busy when the images were drawn"
+    assert killed[0] not in cluster.run(os.getpid).values()
+    assert not r.failed and [e["status"] for e in r.points] == ["done", "done"]
+    produced = [os.path.join(out, e["output"]) for e in read_journal(os.path.join(out, "batch.log"))]
+    expected = [q for p in points for q in _outputs(out, p.name)]
+    assert sorted(produced) == sorted(expected)
+    assert not [n for n in _files(out) if ".partial" in n]
+    for p in points:
+        mine, theirs = _outputs(out, p.name), _outputs(ref, p.name)
+        with h5py.File(mine[0], "r") as a, h5py.File(theirs[0], "r") as b:
+            for k in range(FRAMES):
+                assert np.array_equal(a["frames"][f"{k:06d}"]["position"][()],
+                                      b["frames"][f"{k:06d}"]["position"][()])
+        for a, b in zip(mine[1:1 + FRAMES], theirs[1:1 + FRAMES]):
+            ma, mb = meshio.read(a), meshio.read(b)  # (the PLY header has a date)
+            assert np.array_equal(ma.points, mb.points), a
+            assert np.array_equal(ma.cells_dict["triangle"], mb.cells_dict["triangle"]), a
+            assert sorted(ma.point_data) == sorted(mb.point_data) == [
+                "object_id", "phase", "temperature"]
+            for name in ma.point_data:
+                assert np.array_equal(ma.point_data[name], mb.point_data[name]), (a, name)
+        import imageio.v3 as iio
+
+        for a, b in zip(mine[1 + FRAMES:-1], theirs[1 + FRAMES:-1]):
+            assert np.array_equal(iio.imread(a), iio.imread(b)), a
+        assert len(list(iio.imiter(mine[-1]))) == FRAMES
