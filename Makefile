@@ -32,13 +32,13 @@ demo: $(STAMP)
 	@echo "      meshes $(OUT)/dam_break/meshes/ (surface.ply.series), images $(OUT)/dam_break/png/"
 	@echo "      movie: $(OUT)/dam_break/png/movie.mp4"
 
-# Every scene end to end, one folder each; parallel with make -j (give each run its
-# share of the cores, e.g. make -j2 scenes NUMBA_NUM_THREADS=1).
-SCENES := $(basename $(notdir $(wildcard scenes/*.toml)))
-scenes: $(foreach s,$(SCENES),$(OUT)/scenes/$(s)/png/movie.mp4)
-
-$(OUT)/scenes/%/png/movie.mp4: scenes/%.toml $(STAMP)
-	$(BIN)/sphpipe run $< -o $(OUT)/scenes/$*
+# Every scene end to end, one folder each (out/scenes/NAME/), as tasks on a local Dask
+# cluster sized to the cores; out/scenes/batch.json indexes the runs and a second
+# make scenes does only what is missing. BATCH passes options on, e.g.
+# make scenes BATCH="--scale 0.5" or BATCH="--scheduler tcp://head:8786" (docs/batch.md).
+BATCH ?=
+scenes: $(STAMP)
+	$(BIN)/sphpipe batch scenes/*.toml -o $(OUT)/scenes $(BATCH)
 
 # Golden images are regenerated on purpose only (then review and commit tests/golden/).
 golden: $(STAMP)
@@ -63,6 +63,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_vs_splishsplash.py
 	$(BIN)/python benchmarks/bench_scaling.py
 	$(BIN)/python benchmarks/bench_walls.py
+	$(BIN)/python benchmarks/bench_batch.py
 
 docs: $(STAMP)
 	$(BIN)/python -m sphpipe.scene.docs > docs/scene.md

@@ -136,3 +136,21 @@ def test_sweep_errors_are_one_line_with_exit_2_and_start_nothing(tmp_path):
     r = _sphpipe(["sweep", "s.toml", "-o", "out", "--grid", "materials.water.gas_constant=1,2",
                   "--workers", "64", "--threads", "64"], tmp_path)
     assert r.returncode == 2 and "threads on" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_the_shipped_sweep_file_gives_four_valid_scenes():
+    """sweeps/wax_ball_melting.toml (docs/batch.md's example): 2 x 2 points, each a scene
+    that loads, with the point's values in it."""
+    from sphpipe.scene import load_scene
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    d = read_sweep_file(os.path.join(root, "sweeps", "wax_ball_melting.toml"))
+    points = grid_points(d["scene"], d["grid"], d["overrides"])
+    assert [p.name for p in points] == [
+        "melting_point=330_temperature=400", "melting_point=330_temperature=450",
+        "melting_point=345_temperature=400", "melting_point=345_temperature=450"]
+    for p in points:
+        s = load_scene(p.scene, scale=d["scale"], overrides=p.overrides).scene
+        assert s.simulation.duration == 1.0
+        assert s.materials["wax"].melting_point == p.values["materials.wax.melting_point"]
+        assert s.heat_sources[0].temperature == p.values["heat_sources.plate.temperature"]
