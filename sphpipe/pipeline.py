@@ -49,14 +49,14 @@ def _resumable(h5, loaded):
 def simulate_stage(loaded, h5, force=False, progress=None, stop=None):
     """The simulate stage of ``run``: nothing when ``h5`` is complete and made from this
     very scene (unless ``force``), on from the checkpoint of a stopped or killed run of
-    it, else from the start. Returns (message, did_work); raises SimulationFailed or
-    SimulationStopped."""
+    it, else from the start. Returns (message, did_work, resumed_from: the frame it went
+    on from, or None); raises SimulationFailed or SimulationStopped."""
     from .sim.run import simulate
 
     if not force and _simulation_up_to_date(h5, loaded):
         if not os.path.exists(h5[:-3] + ".xdmf"):
             write_xdmf(h5)
-        return f"up to date ({h5})", False
+        return f"up to date ({h5})", False, None
     resume = not force and _resumable(h5, loaded)
     r = simulate(loaded, h5, progress=progress, stop=stop, resume=resume)
     if r.error:
@@ -65,7 +65,8 @@ def simulate_stage(loaded, h5, force=False, progress=None, stop=None):
         raise SimulationStopped(r.interrupted, f"t = {r.time:.4g} s, {r.frames} of "
                                                f"{r.total_frames} frames in {h5}")
     how = f"frames {r.resumed_from}..{r.frames - 1} resumed" if resume else f"{r.frames} frames"
-    return (f"{how} of {r.particles} particles, {r.wall_seconds:.1f} s -> {h5}", True)
+    return (f"{how} of {r.particles} particles, {r.wall_seconds:.1f} s -> {h5}", True,
+            r.resumed_from)
 
 
 def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=1,
@@ -96,7 +97,8 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
     def stage(name):
         return (lambda done, total, *rest: progress(name, done, total)) if progress else None
 
-    msg, did = simulate_stage(loaded, h5, force=force, progress=stage("simulate"), stop=stop)
+    msg, did, _ = simulate_stage(loaded, h5, force=force, progress=stage("simulate"),
+                                 stop=stop)
     report.append(("simulate", msg, did))
     surface = dict(dict(by=by, workers=workers), **(surface or {}))
     r = reconstruct_file(h5, mesh_dir, force=force, progress=stage("reconstruct"), **surface)

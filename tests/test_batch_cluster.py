@@ -166,3 +166,47 @@ def test_a_worker_killed_mid_batch_loses_only_its_task(cluster, swept, scene, tm
         for a, b in zip(mine[1 + FRAMES:-1], theirs[1 + FRAMES:-1]):
             assert np.array_equal(iio.imread(a), iio.imread(b)), a
         assert len(list(iio.imiter(mine[-1]))) == FRAMES
+
+
+def test_a_simulation_whose_worker_dies_goes_on_from_its_checkpoint(cluster, scene, tmp_path):
+    """SIGKILL of the worker running a simulation once it has written a checkpoint: the
+    scheduler runs the task again, which goes on from the checkpoint (not from t = 0),
+    and the frames are those of an undisturbed simulation."""
+    import threading
+    import time
+
+    from sphpipe.batch import Point
+    from sphpipe.scene import load_scene
+    from sphpipe.sim.run import simulate
+
+    sets = ("simulation.duration=0.5", "simulation.checkpoint_every=2")  # 21 frames
+    point = Point(name="long", scene=scene, overrides=sets)
+    out = str(tmp_path / "batch")
+    ckpt = os.path.join(out, "long", "warm_cold.h5.ckpt")
+    pids = cluster.run(os.getpid)
+    result, killed = [], []
+    t = threading.Thread(target=lambda: result.append(run_batch(
+        [point], out, spec=ClusterSpec(threads=1), client=cluster)))
+    t.start()
+    deadline = time.monotonic() + 120
+    while not killed and t.is_alive() and time.monotonic() < deadline:
+        if os.path.exists(ckpt):
+            busy = [w for w, keys in cluster.processing().items()
+                    if any(k.startswith("simulate-long") for k in keys)]
+            if busy:
+                os.kill(pids[busy[0]], signal.SIGKILL)
+                killed.append(busy[0])
+        time.sleep(0.01)
+    t.join(timeout=300)
+    assert killed, "the simulation ended before a checkpoint was seen"
+    (r,) = result
+    rec = r.points[0]
+    assert rec["status"] == "done" and rec["outcome"]["frames"] == 21
+    assert rec["resumed_from"] >= 2  # went on from a checkpoint, not from frame 0
+    ref = str(tmp_path / "ref.h5")
+    simulate(load_scene(scene, overrides=sets), ref)
+    with h5py.File(os.path.join(out, "long", "warm_cold.h5"), "r") as a, h5py.File(ref, "r") as b:
+        assert bool(a.attrs["complete"])
+        for k in range(21):
+            assert np.array_equal(a["frames"][f"{k:06d}"]["position"][()],
+                                  b["frames"][f"{k:06d}"]["position"][()]), k

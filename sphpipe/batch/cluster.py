@@ -67,13 +67,31 @@ def jobqueue_cluster(spec, threads):
     common = dict(cores=1, processes=1, memory=spec.memory, walltime=spec.walltime,
                   queue=spec.queue, account=spec.account,
                   job_script_prologue=[f"export NUMBA_NUM_THREADS={threads}",
-                                       "export OMP_NUM_THREADS=1"])
+                                       "export OMP_NUM_THREADS=1",
+                                       f"export LP_NUM_THREADS={threads}"])
     if spec.kind == "slurm":
         return dask_jobqueue.SLURMCluster(job_cpu=threads, **common)
     if spec.kind == "pbs":
         return dask_jobqueue.PBSCluster(
             resource_spec=f"select=1:ncpus={threads}:mem={spec.memory}", **common)
     raise BatchError(f"--cluster {spec.kind}: expected one of {', '.join(CLUSTERS)}")
+
+
+def _local_cluster(LocalCluster, workers, threads, quiet):
+    """Worker processes on loopback with one Dask thread and ``threads`` Numba threads
+    each (and as many Mesa llvmpipe threads for the images). Dask's nanny sets MALLOC_TRIM_THRESHOLD_ in its workers' environment, which
+    turns off glibc's adaptive mmap threshold: every large array is then mapped and
+    unmapped anew, and a frame's surface took 0.41 s instead of 0.33 s (measured, 40k
+    particles); we leave glibc its default."""
+    import dask
+
+    environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()
+               if k != "MALLOC_TRIM_THRESHOLD_"}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            host="127.0.0.1", dashboard_address=":0", silence_logs=quiet,
+                            env={"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": "1",
+                                 "LP_NUM_THREADS": str(threads)})
 
 
 @contextlib.contextmanager
@@ -87,15 +105,16 @@ def open_client(spec, points=1, announce=None):
     if spec.scheduler:
         if spec.kind != "local":
             raise BatchError(f"--scheduler and --cluster {spec.kind}: give one of them")
-        client = Client(spec.scheduler, timeout="30s")
+        try:
+            client = Client(spec.scheduler, timeout="30s")
+        except (OSError, ValueError) as e:  # TimeoutError is an OSError
+            raise BatchError(f"--scheduler {spec.scheduler}: cannot connect "
+                             f"({' '.join(str(e).split()) or type(e).__name__})") from None
         threads = spec.threads
         cluster = None
     elif spec.kind == "local":
         workers, threads = local_size(spec.workers, spec.threads, points)
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=":0", silence_logs=quiet,
-                               env={"NUMBA_NUM_THREADS": str(threads),
-                                    "OMP_NUM_THREADS": "1"})
+        cluster = _local_cluster(LocalCluster, workers, threads, quiet)
         client = Client(cluster)
     else:
         threads = spec.threads or 1

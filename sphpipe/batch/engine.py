@@ -301,8 +301,10 @@ def _record(run, old):
         rec["wall_seconds"] = round(time.monotonic() - run.started, 2)
         if run.sim and run.sim.get("wrote"):
             rec["simulate_seconds"] = round(run.sim["seconds"], 2)
+            if run.sim.get("resumed_from") is not None:
+                rec["resumed_from"] = run.sim["resumed_from"]
     elif old:
-        for k in ("wall_seconds", "simulate_seconds"):
+        for k in ("wall_seconds", "simulate_seconds", "resumed_from"):
             if k in old:
                 rec[k] = old[k]
     if run.outcome is not None:

@@ -7,6 +7,7 @@ dict; an error the user must see is returned as ``error`` (one line), not raised
 scheduler does not retry what would fail again.
 """
 
+import json
 import os
 import time
 
@@ -25,7 +26,8 @@ def _numba_threads(threads):
 def simulate_task(point, folder, scale, threads=None, force=False, log=None):
     """Simulate ``point`` (a Point) into ``folder``/<scene>.h5, unless the frame file is
     complete and made from this very scene; a run killed before (its worker lost) goes on
-    from its checkpoint. Returns dict(wrote, message, seconds, outcome) or dict(error)."""
+    from its checkpoint. Returns dict(wrote, message, seconds, resumed_from, outcome) or
+    dict(error)."""
     from ..io.frames import FormatError
     from ..pipeline import SimulationFailed, simulate_stage
     from ..scene import SceneError, load_scene
@@ -37,13 +39,13 @@ def simulate_task(point, folder, scale, threads=None, force=False, log=None):
     try:
         loaded = load_scene(point.scene, scale=scale, overrides=point.overrides)
         os.makedirs(folder, exist_ok=True)
-        message, wrote = simulate_stage(loaded, h5, force=force)
+        message, wrote, resumed_from = simulate_stage(loaded, h5, force=force)
     except (SceneError, FormatError, CheckpointError, SimulationFailed) as e:
         return {"error": str(e), "seconds": time.time() - started}
     if wrote:
         journal(log, h5, "simulate", started)
     return {"wrote": wrote, "message": message, "seconds": time.time() - started,
-            "outcome": outcome(h5)}
+            "resumed_from": resumed_from, "outcome": outcome(h5)}
 
 
 def reconstruct_task(job, frame, digest, threads=None, force=False, log=None):
@@ -66,6 +68,26 @@ def reconstruct_task(job, frame, digest, threads=None, force=False, log=None):
     return {"frame": frame, "wrote": wrote}
 
 
+# The canvas of the sequence this worker process drew last, kept for its next image:
+# an off-screen window made per image cost 0.2 s more per 1280 x 720 image (measured).
+# A worker runs one task at a time (one Dask thread), so one canvas serves them in turn.
+_CANVAS = {}
+
+
+def _canvas_for(settings, camera, key):
+    from ..render.images import Canvas
+    from ..render.offscreen import configure
+
+    ident = json.dumps(key, sort_keys=True)
+    if ident not in _CANVAS:
+        for old in _CANVAS.values():
+            old.close()
+        _CANVAS.clear()
+        configure()
+        _CANVAS[ident] = Canvas(settings, camera)
+    return _CANVAS[ident]
+
+
 def render_task(settings, camera, key, item, force=False, log=None):
     """One frame's image (render.images.render_frames with one item). Returns
     dict(png, signature, wrote) or dict(png, error)."""
@@ -80,7 +102,8 @@ def render_task(settings, camera, key, item, force=False, log=None):
         out.update(png=png, signature=sig, wrote=wrote)
 
     try:
-        render_frames(settings, camera, key, [item], load_meshes, force=force, done=done)
+        render_frames(settings, camera, key, [item], load_meshes, force=force, done=done,
+                      canvas=_canvas_for(settings, camera, key))
     except (RenderError, RenderUnavailable) as e:
         return {"png": item[0], "error": str(e)}
     if out["wrote"]:

@@ -298,14 +298,15 @@ def plan_render(frames, out_dir, settings, force=False, signature=None, extent=N
                       todo=todo, pngs=pngs, force=force)
 
 
-def render_frames(settings, camera, key, items, load, force=False, done=None):
-    """Draw and write the images ``items`` [(png, source, signature)] with one canvas;
-    an image whose stamp says it was drawn from the same source and settings is kept
-    unless ``force``. ``done(png, signature, wrote)`` after each. Runs in the process
-    that renders (the caller's, or a Dask worker's)."""
+def render_frames(settings, camera, key, items, load, force=False, done=None, canvas=None):
+    """Draw and write the images ``items`` [(png, source, signature)] with one canvas
+    (``canvas``, kept open, or one made here for them); an image whose stamp says it was
+    drawn from the same source and settings is kept unless ``force``. ``done(png,
+    signature, wrote)`` after each. Runs in the process that renders (the caller's, or a
+    Dask worker's)."""
     from .offscreen import configure
 
-    canvas = None
+    own = canvas is None
     try:
         for png, src, sig in items:
             stamp = json.dumps([key, sig], sort_keys=True)
@@ -319,7 +320,7 @@ def render_frames(settings, camera, key, items, load, force=False, done=None):
             if done:
                 done(png, sig, wrote)
     finally:
-        if canvas is not None:
+        if own and canvas is not None:
             canvas.close()
 
 
@@ -384,18 +385,31 @@ def plan_meshes(mesh_dir, out_dir, force=False, **options):
     fitted to every mesh. Returns a RenderPlan (draw its todo with load_meshes)."""
     frames = mesh_sequence(mesh_dir)
     settings = settings_for(source_of(next(iter(frames.values()))), **options)
-    boxes = []
-    for paths in frames.values():
-        for p in paths:
-            pts = read_mesh(p)[0]
-            if len(pts):
-                boxes.append((pts.min(axis=0), pts.max(axis=0)))
+    boxes = [b for paths in frames.values() for b in map(mesh_bounds, paths) if b is not None]
     if settings.container is not None:
         boxes.append(settings.container[:2])
     if not boxes:
         raise RenderError(f"{mesh_dir}: every mesh is empty")
     return plan_render(frames, out_dir, settings, force=force, signature=_signature,
                        extent=_bounds(boxes))
+
+
+def mesh_bounds(path):
+    """(lo, hi) of a mesh's vertices, None when it has none: from its sidecar when
+    `sphpipe reconstruct` wrote one after the mesh (the mesh's own bounds), else read
+    off the mesh."""
+    side = f"{path}.json"
+    try:
+        if os.stat(side).st_mtime_ns >= os.stat(path).st_mtime_ns:
+            with open(side) as fh:
+                doc = json.load(fh)
+            if "bounds" in doc:
+                b = doc["bounds"]
+                return None if b is None else (np.asarray(b[0], float), np.asarray(b[1], float))
+    except (OSError, ValueError, TypeError, KeyError, IndexError):
+        pass
+    pts = read_mesh(path)[0]
+    return (pts.min(axis=0), pts.max(axis=0)) if len(pts) else None
 
 
 def load_meshes(paths):

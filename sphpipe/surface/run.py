@@ -295,8 +295,16 @@ def reconstruct_frame(job, k, digest, force=False):
                                                          time=float(data["time"]),
                                                          positions=digest, part=tag.strip("_")
                                                          or "all",
-                                                         vertices=int(len(mesh.vertices))))
+                                                         vertices=int(len(mesh.vertices)),
+                                                         bounds=_bounds(mesh.vertices)))
     return True
+
+
+def _bounds(vertices):
+    """[[min x, y, z], [max x, y, z]] of a mesh's vertices (None for an empty mesh): the
+    renderer fits its camera to them without reading every mesh."""
+    v = np.asarray(vertices, dtype=np.float64)
+    return [v.min(axis=0).tolist(), v.max(axis=0).tolist()] if len(v) else None
 
 
 def _read_series(path):
