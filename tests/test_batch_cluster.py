@@ -210,3 +210,26 @@ def test_a_simulation_whose_worker_dies_goes_on_from_its_checkpoint(cluster, sce
         for k in range(21):
             assert np.array_equal(a["frames"][f"{k:06d}"]["position"][()],
                                   b["frames"][f"{k:06d}"]["position"][()]), k
+
+
+def test_a_point_that_blows_up_is_recorded_failed_and_the_others_finish(cluster, scene, tmp_path):
+    """A point whose simulation stops on dt_min (a 50 m/s block needs 0.16 ms steps) fails
+    with the simulation's one line in the index; its frames stay, its later stages are
+    not run; the other point runs through."""
+    from sphpipe.batch import Point
+
+    fast = ("objects.warm.velocity=[50, 0, 0]", "simulation.dt_min=5e-4")
+    points = [Point(name="fast", scene=scene, overrides=fast),
+              Point(name="calm", scene=scene)]
+    out = str(tmp_path)
+    r = run_batch(points, out, spec=ClusterSpec(threads=1), client=cluster)
+    assert r.failed == ["fast"]
+    bad, good = r.points
+    assert bad["status"] == "failed" and good["status"] == "done"
+    assert bad["error"].startswith("blow-up while computing frame 1 at step 0")
+    assert "fell below dt_min" in bad["error"] and "\n" not in bad["error"]
+    assert bad["outcome"]["frames"] == 1 and bad["outcome"]["complete"] is False
+    assert not os.path.exists(os.path.join(out, "fast", "meshes"))
+    assert os.path.exists(os.path.join(out, "calm", "png", "movie.mp4"))
+    with open(os.path.join(out, "sweep.json")) as fh:
+        assert [p["status"] for p in json.load(fh)["points"]] == ["failed", "done"]

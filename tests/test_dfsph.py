@@ -174,7 +174,7 @@ def test_frames_carry_the_solvers_figures(tmp_path):
                     + obj("water", "water", [0.0, 0.0, 0.0], [0.12, 0.3, 0.2]), encoding="utf-8")
     # dt_max at the schema's default: with this file's 0.01 s the front meets the far wall
     # 0.28 spacings per step and the first-order density prediction underestimates the
-    # compression there (measured up to 16% in that corner, README)
+    # compression there (measured up to 16% in that corner)
     loaded = load_scene(path, overrides=["simulation.duration=0.2", "simulation.fps=10",
                                          "simulation.dt_max=0.001"])
     result = simulate(loaded, tmp_path / "frames.h5")

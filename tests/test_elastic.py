@@ -85,7 +85,7 @@ def test_affine_deformation_gives_its_gradient_and_green_strain(correct):
           f"max {rel[~inner].max():.2e}; Green strain interior {grel[inner].max():.2e}, "
           f"surface {grel[~inner].max():.2e}")
     if correct:
-        # exact for affine motion with the correction: round-off only (the README's
+        # exact for affine motion with the correction: round-off only (docs/physics.md's
         # 1e-13; it was asserted within 2%, issue 18)
         assert rel.max() < 1e-11 and grel.max() < 1e-11
     else:

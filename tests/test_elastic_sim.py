@@ -119,7 +119,7 @@ def test_a_spinning_body_keeps_its_energy_and_momentum(tmp_path):
     """A cube spinning at 20 rad/s in zero gravity with no contact: over 1,000 steps its
     energy (kinetic + strain) must not grow (leap-frog is symplectic and the corrected
     strain of a rotation is exactly zero): measured -9.3e-6 to -5.2e-7, asserted within
-    1e-4 (the README's "1e-5"; it was 1%, issue 18); total momentum stays 0."""
+    1e-4 (docs/physics.md's "1e-5"; it was 1%, issue 18); total momentum stays 0."""
     sol = solver_for(tmp_path)
     st = sol.state
     c = st.x.mean(axis=1, keepdims=True)

@@ -121,7 +121,7 @@ def test_a_clamped_cantilever_settles_near_euler_bernoulli(tmp_path):
     damped, it settles. Its tip deflection must be within 15% of Euler-Bernoulli's
     rho g A L^4 / (8 E I) (the issue's tolerance: the beam formula leaves out shear,
     which adds about 7% at L / b = 3.75, Timoshenko). Without zero-energy-mode control
-    the same bar is about 1.43x softer (the README's explicit figure), printed here."""
+    the same bar is about 1.43x softer (docs/physics.md's explicit figure), printed here."""
     results = {}
     for gamma in (0.5, 0.0):
         sol = implicit_solver(tmp_path, young=1.6e6, gravity="[0.0, 0.0, -9.81]",

@@ -84,7 +84,7 @@ def test_free_fall_follows_g_t2_over_2(tmp_path):
     """A rigid cube dropped from rest falls z0 - g t^2 / 2 until it nears the floor:
     measured at t = 0.15 s, 11 cm above it. The body's kick-drift-kick step is exact for a
     constant force, so only round-off remains: 1e-9 relative asserted (it was 1%, issue 18;
-    the README says "to print precision")."""
+    docs/physics.md says "to print precision")."""
     sol = solver(tmp_path, [box("cube", [0.12, 0.12, 0.18], [0.18, 0.18, 0.24])])
     rb = sol.rigid
     assert rb.count == 1 and np.all(sol.state.phase == PHASE_RIGID)

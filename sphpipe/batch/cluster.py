@@ -3,7 +3,7 @@ and PBS), started here or reached at its scheduler's address.
 
 Each Dask worker runs one task at a time (one Dask thread); inside it, a simulation or a
 reconstruction uses ``threads`` Numba threads. On a local cluster workers x threads never
-exceeds the cores: the README measured oversubscribed OpenMP threads 20-60x slower.
+exceeds the cores: oversubscribed OpenMP threads ran single tests 20-60x slower here.
 """
 
 import contextlib
@@ -51,7 +51,7 @@ def local_size(workers, threads, points, cores=None):
     if workers * threads > cores:
         raise BatchError(f"--workers {workers} x --threads {threads} = {workers * threads} "
                          f"threads on {cores} cores: oversubscribed threads run 20-60x slower "
-                         "(README, Performance); lower one of them")
+                         "(docs/batch.md); lower one of them")
     return workers, threads
 
 

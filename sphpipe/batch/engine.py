@@ -230,6 +230,8 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
 
     def arrived(fut, run, kind):
         run.pending -= 1
+        if run.stage == "failed":
+            return  # a task of a point that failed already: its result is not needed
         if fut.status != "finished":
             exc = fut.exception()
             text = " ".join(str(exc).split()) or type(exc).__name__

@@ -85,7 +85,7 @@ class Simulation(_Strict):
                     "the P-wave nor the contact speed then bounds the step (rigid bodies' "
                     "contact still does). Needs `solver = \"dfsph\"` or `auto`, which then "
                     "picks it. Measured slower than `explicit` on the paper's scenes at "
-                    "dt_max = 1 ms (README).")
+                    "dt_max = 1 ms (docs/physics.md).")
     elastic_tolerance: Float = Field(
         1e-3, gt=0, le=0.1,
         description="`implicit` elasticity: relative residual the conjugate-gradient solve "
