@@ -52,6 +52,21 @@ def test_every_field_is_documented(page, cls):
             assert "| required |" not in row, f"{cls.__name__}.{name}: has a default"
 
 
+@pytest.mark.parametrize("cls", schema.SECTIONS, ids=lambda c: c.__name__)
+def test_an_optional_key_says_what_leaving_it_out_does(page, cls):
+    """A key whose default is None says in the Default column what its absence means
+    (often a value that depends on other keys: body_pressure is 1 with a melting_point),
+    never a bare 'not set'."""
+    sec = _section(page, cls)
+    for name, f in cls.model_fields.items():
+        if f.is_required() or f.get_default(call_default_factory=True) is not None:
+            continue
+        text = (f.json_schema_extra or {}).get("default_text")
+        assert text, f"{cls.__name__}.{name}: no default_text"
+        row = next(ln for ln in sec.splitlines() if ln.startswith(f"| `{name}` |"))
+        assert row.split(" | ")[2] == text, f"{cls.__name__}.{name}: {row}"
+
+
 def test_ranges_defaults_and_literals_are_shown(page):
     sim = _section(page, schema.Simulation)
     row = next(ln for ln in sim.splitlines() if ln.startswith("| `particle_spacing` |"))

@@ -194,8 +194,11 @@ def field_rows(cls, loc):
             default = "required"
         else:
             value = f.get_default(call_default_factory=True)
-            default = ("not set" if value is None else "see the table" if isinstance(
-                value, BaseModel) else f"`{_toml(value)}`")
+            # an optional key's default that depends on other keys is said on the key
+            extra = f.json_schema_extra if isinstance(f.json_schema_extra, dict) else {}
+            default = (extra.get("default_text", "not set") if value is None
+                       else "see the table" if isinstance(value, BaseModel)
+                       else f"`{_toml(value)}`")
         desc = f.description
         if not desc:  # a nested table: its class docstring says what it is
             models = _models_in(f.annotation)

@@ -170,17 +170,18 @@ class Material(_Strict):
                     "a heat source holds its particles). Real materials are 1e-7 to 1e-4; "
                     "animations use more so that melting happens within seconds.")
     melting_point: Float | None = Field(
-        None, gt=0, le=1e5,
+        None, gt=0, le=1e5, json_schema_extra={"default_text": "none: no phase change"},
         description="t_melt (K): above it a particle is liquid (Solenthaler 2007 §Phase "
                     "Changes, Fig. 5). With it, `phase` is the state below "
                     "`solidification_point` (elastic or rigid); default: no phase change.")
     solidification_point: Float | None = Field(
-        None, gt=0, le=1e5,
+        None, gt=0, le=1e5, json_schema_extra={"default_text": "`melting_point`"},
         description="t_solid (K), at most t_melt: below it a particle is solid (`phase`); in "
                     "between it is elastic with E falling linearly to 0 at t_melt. Equal to "
                     "t_melt: straight from solid to liquid. Default: t_melt.")
     body_pressure: Float | None = Field(
         None, ge=0, le=1,
+        json_schema_extra={"default_text": "1 with a `melting_point`, else 0"},
         description="Share of the SPH pressure acting between particles of one body (-). "
                     "The paper applies it in full; then the body is stiffer than E by about "
                     "k rho0. Default: 1 for a material with a melting_point (measured: a body "
@@ -214,7 +215,7 @@ class _ObjectBase(_Strict):
                     "held; then it moves with its `velocity` and `angular_velocity`: blobs dropped "
                     "one after another (a jet poured over time is an `[[emitters]]` nozzle).")
     clamp: tuple[Vec3, Vec3] | None = Field(
-        None, description="Box [min, max] (m): the object's particles inside it are held in "
+        None, json_schema_extra={"default_text": "none: nothing held"}, description="Box [min, max] (m): the object's particles inside it are held in "
                           "place, e.g. the clamped end of a cantilever (they stay bonded to "
                           "the rest of the body).")
     bonded_to: list[str] = Field(
@@ -222,7 +223,7 @@ class _ObjectBase(_Strict):
                         "(where their particles are within h), making one body: a rigid "
                         "core in an elastic shell, or rigid and elastic parts of one object.")
     path: list[tuple[Coord, Coord, Coord, Coord]] | None = Field(
-        None, min_length=1,
+        None, min_length=1, json_schema_extra={"default_text": "none: moved by forces"},
         description="Keyframes [t, dx, dy, dz] (s, m): a kinematic object, moved by this "
                     "displacement from its start position (piecewise linear, held before "
                     "the first and after the last key). It pushes fluid and bodies and is "
@@ -290,16 +291,18 @@ class Render(_Strict):
     colormap: str = Field("coolwarm", min_length=1,
                           description="Named matplotlib colormap for the temperature.")
     temperature_range: tuple[Annotated[Float, Field(gt=0, le=1e5)], Annotated[Float, Field(gt=0, le=1e5)]] | None = Field(
-        None, description="Fixed colour range (K), so colours do not flicker between frames; "
+        None, json_schema_extra={"default_text": "the objects' initial temperatures"},
+        description="Fixed colour range (K), so colours do not flicker between frames; "
                           "default: the objects' initial temperatures, widened to 10 K at least.")
     camera_position: Vec3 | None = Field(
-        None, description="Camera position (m); default: fitted to every frame's bounds.")
+        None, json_schema_extra={"default_text": "fitted to the frames"}, description="Camera position (m); default: fitted to every frame's bounds.")
     focal_point: Vec3 | None = Field(
-        None, description="Point the camera looks at (m); default: the centre of the fitted bounds.")
+        None, json_schema_extra={"default_text": "the fitted bounds' centre"}, description="Point the camera looks at (m); default: the centre of the fitted bounds.")
     view_up: Vec3 = Field((0.0, 0.0, 1.0), description="Up direction of the image (-).")
     shadows: Annotated[bool, Strict()] = Field(False, description="Cast shadows (slower).")
     movie_fps: Float | None = Field(
-        None, gt=0, le=240, description="Frames per second of the MP4; default: the scene's `fps`.")
+        None, gt=0, le=240, json_schema_extra={"default_text": "the scene's `fps`"},
+        description="Frames per second of the MP4; default: the scene's `fps`.")
 
 
 Schedule = list[tuple[Float, Float]]
@@ -317,7 +320,8 @@ class HeatSource(_Strict):
     max: Vec3 = Field(description="Upper corner of the box (m).")
     temperature: Float = Field(gt=0, le=1e5, description="Temperature it holds (K).")
     schedule: Schedule | None = Field(
-        None, description="On intervals [[start, end], ...] (s); default: always on. "
+        None, json_schema_extra={"default_text": "always on"},
+        description="On intervals [[start, end], ...] (s); default: always on. "
                           "Heating until cooling is turned on: a hot source on [0, t] and a "
                           "cold one on [t, 1e9] over the same box.")
 
@@ -356,7 +360,7 @@ class HeatSettings(_Strict):
         0.0, ge=0, le=1e4, description="Rate at which the free surface relaxes to the "
                                        "ambient temperature (1/s); 0: no ambient cooling.")
     cooling_schedule: Schedule | None = Field(
-        None, description="On intervals of the ambient cooling (s); default: always on.")
+        None, json_schema_extra={"default_text": "always on"}, description="On intervals of the ambient cooling (s); default: always on.")
 
 
 class Scene(_Strict):
