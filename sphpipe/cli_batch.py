@@ -35,8 +35,9 @@ _cluster_options = _options(
 _common_options = _options(
     click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
                  help="Folder for the runs (one sub-folder each), the index and batch.log."),
-    click.option("--scale", type=float, default=1.0, show_default=True,
-                 help="Resolution factor of every run: the particle spacing is divided by it."),
+    click.option("--scale", type=float, default=None,
+                 help="Resolution factor of every run: the particle spacing is divided by it "
+                      "[default: a sweep file's `scale`, else 1]."),
     click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
                  help="Override a scene value in every run (repeatable)."),
     _surface_options, _render_options,
@@ -45,22 +46,23 @@ _common_options = _options(
 )
 
 
-def _spec(scheduler, cluster, workers, threads, queue, account, walltime, memory):
-    from .batch import ClusterSpec
+def _run(points, index, about, o):
+    """Run the batch ``points`` with the commands' options ``o`` and a bar over its tasks;
+    print a line per point; exit 3 when a point failed."""
+    from .batch import BatchError, ClusterSpec, run_batch
 
-    return ClusterSpec(scheduler=scheduler, kind=cluster, workers=workers, threads=threads,
-                       queue=queue, account=account, walltime=walltime, memory=memory)
-
-
-def _run(points, output, index, about, scale, surface, looks, force, spec, progress):
-    """Run the batch with a bar over its tasks; print a line per point; exit 3 when a point
-    failed."""
-    from .batch import BatchError, run_batch
-
-    bar = _Progress("batch", progress, unit="task")
+    output = o["output"]
+    surface = _surface_kwargs(o["fmt"], o["no_correction"], o["influence_radius"], o["radius"],
+                              o["grid_spacing"], o["by"], o["smooth_iterations"], o["decimate"])
+    looks = dict(color_by=o["color_by"], resolution=_resolution(o["resolution"]),
+                 colormap=o["colormap"], shadows=o["shadows"])
+    spec = ClusterSpec(scheduler=o["scheduler"], kind=o["cluster"], workers=o["workers"],
+                       threads=o["threads"], queue=o["queue"], account=o["account"],
+                       walltime=o["walltime"], memory=o["memory"])
+    bar = _Progress("batch", o["progress"], unit="task")
     try:
-        r = run_batch(points, output, spec=spec, scale=scale, surface=surface, looks=looks,
-                      force=force, progress=bar, index=index, about=about,
+        r = run_batch(points, output, spec=spec, scale=o["scale"], surface=surface, looks=looks,
+                      force=o["force"], progress=bar, index=index, about=about,
                       announce=lambda line: click.echo(line, err=True))
     except BatchError as e:
         bar.close()
@@ -89,10 +91,7 @@ def _run(points, output, index, about, scale, surface, looks, force, spec, progr
               help="Values of one scene key (TOML values, as --set takes them); the runs are "
                    "the product of every --grid (repeatable).")
 @_common_options
-def sweep(scene, grids, output, scale, overrides, fmt, no_correction, influence_radius, radius,
-          grid_spacing, by, smooth_iterations, decimate, color_by, resolution, colormap,
-          shadows, force, scheduler, cluster, workers, threads, queue, account, walltime,
-          memory, progress):
+def sweep(scene, grids, **o):
     """Run SCENE (a scene file, or a sweep file with a [grid] table) once per point of
     the grid, each through simulate, reconstruct and render in a folder named after its
     values, on a Dask cluster; OUTPUT/sweep.json indexes the points with each run's
@@ -101,7 +100,7 @@ def sweep(scene, grids, output, scale, overrides, fmt, no_correction, influence_
     \b
     Examples:
       sphpipe sweep scenes/wax_ball_hot_plate.toml -o out/study --scale 0.5 \\
-          --grid materials.wax.melting_point=315,325 --grid simulation.solver=wcsph,dfsph
+          --grid materials.wax.melting_point=330,345 --grid simulation.solver=wcsph,dfsph
       sphpipe sweep study.toml -o out/study --scheduler tcp://head:8786"""
     import tomllib
 
@@ -117,32 +116,24 @@ def sweep(scene, grids, output, scale, overrides, fmt, no_correction, influence_
         if is_sweep_file:
             sweep_file = read_sweep_file(scene)
             scene, grid, base = sweep_file["scene"], sweep_file["grid"], sweep_file["overrides"]
-            if scale == 1.0:
-                scale = sweep_file["scale"]
+            if o["scale"] is None:
+                o["scale"] = sweep_file["scale"]
         for text in grids:  # --grid adds a key, or replaces a sweep file's values for it
             key, values = parse_grid(text)
             grid = [(k, v) for k, v in grid if k != key] + [(key, values)]
-        points = grid_points(scene, grid, tuple(base) + tuple(overrides))
+        points = grid_points(scene, grid, tuple(base) + tuple(o["overrides"]))
+        o["scale"] = 1.0 if o["scale"] is None else o["scale"]
     except BatchError as e:
         _fail(str(e))
-    about = {"sweep": {"scene": scene, "scale": scale, "set": list(base) + list(overrides),
-                       "grid": {k: v for k, v in grid}}}
-    _run(points, output, "sweep.json", about, scale,
-         _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, by,
-                         smooth_iterations, decimate),
-         dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
-              shadows=shadows), force,
-         _spec(scheduler, cluster, workers, threads, queue, account, walltime, memory),
-         progress)
+    about = {"sweep": {"scene": scene, "scale": o["scale"],
+                       "set": list(base) + list(o["overrides"]), "grid": dict(grid)}}
+    _run(points, "sweep.json", about, o)
 
 
 @click.command(short_help="Run several scenes end to end on Dask (what make scenes does).")
 @click.argument("scenes", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @_common_options
-def batch(scenes, output, scale, overrides, fmt, no_correction, influence_radius, radius,
-          grid_spacing, by, smooth_iterations, decimate, color_by, resolution, colormap,
-          shadows, force, scheduler, cluster, workers, threads, queue, account, walltime,
-          memory, progress):
+def batch(scenes, **o):
     """Run each of SCENES through simulate, reconstruct and render into OUTPUT/<scene>/,
     its simulations, surfaces and images as tasks on a Dask cluster; OUTPUT/batch.json
     indexes the runs. A second run does only what is missing.
@@ -154,17 +145,11 @@ def batch(scenes, output, scale, overrides, fmt, no_correction, influence_radius
     from .batch import BatchError, scene_points
 
     try:
-        points = scene_points(scenes, overrides)
+        points = scene_points(scenes, o["overrides"])
     except BatchError as e:
         _fail(str(e))
-    _run(points, output, "batch.json", {"batch": {"scale": scale, "set": list(overrides)}},
-         scale,
-         _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, by,
-                         smooth_iterations, decimate),
-         dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
-              shadows=shadows), force,
-         _spec(scheduler, cluster, workers, threads, queue, account, walltime, memory),
-         progress)
+    o["scale"] = 1.0 if o["scale"] is None else o["scale"]
+    _run(points, "batch.json", {"batch": {"scale": o["scale"], "set": list(o["overrides"])}}, o)
 
 
 def register(group):

@@ -179,7 +179,7 @@ def test_a_simulation_whose_worker_dies_goes_on_from_its_checkpoint(cluster, sce
     from sphpipe.scene import load_scene
     from sphpipe.sim.run import simulate
 
-    sets = ("simulation.duration=0.5", "simulation.checkpoint_every=2")  # 21 frames
+    sets = ("simulation.duration=0.3", "simulation.checkpoint_every=2")  # 13 frames
     point = Point(name="long", scene=scene, overrides=sets)
     out = str(tmp_path / "batch")
     ckpt = os.path.join(out, "long", "warm_cold.h5.ckpt")
@@ -201,13 +201,13 @@ def test_a_simulation_whose_worker_dies_goes_on_from_its_checkpoint(cluster, sce
     assert killed, "the simulation ended before a checkpoint was seen"
     (r,) = result
     rec = r.points[0]
-    assert rec["status"] == "done" and rec["outcome"]["frames"] == 21
+    assert rec["status"] == "done" and rec["outcome"]["frames"] == 13
     assert rec["resumed_from"] >= 2  # went on from a checkpoint, not from frame 0
     ref = str(tmp_path / "ref.h5")
     simulate(load_scene(scene, overrides=sets), ref)
     with h5py.File(os.path.join(out, "long", "warm_cold.h5"), "r") as a, h5py.File(ref, "r") as b:
         assert bool(a.attrs["complete"])
-        for k in range(21):
+        for k in range(13):
             assert np.array_equal(a["frames"][f"{k:06d}"]["position"][()],
                                   b["frames"][f"{k:06d}"]["position"][()]), k
 

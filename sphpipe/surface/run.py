@@ -83,20 +83,26 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
                             correction=correction, influence_radius=influence_radius,
                             radius=radius, grid_spacing=grid_spacing, by=by,
                             smooth_iterations=smooth_iterations, decimate=decimate)
-    done, total = plan.skipped, len(plan.chosen)
+    total = len(plan.chosen)
+    count = dict(done=plan.skipped, written=0)
     if progress:
-        progress(done, total)
-    written = 0
+        progress(count["done"], total)
+
+    def settle(result):
+        """One frame's reconstruction is over: ``result()`` returns, or raises what it
+        raised."""
+        try:
+            result()
+            count["written"] += 1
+        except FormatError as e:
+            plan.bad.append(f"{frames_path}: {e}")
+        count["done"] += 1
+        if progress:
+            progress(count["done"], total)
+
     if workers == 1 or len(plan.todo) <= 1:
         for k, digest in plan.todo:
-            try:
-                reconstruct_frame(plan.job, k, digest, force=True)
-                written += 1
-            except FormatError as e:
-                plan.bad.append(f"{frames_path}: {e}")
-            done += 1
-            if progress:
-                progress(done, total)
+            settle(lambda: reconstruct_frame(plan.job, k, digest, force=True))
     else:
         import concurrent.futures as cf
         import multiprocessing as mp
@@ -108,14 +114,8 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
             futures = [pool.submit(reconstruct_frame, plan.job, k, digest, True)
                        for k, digest in plan.todo]
             for fut in cf.as_completed(futures):
-                try:
-                    fut.result()
-                    written += 1
-                except FormatError as e:
-                    plan.bad.append(f"{frames_path}: {e}")
-                done += 1
-                if progress:
-                    progress(done, total)
+                settle(fut.result)
+    written = count["written"]
     return finish_reconstruct(plan, written)
 
 
