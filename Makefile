@@ -7,7 +7,7 @@ OUT ?= out
 # Numba's JIT cache lives beside the sources (cache=True); one thread pool per run.
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
-.PHONY: demo test test-slow bench docs clean scenes golden system-deps
+.PHONY: demo test test-slow bench docs clean scenes golden system-deps paraview-check
 
 # Off-screen rendering needs EGL and Mesa's software OpenGL (DESIGN.md, Platform facts).
 # Installed with apt when missing and we may (root, or sudo without a password).
@@ -51,6 +51,17 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
+
+# ParaView itself (pvpython, Debian's python3-paraview: installed with apt when missing
+# and we may) opens a coarse run's .xdmf with its default reader: a vertex cell per
+# particle, every array, a time step per frame. Not part of make test (CI has no ParaView).
+paraview-check: $(STAMP)
+	@command -v pvpython >/dev/null || { SUDO=$$( [ "$$(id -u)" = 0 ] && echo "" || echo "sudo -n" ); \
+	  echo "installing python3-paraview for pvpython"; \
+	  $$SUDO apt-get install -y -qq --no-install-recommends python3-paraview >/dev/null; }
+	$(BIN)/sphpipe simulate scenes/dam_break.toml -o $(OUT)/paraview_check/dam_break.h5 \
+	  --scale 0.25 --set simulation.duration=0.1 --no-progress
+	pvpython --force-offscreen-rendering tests/paraview/check_xdmf.py $(OUT)/paraview_check/dam_break.xdmf
 
 bench: $(STAMP)
 	$(BIN)/pip install --quiet -c constraints.txt -e '.[bench]'

@@ -155,3 +155,25 @@ def test_xdmf_references_only_datasets_that_exist(run_dir):
     block = rd.GetOutputDataObject(0).GetBlock(0)
     got = vtk_to_numpy(block.GetPoints().GetData())
     np.testing.assert_array_equal(got, want)
+    assert block.GetNumberOfCells() == len(want)
+
+
+def test_xdmf_gives_every_particle_its_vertex_cell(run_dir):
+    """ParaView's default reader (Xdmf3) makes no cells of a Polyvertex topology without
+    its connectivity (checked with ParaView 5.11: 0 cells, an empty view); every grid's
+    topology therefore names the file's vertex_index, 0..n-1, one cell per particle.
+    `make paraview-check` opens the file in ParaView itself."""
+    d, _ = run_dir
+    out = os.path.join(d, "out")
+    tree = ET.parse(os.path.join(out, "warm_cold.xdmf"))
+    with h5py.File(os.path.join(out, "warm_cold.h5"), "r") as f:
+        grids = [gr for gr in tree.getroot().iter("Grid") if gr.get("GridType") == "Uniform"]
+        assert len(grids) == g.SCENE_FRAMES + 1  # the frames and the walls
+        for gr in grids:
+            top = gr.find("Topology")
+            n = int(top.get("NumberOfElements"))
+            (item,) = top.findall("DataItem")
+            path = item.text.strip().partition(":")[2]
+            assert path.endswith("/vertex_index")
+            np.testing.assert_array_equal(f[path][()], np.arange(n))
+            assert n == f[gr.find("Geometry/DataItem").text.strip().partition(":")[2]].shape[0]

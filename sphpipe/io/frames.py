@@ -50,6 +50,9 @@ class FormatError(ValueError):
     """The file is not a sphpipe frame file (one line for the user)."""
 
 
+VERTEX_INDEX = "vertex_index"
+
+
 class FrameWriter:
     """Writes a frame file incrementally. Use as a context manager."""
 
@@ -81,6 +84,10 @@ class FrameWriter:
         p = self.f.create_group("particles")
         p.create_dataset("mass", data=mass)
         p.create_dataset("material", data=material.astype(np.int32))
+        # 0..N-1: the vertex cells of the .xdmf index (ParaView's default Xdmf3 reader makes
+        # no cell of a Polyvertex topology without its connectivity: 0 cells, nothing drawn)
+        for group, n in ((b, len(boundary_x)), (p, len(mass))):
+            group.create_dataset(VERTEX_INDEX, data=np.arange(n, dtype=np.int32))
         self.frames = self.f.create_group("frames")
         self.count = 0
         self.f.flush()
