@@ -233,3 +233,22 @@ def test_a_point_that_blows_up_is_recorded_failed_and_the_others_finish(cluster,
     assert os.path.exists(os.path.join(out, "calm", "png", "movie.mp4"))
     with open(os.path.join(out, "sweep.json")) as fh:
         assert [p["status"] for p in json.load(fh)["points"]] == ["failed", "done"]
+
+
+def test_a_running_scheduler_is_reached_at_its_address(cluster, swept, scene, tmp_path):
+    """--scheduler tcp://HOST:PORT: the batch connects to a cluster it did not start (this
+    module's), leaves it running, and its run equals the sweep's (same frames)."""
+    from sphpipe.batch import Point
+
+    ref, points, _, _ = swept
+    p = Point(name=points[0].name, scene=scene, overrides=points[0].overrides,
+              values=points[0].values)
+    address = cluster.scheduler_info()["address"]
+    r = run_batch([p], str(tmp_path), spec=ClusterSpec(scheduler=address, threads=1))
+    assert r.did_work and not r.failed and r.points[0]["status"] == "done"
+    assert len(cluster.scheduler_info()["workers"]) == 2  # still up
+    with h5py.File(os.path.join(tmp_path, p.name, "warm_cold.h5"), "r") as a, \
+            h5py.File(os.path.join(ref, p.name, "warm_cold.h5"), "r") as b:
+        for k in range(FRAMES):
+            assert np.array_equal(a["frames"][f"{k:06d}"]["position"][()],
+                                  b["frames"][f"{k:06d}"]["position"][()])
