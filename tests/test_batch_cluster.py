@@ -66,9 +66,20 @@ def _files(folder):
 def swept(cluster, scene, tmp_path_factory):
     out = str(tmp_path_factory.mktemp("sweep"))
     points = grid_points(scene, GRID)
-    seen = []
-    r = run_batch(points, out, spec=ClusterSpec(threads=1), client=cluster,
-                  progress=lambda done, total, info: seen.append((done, total)))
+    seen, settled = [], {}
+
+    def progress(done, total, info):
+        seen.append((done, total))
+        try:  # each point's record as the index first shows it settled
+            with open(os.path.join(out, "sweep.json")) as fh:
+                for e in json.load(fh)["points"]:
+                    if e["status"] == "done":
+                        settled.setdefault(e["name"], e)
+        except OSError:
+            pass
+
+    r = run_batch(points, out, spec=ClusterSpec(threads=1), client=cluster, progress=progress)
+    seen.append(settled)
     return out, points, r, seen
 
 
@@ -97,7 +108,14 @@ def test_a_2x2_sweep_gives_four_runs_and_the_index(swept):
     speed = {tuple(e["values"].values()): e["outcome"]["max_speed"] for e in index}
     assert speed[(300.0, 100.0)] != speed[(300.0, 200.0)]
     # the bar counted every task of every point, and ended at its total
-    assert seen[-1] == (4 * (2 + 2 * FRAMES), 4 * (2 + 2 * FRAMES))
+    assert seen[-2] == (4 * (2 + 2 * FRAMES), 4 * (2 + 2 * FRAMES))
+    # a point's record, once settled, is not rewritten as the others finish (its wall
+    # time is its own: from its first task to its last)
+    settled = seen[-1]
+    assert len(settled) >= 3  # (the last point may settle with the final write)
+    for e in index:
+        if e["name"] in settled:
+            assert settled[e["name"]] == e, e["name"]
 
 
 def test_every_output_of_the_sweep_was_produced_once(swept):

@@ -45,7 +45,8 @@ class _Run:
     plan: object = None
     written: int = 0
     did: bool = False        # a task of this point produced something in this batch
-    started: float | None = None
+    started: float | None = None   # when its first task was sent (monotonic clock)
+    finished: float | None = None  # when it settled
     sim: dict | None = None
     error: str | None = None
     outcome: dict | None = None
@@ -158,6 +159,7 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
         """The point is done or failed: its outcome read off its frame file, the rest of
         its units counted, the index rewritten."""
         run.stage, run.error = stage, error
+        run.finished = time.monotonic()
         if run.sim and "outcome" in run.sim:
             run.outcome = run.sim["outcome"]
         elif os.path.exists(run.h5):
@@ -299,8 +301,8 @@ def _record(run, old):
         rec["damaged_frames"] = sorted(run.bad)
     if run.stage == "done":
         rec["movie"] = os.path.join(run.point.name, "png", "movie.mp4")
-    if run.did and run.started is not None:
-        rec["wall_seconds"] = round(time.monotonic() - run.started, 2)
+    if run.did and run.started is not None and run.finished is not None:
+        rec["wall_seconds"] = round(run.finished - run.started, 2)
         if run.sim and run.sim.get("wrote"):
             rec["simulate_seconds"] = round(run.sim["seconds"], 2)
             if run.sim.get("resumed_from") is not None:
