@@ -66,3 +66,30 @@ def test_particle_outside_the_walls_below_their_top_is_a_leak(tmp_path):
     st.x[:, 0] = [-0.1, 0.1, 0.05]  # outside the x = 0 wall, below its top (0.1 m)
     with pytest.raises(BlowUp, match="left the container"):
         solver.advance_to(0.01)
+
+
+def test_a_splash_drifting_out_over_the_wall_top_as_it_drops_back_has_escaped():
+    """The full-scale dam break's run-up jet rose over the far wall, drifted out through
+    y = 0 above it and crossed the leak margin (h) 0.7 mm below the wall's top edge on
+    its way down: it went over the wall, not through it. Within h below the edge it is a
+    splash; deeper down, outside the walls, it is still a leak."""
+    from sphpipe.sim.boundary import retire_escaped
+    from sphpipe.sim.integrate import motion_extremes
+
+    lo, hi, h, s = np.zeros(3), np.array([0.5832, 0.1458, 0.4374]), 0.0108, 0.0054
+    y = lo[1] - 1.03 * h
+    x = np.array([[0.5826, 0.5826, 0.3], [y, y, 0.07], [hi[2] - 0.0007, hi[2] - 1.5 * h, 0.2]])
+    v = np.zeros((3, 3))
+    a = np.zeros((3, 3))
+    movable = np.ones(3, dtype=np.bool_)
+    phase = np.zeros(3, dtype=np.int8)
+    escaped = np.zeros(3, dtype=np.bool_)
+    waiting = np.zeros(3, dtype=np.bool_)
+    assert retire_escaped(x, v, a, movable, phase, escaped, lo, hi, h, s, True) == 0
+    assert escaped.tolist() == [True, False, False]
+    # the leak check passes the splash and stops at the one outside below the band
+    assert motion_extremes(x, v, a, lo, hi, h, True, escaped, waiting)[3] == 1
+    # a closed tank has no splashes: the same particle there is a leak
+    escaped[:] = False
+    retire_escaped(x, v, a, movable, phase, escaped, lo, hi, h, s, False)
+    assert not escaped.any()

@@ -93,8 +93,12 @@ def cells_near_walls(bcell_start, dims, out):
 def retire_escaped(x, v, a, movable, phase, escaped, lo, hi, margin, spacing, open_top):
     """Splashes that leave an open-top container over its walls.
 
-    A particle that is outside the walls in x or y while above their top edge has
-    gone over a wall (not through it): it is marked ``escaped``, keeps falling
+    A particle that is outside the walls in x or y (by more than ``margin``) while above
+    their top edge, or within ``margin`` below it, has gone over a wall (not through it):
+    the band below the edge catches a splash that drifts outward over the wall's top
+    while it drops back (measured: a particle of the full-scale dam break's run-up jet
+    crossed the margin 0.7 mm below the edge at t = 0.82 s and stopped the run as a
+    leak). It is marked ``escaped``, keeps falling
     ballistically, and once it reaches the floor's level it is fixed there (phase 3,
     "boundary or fixed", no longer moved). The leak check skips escaped particles, so
     a splash does not stop a long run; a particle outside the walls that did not go
@@ -106,7 +110,7 @@ def retire_escaped(x, v, a, movable, phase, escaped, lo, hi, margin, spacing, op
             continue
         out_xy = (x[0, i] < lo[0] - margin or x[0, i] > hi[0] + margin
                   or x[1, i] < lo[1] - margin or x[1, i] > hi[1] + margin)
-        if open_top and out_xy and x[2, i] > hi[2]:
+        if open_top and out_xy and x[2, i] > hi[2] - margin:
             escaped[i] = True
         if escaped[i] and x[2, i] <= lo[2] + 0.5 * spacing:
             x[2, i] = lo[2] + 0.5 * spacing
