@@ -43,3 +43,57 @@ def test_batch_prints_the_dashboard_progress_outcomes_and_index(tmp_path):
     assert again.returncode == 0, again.stderr
     assert "nothing to do: every run is up to date" in again.stdout
     assert "Dask dashboard" not in again.stderr  # no cluster was started
+
+
+def test_ctrl_c_stops_a_sweep_in_one_line_and_the_same_command_finishes_it(tmp_path):
+    """SIGINT in the middle of a sweep: exit 130 with one line, the local cluster's workers
+    gone; the same command again finishes the sweep, and across both runs every output
+    was produced once (the journal)."""
+    import signal
+    import time
+
+    (tmp_path / "warm_cold.toml").write_text(g.SCENE)
+    args = [sys.executable, "-m", "sphpipe.cli", "sweep", "warm_cold.toml", "-o", "out",
+            "--grid", "materials.water.gas_constant=100,200", "--no-progress"]
+    proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    log = tmp_path / "out" / "batch.log"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if log.exists() and len(log.read_text().splitlines()) >= 3:
+            break  # both simulations and a surface are done
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    lines = [ln for ln in err.splitlines() if not ln.startswith("Dask dashboard:")]
+    assert lines == ["error: interrupted; finished outputs are kept in out: run the same "
+                     "command again to go on"]
+    assert _left_in(tmp_path) == [], "worker processes outlived the command"
+    again = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    outputs = [json.loads(ln)["output"] for ln in log.read_text().splitlines()]
+    assert len(outputs) == len(set(outputs)) == 2 * (2 + 2 * g.SCENE_FRAMES)
+
+
+def _left_in(folder, grace=10.0):
+    """Processes still running in ``folder`` (a worker inherits the command's folder),
+    after up to ``grace`` seconds for them to end."""
+    import time
+
+    import psutil
+
+    def running():
+        found = []
+        for p in psutil.process_iter(["pid", "cwd"]):
+            try:
+                if p.info["cwd"] == str(folder) and p.pid != os.getpid():
+                    found.append(p.pid)
+            except (psutil.Error, OSError):
+                continue
+        return found
+
+    deadline = time.monotonic() + grace
+    while running() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return running()
