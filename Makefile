@@ -9,14 +9,16 @@ export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
 .PHONY: demo test test-slow bench docs clean scenes golden system-deps paraview-check
 
+# apt-get as root, or through sudo without a password
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo -n)
+
 # Off-screen rendering needs EGL and Mesa's software OpenGL (DESIGN.md, Platform facts).
 # Installed with apt when missing and we may (root, or sudo without a password).
 system-deps:
 	@if ldconfig -p | grep -q 'libEGL.so.1' && ls /usr/lib/*/dri/swrast_dri.so >/dev/null 2>&1; then :; \
 	elif command -v apt-get >/dev/null; then \
-	  SUDO=$$( [ "$$(id -u)" = 0 ] && echo "" || echo "sudo -n" ); \
 	  echo "installing libegl1 libgl1-mesa-dri for off-screen rendering"; \
-	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq libegl1 libgl1-mesa-dri >/dev/null; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq libegl1 libgl1-mesa-dri >/dev/null; \
 	else echo "warning: no libEGL found and no apt-get: install EGL + Mesa (or OSMesa) to render"; fi
 
 $(STAMP): pyproject.toml constraints.txt | system-deps
@@ -56,9 +58,8 @@ test-slow: $(STAMP)
 # and we may) opens a coarse run's .xdmf with its default reader: a vertex cell per
 # particle, every array, a time step per frame. Not part of make test (CI has no ParaView).
 paraview-check: $(STAMP)
-	@command -v pvpython >/dev/null || { SUDO=$$( [ "$$(id -u)" = 0 ] && echo "" || echo "sudo -n" ); \
-	  echo "installing python3-paraview for pvpython"; \
-	  $$SUDO apt-get install -y -qq --no-install-recommends python3-paraview >/dev/null; }
+	@command -v pvpython >/dev/null || { echo "installing python3-paraview for pvpython"; \
+	  $(SUDO) apt-get install -y -qq --no-install-recommends python3-paraview >/dev/null; }
 	$(BIN)/sphpipe simulate scenes/dam_break.toml -o $(OUT)/paraview_check/dam_break.h5 \
 	  --scale 0.25 --set simulation.duration=0.1 --no-progress
 	pvpython --force-offscreen-rendering tests/paraview/check_xdmf.py $(OUT)/paraview_check/dam_break.xdmf

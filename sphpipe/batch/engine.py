@@ -75,11 +75,6 @@ class BatchResult:
     index: str
 
 
-def _frames_of(loaded):
-    sim = loaded.scene.simulation
-    return int(sim.duration * sim.fps + 1e-9) + 1
-
-
 def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, force=False,
               progress=None, announce=None, index="sweep.json", about=None, client=None):
     """Run every stage of every point that is out of date.
@@ -112,7 +107,7 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
         except SceneError as e:
             raise BatchError(f"point {p.name}: {e}" if p.values else str(e)) from None
         runs.append(_Run(point=p, folder=os.path.join(out_dir, p.name), loaded=loaded,
-                         frames=_frames_of(loaded)))
+                         frames=loaded.scene.simulation.frame_count))
     old = read_index(index_path)
     token = uuid.uuid4().hex[:8]
     state = dict(done=0, client=None, threads=spec.threads)

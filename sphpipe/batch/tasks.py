@@ -11,16 +11,8 @@ import json
 import os
 import time
 
+from ..threads import limit_numba_threads
 from .index import journal, outcome
-
-
-def _numba_threads(threads):
-    """Numba threads for this task: ``threads``, at most what the worker was started with
-    (NUMBA_NUM_THREADS); None leaves the worker's own."""
-    if threads:
-        import numba
-
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
 
 
 def simulate_task(point, folder, scale, threads=None, force=False, log=None):
@@ -34,7 +26,7 @@ def simulate_task(point, folder, scale, threads=None, force=False, log=None):
     from ..sim.checkpoint import CheckpointError
 
     started = time.time()
-    _numba_threads(threads)
+    limit_numba_threads(threads)
     h5 = os.path.join(folder, f"{point.stem}.h5")
     try:
         loaded = load_scene(point.scene, scale=scale, overrides=point.overrides)
@@ -56,7 +48,7 @@ def reconstruct_task(job, frame, digest, threads=None, force=False, log=None):
     from ..surface.run import PARTS, reconstruct_frame
 
     started = time.time()
-    _numba_threads(threads)
+    limit_numba_threads(threads)
     try:
         wrote = reconstruct_frame(job, frame, digest, force=force)
     except FormatError as e:

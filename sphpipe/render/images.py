@@ -256,7 +256,7 @@ def _bounds(boxes):
 class RenderPlan:
     """What a render of one sequence has to do: ``todo`` [(png, source, signature)] of
     ``pngs`` (every frame's image), the ``settings`` and fitted ``camera``, the manifest
-    ``doc`` and its settings ``key``, ``force`` and ``count`` frames."""
+    ``doc`` and its settings ``key``, and ``force`` (redraw everything)."""
 
     out_dir: str
     settings: object
@@ -332,11 +332,10 @@ def finish_render(plan, movie=False, wrote=0):
     movie_path, movie_written = None, False
     if movie:
         movie_path = os.path.join(plan.out_dir, MOVIE)
-        msig = [doc["frames"].get(os.path.basename(p)) for p in pngs]
-        if plan.force or wrote or not os.path.exists(movie_path) or doc.get("movie") != msig:
+        if plan.force or wrote or not movie_up_to_date(plan):
             write_movie(movie_path, pngs, plan.settings.movie_fps)
             movie_written = True
-            doc["movie"] = msig
+            doc["movie"] = _movie_sources(plan)
     _save_manifest(plan.out_dir, doc)
     return {"written": wrote, "skipped": len(pngs) - wrote, "pngs": pngs,
             "movie": movie_path, "movie_written": movie_written}
@@ -345,9 +344,14 @@ def finish_render(plan, movie=False, wrote=0):
 def movie_up_to_date(plan):
     """Whether the plan's movie exists and holds its images as they are now (the
     manifest records the images' sources the movie was made from)."""
-    msig = [plan.doc["frames"].get(os.path.basename(p)) for p in plan.pngs]
+    msig = _movie_sources(plan)
     return (os.path.exists(os.path.join(plan.out_dir, MOVIE)) and None not in msig
             and plan.doc.get("movie") == msig)
+
+
+def _movie_sources(plan):
+    """The recorded source of each of the plan's images, in movie order."""
+    return [plan.doc["frames"].get(os.path.basename(p)) for p in plan.pngs]
 
 
 def render_sequence(frames, load, out_dir, settings, movie=False, force=False, progress=None,
@@ -357,10 +361,10 @@ def render_sequence(frames, load, out_dir, settings, movie=False, force=False, p
     whole sequence for the camera fit. Returns dict(written, skipped, pngs, movie)."""
     plan = plan_render(frames, out_dir, settings, force=force, signature=signature,
                        extent=extent)
-    return _draw_plan(plan, load, movie, force, progress)
+    return _draw_plan(plan, load, movie, progress)
 
 
-def _draw_plan(plan, load, movie, force, progress):
+def _draw_plan(plan, load, movie, progress):
     """Draw a plan's images here, recording each in the manifest as it is written."""
     count = [len(plan.pngs) - len(plan.todo), 0]
     if progress:
@@ -374,7 +378,7 @@ def _draw_plan(plan, load, movie, force, progress):
         if progress:
             progress(count[0], len(plan.pngs))
 
-    render_frames(plan.settings, plan.camera, plan.key, plan.todo, load, force=force,
+    render_frames(plan.settings, plan.camera, plan.key, plan.todo, load, force=plan.force,
                   done=done)
     return finish_render(plan, movie=movie, wrote=count[1])
 
@@ -424,7 +428,7 @@ def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **
     scene's, from the frame file the meshes came from, else the defaults).
     """
     plan = plan_meshes(mesh_dir, out_dir, force=force, **options)
-    return _draw_plan(plan, load_meshes, movie, force, progress)
+    return _draw_plan(plan, load_meshes, movie, progress)
 
 
 def render_particles(frames_path, out_dir, movie=False, force=False, progress=None, **options):

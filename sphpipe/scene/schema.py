@@ -7,6 +7,7 @@ Cross-field checks (an object's material exists, objects lie inside the containe
 live in :mod:`sphpipe.scene.load` because they need the whole scene.
 """
 
+import math
 from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, Strict
@@ -110,6 +111,11 @@ class Simulation(_Strict):
                     "which `sphpipe simulate --resume OUT.h5` goes on and gives the frames an "
                     "uninterrupted run gives, bit for bit); also written when SIGINT or SIGTERM "
                     "stops the run, and removed when it completes. 0: only on a stop (-).")
+
+    @property
+    def frame_count(self):
+        """Frames of the run: t = 0 and every 1/fps up to the duration."""
+        return int(math.floor(self.duration * self.fps + 1e-9)) + 1
 
 
 class Container(_Strict):

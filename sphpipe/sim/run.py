@@ -1,7 +1,6 @@
 """Run a loaded scene to completion (or on from its checkpoint), writing frames as it goes."""
 
 import dataclasses
-import math
 import os
 import time as _time
 
@@ -150,7 +149,7 @@ def simulate(loaded, out_path, progress=None, stop=None, resume=False):
                              state.in_output_order("material"), bx)
         checkpoint.remove(ckpt)  # an earlier run's
     sim = loaded.scene.simulation
-    n_frames = int(math.floor(sim.duration * sim.fps + 1e-9)) + 1
+    n_frames = sim.frame_count
     t0 = _time.perf_counter()
     steps0 = solver.steps
     error = interrupted = None

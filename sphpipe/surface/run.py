@@ -11,6 +11,7 @@ import numpy as np
 from ..io.frames import FormatError, check_frame, frame_names, open_frames, read_frame
 from ..io.meshes import FORMATS, mesh_name, write_mesh, write_series
 from ..phases import Phase
+from ..threads import limit_numba_threads
 from .mesh import SurfaceParams, reconstruct
 
 
@@ -110,13 +111,12 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
         threads = max(1, (os.cpu_count() or 1) // workers)
         # spawn: Numba's thread pool does not survive a fork
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                    initializer=_init_worker, initargs=(threads,)) as pool:
+                                    initializer=limit_numba_threads, initargs=(threads,)) as pool:
             futures = [pool.submit(reconstruct_frame, plan.job, k, digest, True)
                        for k, digest in plan.todo]
             for fut in cf.as_completed(futures):
                 settle(fut.result)
-    written = count["written"]
-    return finish_reconstruct(plan, written)
+    return finish_reconstruct(plan, count["written"])
 
 
 @dataclass
@@ -261,12 +261,6 @@ def _up_to_date(path, meta, digest):
         return False
     return (old.get("params") == meta["params"] and old.get("by") == meta["by"]
             and old.get("positions") == digest)
-
-
-def _init_worker(threads):
-    import numba
-
-    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
 
 
 def _frame_up_to_date(out_dir, fmt, by, k, meta, digest):
