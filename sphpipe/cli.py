@@ -133,8 +133,7 @@ def info(frames):
 @_surface_options
 @_workers_option
 @_progress_option
-def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence_radius,
-                radius, grid_spacing, by, smooth_iterations, decimate, workers, progress):
+def reconstruct(frames, output, frame_spec, force, workers, progress, **surface):
     """Reconstruct one surface mesh per frame of FRAMES into OUTPUT.
 
     \b
@@ -143,8 +142,8 @@ def reconstruct(frames, output, fmt, frame_spec, force, no_correction, influence
     from .io.frames import FormatError
     from .surface.run import reconstruct_file
 
-    kwargs = _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, by,
-                             smooth_iterations, decimate, workers)
+    kwargs = _surface_kwargs(surface, workers)
+    fmt, by = kwargs["fmt"], kwargs["by"]
     bar = _Progress("reconstruct", progress)
 
     def report(done, total):
@@ -213,9 +212,8 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, m
 @_render_options
 @click.option("--force", is_flag=True, help="Redo every stage.")
 @_progress_option
-def run_command(scene, output, scale, overrides, fmt, no_correction, influence_radius, radius,
-                grid_spacing, by, smooth_iterations, decimate, workers, color_by, resolution,
-                colormap, shadows, force, progress):
+def run_command(scene, output, scale, overrides, workers, color_by, resolution, colormap,
+                shadows, force, progress, **surface):
     """Simulate, reconstruct and render SCENE into OUTPUT, skipping stages that are up to date.
 
     A simulation that was stopped or killed goes on from its checkpoint. SIGINT or
@@ -233,8 +231,7 @@ def run_command(scene, output, scale, overrides, fmt, no_correction, influence_r
     from .sim.checkpoint import CheckpointError
     from .sim.signals import StopOnSignals
 
-    surface = _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, by,
-                              smooth_iterations, decimate, workers)
+    surface = _surface_kwargs(surface, workers)
     looks = dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
                  shadows=shadows)
     bars = {}

@@ -52,8 +52,7 @@ def _run(points, index, about, o):
     from .batch import BatchError, ClusterSpec, run_batch
 
     output = o["output"]
-    surface = _surface_kwargs(o["fmt"], o["no_correction"], o["influence_radius"], o["radius"],
-                              o["grid_spacing"], o["by"], o["smooth_iterations"], o["decimate"])
+    surface = _surface_kwargs(o)
     looks = dict(color_by=o["color_by"], resolution=_resolution(o["resolution"]),
                  colormap=o["colormap"], shadows=o["shadows"])
     spec = ClusterSpec(scheduler=o["scheduler"], kind=o["cluster"], workers=o["workers"],

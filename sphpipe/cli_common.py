@@ -86,9 +86,16 @@ _surface_options = _options(
     click.option("--no-correction", is_flag=True,
                  help="Plain Zhu & Bridson 2005 (f = 1) instead of the paper's correction."),
     click.option("--influence-radius", type=float, default=None,
-                 help="i_r of Eq. 24 in metres (default 2 particle spacings)."),
+                 help="i_r of Eq. 24 in metres (default 2 particle spacings; alone, it is "
+                      "the liquids' i_r too)."),
     click.option("--radius", type=float, default=None,
-                 help="R of Eq. 23 in metres (default 0.6 particle spacings)."),
+                 help="R of Eq. 23 in metres (default 0.6 particle spacings; alone, it is "
+                      "the liquids' R too)."),
+    click.option("--liquid-influence-radius", type=float, default=None,
+                 help="i_r for liquid particles in metres (default 3 particle spacings: "
+                      "no ridges along the rows of a flowing liquid's particles)."),
+    click.option("--liquid-radius", type=float, default=None,
+                 help="R for liquid particles in metres (default 0.82 particle spacings)."),
     click.option("--grid-spacing", type=float, default=None,
                  help="Marching-cubes node spacing in metres (default half a particle "
                       "spacing)."),
@@ -123,16 +130,20 @@ _render_options = _options(
 )
 
 
-def _surface_kwargs(fmt, no_correction, influence_radius, radius, grid_spacing, by,
-                    smooth_iterations, decimate, workers=None):
-    """reconstruct_file's keywords from the surface options (lengths checked)."""
-    for name, val in (("--influence-radius", influence_radius), ("--radius", radius),
-                      ("--grid-spacing", grid_spacing)):
+SURFACE_KEYS = ("fmt", "no_correction", "influence_radius", "radius", "liquid_influence_radius",
+                "liquid_radius", "grid_spacing", "by", "smooth_iterations", "decimate")
+
+
+def _surface_kwargs(o, workers=None):
+    """reconstruct_file's keywords from the surface options ``o`` (a mapping with
+    SURFACE_KEYS; lengths checked)."""
+    for key in ("influence_radius", "radius", "liquid_influence_radius", "liquid_radius",
+                "grid_spacing"):
+        val = o[key]
         if val is not None and not val > 0:
-            _fail(f"{name}: expected a length greater than 0, got {val}")
-    kwargs = dict(fmt=fmt, correction=not no_correction, influence_radius=influence_radius,
-                  radius=radius, grid_spacing=grid_spacing, by=by,
-                  smooth_iterations=smooth_iterations, decimate=decimate)
+            _fail(f"--{key.replace('_', '-')}: expected a length greater than 0, got {val}")
+    kwargs = {k: o[k] for k in SURFACE_KEYS if k != "no_correction"}
+    kwargs["correction"] = not o["no_correction"]
     return kwargs if workers is None else dict(kwargs, workers=workers)
 
 

@@ -122,3 +122,48 @@ def two_spheres(gap):
     sites = np.r_[a, a + [shift, 0, 0]]
     x0 = a[:, 0].max()
     return sites, lambda p: (p[:, 0] > x0 - 1.0) & (p[:, 0] < x0 + gap + 1.0)
+
+
+def ridge_height(mesh, s, lo_xy, size, wavelengths=(1.0, 4.0)):
+    """RMS height (in spacings ``s``) of a mesh's upward-facing surface over the square
+    ``lo_xy`` + [0, ``size``]^2, counting only wavelengths within ``wavelengths`` (in
+    spacings): the particle-row ridges. The heights (mean z of the upward vertices in
+    each s/2 cell; every cell must have one) lose their best-fit plane, then Parseval on
+    the 2-D FFT gives the band's RMS."""
+    v, n = mesh.vertices, mesh.point_data["normals"]
+    up = n[:, 2] > 0.5
+    cell = 0.5 * s
+    m = int(round(size / cell))
+    ij = np.floor((v[up, :2] - lo_xy) / cell).astype(int)
+    inside = np.all((ij >= 0) & (ij < m), axis=1)
+    ij, z = ij[inside], v[up, 2][inside]
+    height, count = np.zeros((m, m)), np.zeros((m, m))
+    np.add.at(height, (ij[:, 0], ij[:, 1]), z)
+    np.add.at(count, (ij[:, 0], ij[:, 1]), 1)
+    assert count.min() > 0, "a cell of the window has no upward vertex"
+    height /= count
+    x, y = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+    a = np.c_[x.ravel(), y.ravel(), np.ones(m * m)]
+    height -= (a @ np.linalg.lstsq(a, height.ravel(), rcond=None)[0]).reshape(m, m)
+    spectrum = np.fft.fft2(height)
+    k = np.hypot(*np.meshgrid(np.fft.fftfreq(m, cell), np.fft.fftfreq(m, cell), indexing="ij"))
+    wavelength = np.where(k > 0, 1.0 / np.maximum(k, 1e-300), np.inf) / s
+    band = (wavelength >= wavelengths[0]) & (wavelength <= wavelengths[1])
+    return float(np.sqrt((np.abs(spectrum[band]) ** 2).sum()) / (m * m) / s)
+
+
+def shell_sphere(outer, seed=0):
+    """A ball sampled without a staircase (in spacings): shells at radii outer, outer - 1,
+    ... down to 0.3, each with 4 pi r^2 particles on a Fibonacci spiral turned by a seeded
+    random angle (the lattice's number density)."""
+    rng = np.random.default_rng(seed)
+    shells, r = [], outer
+    while r > 0.3:
+        n = max(1, int(round(4.0 * math.pi * r * r)))
+        i = np.arange(n) + 0.5
+        theta = np.arccos(1.0 - 2.0 * i / n)
+        lon = math.pi * (1.0 + 5.0 ** 0.5) * i + rng.uniform(0.0, 2.0 * math.pi)
+        shells.append(r * np.c_[np.sin(theta) * np.cos(lon), np.sin(theta) * np.sin(lon),
+                                np.cos(theta)])
+        r -= 1.0
+    return np.concatenate(shells)

@@ -192,7 +192,9 @@ def test_rerun_skips_force_and_new_parameters_rewrite(frames, tmp_path):
 
     # a new --radius rewrites and is recorded; the same radius again skips
     assert _run(frames, out, tmp_path, "--radius", "0.013") == (N_FRAMES, 0)
-    want = dict(SurfaceParams.from_spacing(0.02).as_dict(), radius=0.013)
+    # a --radius alone is one R for liquids and solids (no liquid_* of their own)
+    want = dict(SurfaceParams.from_spacing(0.02).as_dict(), radius=0.013,
+                liquid_influence_radius=None, liquid_radius=None)
     for k, p in enumerate(paths):
         _check_mesh_and_sidecar(out, p.name, frames, k, params=want)
         assert not _same_content(_content(p), content[p])

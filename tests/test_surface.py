@@ -25,11 +25,11 @@ import warnings
 import numpy as np
 import pytest
 
-from sphpipe.io.meshes import FORMATS, KEEPS_ATTRIBUTES, write_mesh
+from sphpipe.io.meshes import FORMATS, KEEPS_ATTRIBUTES, read_mesh, write_mesh
 from sphpipe.surface.implicit import jacobian_at, sym_max_eigenvalue
 from sphpipe.surface.mesh import SurfaceMesh, SurfaceParams, implicit_field, reconstruct
 
-from surface_helpers import (S, ball_sites, box_sites, components, edge_report, f_of_ev,
+from surface_helpers import (S, ball_sites, shell_sphere, box_sites, components, edge_report, f_of_ev,
                              l_shape, notch, phi_reference, signed_distance_to_cells,
                              signed_volume, two_spheres)
 
@@ -159,17 +159,7 @@ def test_shell_sampled_sphere_within_a_quarter_spacing(dstar):
     radii 6.5, 5.5, ... S, each with 4 pi r^2 / S^2 particles on a Fibonacci spiral (the
     lattice's number density, 1429 particles). Expected radius: outer shell + d*, the
     flat-lattice offset (the shells are locally a lattice-density layering, 1 S apart)."""
-    rng = np.random.default_rng(0)
-    shells, r = [], SPHERE_R - 0.5
-    while r > 0.3:
-        n = max(1, int(round(4.0 * math.pi * r * r)))
-        i = np.arange(n) + 0.5
-        theta = np.arccos(1.0 - 2.0 * i / n)
-        lon = math.pi * (1.0 + 5.0 ** 0.5) * i + rng.uniform(0.0, 2.0 * math.pi)
-        shells.append(r * np.c_[np.sin(theta) * np.cos(lon), np.sin(theta) * np.sin(lon),
-                                np.cos(theta)])
-        r -= 1.0
-    pts = np.concatenate(shells)
+    pts = shell_sphere(SPHERE_R - 0.5)
     mesh = reconstruct(pts * S, SurfaceParams.from_spacing(S))
     assert components(mesh)[0] == 1
     counts, consistent = edge_report(mesh.faces)
@@ -383,11 +373,11 @@ def test_node_field_matches_the_reference_formula(cloud):
         params = SurfaceParams.from_spacing(S, correction=corr)
         phi, origin, dx = implicit_field(particles, params)
         rng = np.random.default_rng(11)
-        idx = np.stack([rng.integers(0, n, 400) for n in phi.shape], axis=1)
+        idx = np.stack([rng.integers(0, n, 1000) for n in phi.shape], axis=1)
         nodes = origin + dx * idx
         ref = phi_reference(nodes, particles, params)
         got = phi[tuple(idx.T)]
-        # nodes with no particle within i_r are set to "outside" (= i_r) instead
+        # nodes with no particle within i_r are set to "outside" (the largest i_r) instead
         near = (np.linalg.norm(nodes[:, None] - particles[None], axis=-1).min(axis=1)
                 < params.influence_radius * 0.999)
         assert near.sum() > 100
@@ -402,7 +392,8 @@ def small_mesh():
     n = len(sites)
     attrs = {"temperature": (290.0 + 1.37 * sites[:, 0] + 0.11 * sites[:, 2]).astype(np.float32),
              "phase": (sites[:, 1] % 3).astype(np.int8),
-             "object_id": (sites[:, 0] // 2).astype(np.int32)}
+             "object_id": (sites[:, 0] // 2).astype(np.int32),
+             "velocity": np.c_[sites[:, 0], -sites[:, 1], 0.5 * sites[:, 2]].astype(np.float32)}
     mesh = reconstruct(sites * S, SurfaceParams.from_spacing(S), attrs)
     assert len(mesh.faces) > 100 and len(np.unique(mesh.point_data["object_id"])) == 3
     assert n == 60
@@ -447,9 +438,14 @@ def test_written_mesh_reads_back(fmt, small_mesh, tmp_path):
         assert np.array_equal(tris[0], mesh.faces)
         assert np.allclose(back.points, mesh.vertices, rtol=0, atol=1e-7 * S)
     if fmt in KEEPS_ATTRIBUTES:
-        assert set(back.point_data) == {"temperature", "phase", "object_id"}
+        # the file's own names: vectors are nx ny nz / vx vy vz in PLY, 3-vectors in VTK
+        vectors = ({"nx", "ny", "nz", "vx", "vy", "vz"} if fmt == "ply"
+                   else {"Normals", "velocity"})
+        assert set(back.point_data) == {"temperature", "phase", "object_id"} | vectors
+        data = read_mesh(str(path))[2]
+        assert set(data) == set(mesh.point_data)
         for name, want in mesh.point_data.items():
-            got = np.asarray(back.point_data[name]).ravel()
+            got = np.asarray(data[name])
             assert got.shape == want.shape
             if want.dtype.kind == "f":
                 assert np.array_equal(got.astype(np.float32), want.astype(np.float32)), name

@@ -44,8 +44,9 @@ def test_taubin_smoothing_rounds_the_staircase_and_keeps_the_volume(sphere_sites
 
 def test_decimation_halves_the_triangles_and_keeps_shape_and_attributes(sphere_sites):
     temp = (300.0 + 10.0 * sphere_sites[:, 0] / S).astype(np.float32)
-    phase = (sphere_sites[:, 2] > 0).astype(np.int8)
-    attrs = {"temperature": temp, "phase": phase}
+    # an integer attribute (not "phase", which would give the halves different fields)
+    half = (sphere_sites[:, 2] > 0).astype(np.int32)
+    attrs = {"temperature": temp, "object_id": half}
     raw = reconstruct(sphere_sites, SurfaceParams.from_spacing(S), attrs)
     dec = reconstruct(sphere_sites, SurfaceParams.from_spacing(S, decimate=0.5), attrs)
     ratio = len(dec.faces) / len(raw.faces)
@@ -64,7 +65,7 @@ def test_decimation_halves_the_triangles_and_keeps_shape_and_attributes(sphere_s
     # temperature grows with x by 10 K per spacing: the vertices must follow it
     fit = np.polyfit(dec.vertices[:, 0] / S, t, 1)[0]
     assert 8.0 < fit < 12.0, fit
-    assert set(np.unique(dec.point_data["phase"])) == {0, 1}
+    assert set(np.unique(dec.point_data["object_id"])) == {0, 1}
 
 
 @pytest.mark.parametrize("bad", [dict(decimate=1.0), dict(decimate=-0.1),

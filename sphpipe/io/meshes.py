@@ -1,9 +1,14 @@
 """Writing reconstructed meshes: one file per frame and a ParaView ``.series`` index.
 
-Formats go through meshio: ``ply`` (default; keeps per-vertex attributes, Blender
-imports it), ``vtu`` and ``vtk`` (ParaView; keep point data), ``obj`` and ``stl``
-(geometry only). Files are written under a temporary name and renamed, so a file
-under its final name is always complete.
+Formats go through meshio: ``ply`` (keeps per-vertex attributes, Blender imports it),
+``vtu`` and ``vtk`` (ParaView; keep point data), ``obj`` and ``stl`` (geometry only).
+Files are written under a temporary name and renamed, so a file under its final name is
+always complete.
+
+Vector attributes (the vertex normals, the velocity) are 3-component arrays in VTU and
+VTK (``Normals``, ``velocity``) and three scalar properties in PLY, where meshio writes
+no vectors: ``nx ny nz`` (the names Blender's and ParaView's PLY readers take as
+normals) and ``vx vy vz``. ``read_mesh`` joins them again.
 """
 
 import json
@@ -13,6 +18,9 @@ import numpy as np
 
 FORMATS = {"ply": ".ply", "vtu": ".vtu", "vtk": ".vtk", "obj": ".obj", "stl": ".stl"}
 KEEPS_ATTRIBUTES = {"ply", "vtu", "vtk"}
+# vector attribute -> (name in VTU/VTK, its component names in PLY)
+VECTORS = {"normals": ("Normals", ("nx", "ny", "nz")),
+           "velocity": ("velocity", ("vx", "vy", "vz"))}
 
 
 def mesh_name(frame, fmt, tag=""):
@@ -30,7 +38,16 @@ def write_mesh(path, mesh, fmt, metadata=None):
         for k, v in mesh.point_data.items():
             v = np.asarray(v)
             # PLY has no int8 reader in every tool; widen small ints
-            point_data[k] = v.astype(np.int32) if v.dtype.kind in "iu" else v.astype(np.float32)
+            v = v.astype(np.int32) if v.dtype.kind in "iu" else v.astype(np.float32)
+            if v.ndim == 2:
+                name, parts = VECTORS.get(k, (k, tuple(f"{k}_{i}" for i in range(v.shape[1]))))
+                if fmt == "ply":
+                    point_data.update({c: np.ascontiguousarray(v[:, i])
+                                       for i, c in enumerate(parts)})
+                else:
+                    point_data[name] = v
+            else:
+                point_data[k] = v
     m = meshio.Mesh(np.asarray(mesh.vertices, dtype=np.float64), cells, point_data=point_data)
     tmp = f"{path}.partial{FORMATS[fmt]}"
     kwargs = {"binary": True} if fmt == "ply" else {}
@@ -57,3 +74,26 @@ def write_series(path, entries):
     with open(f"{path}.partial", "w") as fh:
         fh.write(text)
     os.replace(f"{path}.partial", path)
+
+
+def read_mesh(path):
+    """(points (V, 3), faces (F, 3), point_data) of a mesh file through meshio (VTK's PLY
+    reader drops PLY attributes: DESIGN.md, Platform facts), with the vector attributes
+    under their names in ``VECTORS`` whichever format they were written in. Raises
+    OSError or ValueError (meshio's errors, whatever their kind, as ValueError)."""
+    import meshio
+
+    try:
+        m = meshio.read(path)
+    except OSError:
+        raise
+    except Exception as e:  # noqa: BLE001  meshio raises many kinds
+        raise ValueError(str(e)) from None
+    faces = m.cells_dict.get("triangle", np.zeros((0, 3), dtype=np.int64))
+    data = dict(m.point_data)
+    for key, (name, parts) in VECTORS.items():
+        if all(c in data for c in parts):
+            data[key] = np.stack([data.pop(c) for c in parts], axis=1)
+        elif name in data:
+            data[key] = data.pop(name)
+    return np.asarray(m.points, dtype=float), np.asarray(faces), data

@@ -61,16 +61,13 @@ def source_of(mesh_paths):
 
 
 def read_mesh(path):
-    """(points (V,3), faces (F,3), point_data) through meshio, which keeps PLY attributes
-    (VTK's PLY reader drops them: DESIGN.md, Platform facts)."""
-    import meshio
+    """(points (V,3), faces (F,3), point_data) of a mesh file (io.meshes.read_mesh)."""
+    from ..io.meshes import read_mesh as read
 
     try:
-        m = meshio.read(path)
-    except Exception as e:  # noqa: BLE001  meshio raises many kinds
+        return read(path)
+    except (OSError, ValueError) as e:
         raise RenderError(f"{path}: cannot read mesh ({e})") from None
-    faces = m.cells_dict.get("triangle", np.zeros((0, 3), dtype=np.int64))
-    return np.asarray(m.points, dtype=float), np.asarray(faces), m.point_data
 
 
 def _signature(paths):

@@ -51,6 +51,7 @@ PARTS = {None: (("", (Phase.LIQUID, Phase.ELASTIC, Phase.RIGID, Phase.BOUNDARY))
 
 def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
                      correction=True, influence_radius=None, radius=None,
+                     liquid_influence_radius=None, liquid_radius=None,
                      grid_spacing=None, by=None, smooth_iterations=0, decimate=0.0,
                      workers=1, progress=None):
     """Write one mesh per selected frame of ``frames_path`` into ``out_dir``.
@@ -62,7 +63,8 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
     fmt : one of io.meshes.FORMATS.
     frames : slice text ('10:50:2'), a frame number, or None for all.
     force : rewrite meshes that exist with the same parameters and frame content.
-    correction, influence_radius, radius, grid_spacing, smooth_iterations, decimate :
+    correction, influence_radius, radius, liquid_influence_radius, liquid_radius,
+    grid_spacing, smooth_iterations, decimate :
         SurfaceParams (None: the default from the file's particle spacing).
     by : None (one surface) or 'phase' (a liquid and a solid surface per frame, files
         ``frame_NNNNNN_liquid`` / ``_solid`` with a ``.series`` each).
@@ -82,7 +84,8 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
         raise FormatError(f"--workers {workers}: expected 1 or more")
     plan = plan_reconstruct(frames_path, out_dir, fmt=fmt, frames=frames, force=force,
                             correction=correction, influence_radius=influence_radius,
-                            radius=radius, grid_spacing=grid_spacing, by=by,
+                            radius=radius, liquid_influence_radius=liquid_influence_radius,
+                            liquid_radius=liquid_radius, grid_spacing=grid_spacing, by=by,
                             smooth_iterations=smooth_iterations, decimate=decimate)
     total = len(plan.chosen)
     count = dict(done=plan.skipped, written=0)
@@ -138,7 +141,8 @@ class ReconstructPlan:
 
 def plan_reconstruct(frames_path, out_dir, fmt="ply", frames=None, force=False,
                      correction=True, influence_radius=None, radius=None, grid_spacing=None,
-                     by=None, smooth_iterations=0, decimate=0.0):
+                     by=None, smooth_iterations=0, decimate=0.0, liquid_influence_radius=None,
+                     liquid_radius=None):
     """The frames of ``frames_path`` whose meshes in ``out_dir`` are missing or stale
     (reconstruct_file's arguments); creates ``out_dir``. Returns a ReconstructPlan."""
     if fmt not in FORMATS:
@@ -151,8 +155,9 @@ def plan_reconstruct(frames_path, out_dir, fmt="ply", frames=None, force=False,
         try:
             params = SurfaceParams.from_spacing(
                 spacing, correction=correction, influence_radius=influence_radius,
-                radius=radius, grid_spacing=grid_spacing, smooth_iterations=smooth_iterations,
-                decimate=decimate)
+                radius=radius, liquid_influence_radius=liquid_influence_radius,
+                liquid_radius=liquid_radius, grid_spacing=grid_spacing,
+                smooth_iterations=smooth_iterations, decimate=decimate)
         except ValueError as e:
             raise FormatError(f"{frames_path}: surface parameters: {e}") from None
         # the frame file relative to the meshes: a run folder moved or copied as a whole
@@ -280,7 +285,7 @@ def reconstruct_frame(job, k, digest, force=False):
         data = read_frame(f, k)
     pos = data["position"].astype(np.float64)
     attrs = {"temperature": data["temperature"], "phase": data["phase"],
-             "object_id": data["object_id"]}
+             "object_id": data["object_id"], "velocity": data["velocity"]}
     for tag, phases in PARTS[job["by"]]:
         keep = np.isin(data["phase"], phases)
         mesh = reconstruct(pos[keep], job["params"], {n: a[keep] for n, a in attrs.items()})
