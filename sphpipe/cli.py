@@ -172,7 +172,7 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
 @click.option("--movie", is_flag=True, help="Also write movie.mp4 (H.264) from the PNGs.")
 @click.option("--force", is_flag=True, help="Redraw images that are up to date.")
 @_progress_option
-def render(source, output, particles, color_by, resolution, colormap, shadows, movie, force,
+def render(source, output, particles, color_by, resolution, colormap, shadows, clip, movie, force,
            progress):
     """Render the meshes in SOURCE (a folder from `sphpipe reconstruct`) to OUTPUT.
 
@@ -184,7 +184,7 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, m
     from .render.settings import RenderError
 
     options = dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
-                   shadows=shadows)
+                   shadows=shadows, clip=clip)
     bar = _Progress("render", progress)
     try:
         fn = render_particles if particles else render_meshes
@@ -213,7 +213,7 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, m
 @click.option("--force", is_flag=True, help="Redo every stage.")
 @_progress_option
 def run_command(scene, output, scale, overrides, workers, color_by, resolution, colormap,
-                shadows, force, progress, **surface):
+                shadows, clip, force, progress, **surface):
     """Simulate, reconstruct and render SCENE into OUTPUT, skipping stages that are up to date.
 
     A simulation that was stopped or killed goes on from its checkpoint. SIGINT or
@@ -233,7 +233,7 @@ def run_command(scene, output, scale, overrides, workers, color_by, resolution, 
 
     surface = _surface_kwargs(surface, workers)
     looks = dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
-                 shadows=shadows)
+                 shadows=shadows, clip=clip)
     bars = {}
 
     def report(stage, done, total):

@@ -54,7 +54,7 @@ def _run(points, index, about, o):
     output = o["output"]
     surface = _surface_kwargs(o)
     looks = dict(color_by=o["color_by"], resolution=_resolution(o["resolution"]),
-                 colormap=o["colormap"], shadows=o["shadows"])
+                 colormap=o["colormap"], shadows=o["shadows"], clip=o["clip"])
     spec = ClusterSpec(scheduler=o["scheduler"], kind=o["cluster"], workers=o["workers"],
                        threads=o["threads"], queue=o["queue"], account=o["account"],
                        walltime=o["walltime"], memory=o["memory"])

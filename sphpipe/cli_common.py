@@ -117,16 +117,21 @@ _workers_option = click.option(
          "among them).")
 
 _render_options = _options(
-    click.option("--color-by", type=click.Choice(["auto", "temperature", "phase", "object"]),
+    click.option("--color-by", type=click.Choice(["auto", "temperature", "material", "phase",
+                                                  "object"]),
                  default=None,
-                 help="Colour by temperature (fixed range from the scene), phase or object; "
-                      "auto: temperature when the objects start at different temperatures, "
-                      "else phase (as in the scene file) [default: the scene's "
-                      "render.color_by]."),
+                 help="Colour by temperature (fixed range from the scene), material (each "
+                      "material's colour), phase or object; auto: temperature when the "
+                      "objects start at different temperatures, else material [default: the "
+                      "scene's render.color_by]."),
     click.option("--resolution", default=None, metavar="WxH",
                  help="Image size in pixels [default: the scene's, 1280x720]."),
     click.option("--colormap", default=None, help="Matplotlib colormap for temperature."),
-    click.option("--shadows/--no-shadows", default=None, help="Cast shadows (slower)."),
+    click.option("--shadows/--no-shadows", default=None,
+                 help="Shadows on the floor [default: the scene's render.shadows, on]."),
+    click.option("--clip/--no-clip", default=None,
+                 help="Cut-away view: the half nearest the camera cut off, the particles on "
+                      "the cut drawn [default: the scene's render.clip, off]."),
 )
 
 

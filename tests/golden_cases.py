@@ -67,7 +67,8 @@ def render_case(name, mesh_dir, out_dir, camera_turn=0.0):
         settings = dataclasses.replace(base, camera=rotate_camera(cam, camera_turn))
         r = images.render_sequence(frames, lambda ps: [images.read_mesh(p) + ("mesh",)
                                                        for p in ps],
-                                   out_dir, settings, signature=images._signature)
+                                   out_dir, settings, signature=images._signature,
+                                   extent=(pts.min(axis=0), pts.max(axis=0)))
         return r["pngs"][0]
     return images.render_meshes(mesh_dir, out_dir, force=True, **opts)["pngs"][0]
 
@@ -127,6 +128,17 @@ def scene_png(folder):
     return os.path.join(folder, "out", "png", f"frame_{SCENE_FRAMES - 1:06d}.png")
 
 
+def clip_png(folder):
+    """The last frame of the scene run in ``folder`` drawn as a cut-away view (render
+    --clip: the half nearest the camera cut off, the particles on the cut drawn) into
+    out/png_clip; returns its path."""
+    from sphpipe.render.images import render_meshes
+
+    out = os.path.join(folder, "out", "png_clip")
+    r = render_meshes(os.path.join(folder, "out", "meshes"), out, clip=True, force=True)
+    return r["pngs"][-1]
+
+
 if __name__ == "__main__":  # make golden
     import shutil
     import tempfile
@@ -146,5 +158,8 @@ if __name__ == "__main__":  # make golden
         shutil.copyfile(scene_png(os.path.join(tmp, "scene")),
                         os.path.join(GOLDEN, "scene_warm_cold.png"))
         print("wrote tests/golden/scene_warm_cold.png")
+        shutil.copyfile(clip_png(os.path.join(tmp, "scene")),
+                        os.path.join(GOLDEN, "scene_warm_cold_clip.png"))
+        print("wrote tests/golden/scene_warm_cold_clip.png")
     finally:
         shutil.rmtree(tmp)

@@ -176,7 +176,7 @@ def test_a_worker_killed_mid_batch_loses_only_its_task(cluster, swept, scene, tm
             assert np.array_equal(ma.points, mb.points), a
             assert np.array_equal(ma.cells_dict["triangle"], mb.cells_dict["triangle"]), a
             assert sorted(ma.point_data) == sorted(mb.point_data) == [
-                "object_id", "phase", "temperature"]
+                "nx", "ny", "nz", "object_id", "phase", "temperature", "vx", "vy", "vz"]
             for name in ma.point_data:
                 assert np.array_equal(ma.point_data[name], mb.point_data[name]), (a, name)
         import imageio.v3 as iio

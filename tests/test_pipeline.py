@@ -67,6 +67,15 @@ def test_last_image_matches_the_golden_scene(run_dir):
     assert err <= 5.0
 
 
+def test_cut_away_image_matches_its_golden(run_dir):
+    """The same run drawn with --clip: the cut through the warm and the cold block shows
+    their particles coloured by temperature (tests/golden/scene_warm_cold_clip.png)."""
+    d, _ = run_dir
+    err = pv.compare_images(os.path.join(g.GOLDEN, "scene_warm_cold_clip.png"), g.clip_png(d))
+    print(f"\nscene_warm_cold_clip: compare_images = {err:.2f}")
+    assert err <= 5.0
+
+
 def test_changed_scene_resimulates(run_dir, tmp_path):
     """A different scene text makes the frame file stale: simulate runs again."""
     import shutil

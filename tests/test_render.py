@@ -34,8 +34,10 @@ def _image(path):
 
 
 def _object_mask(img):
-    """Pixels that are not the white background."""
-    return np.abs(img - 255).sum(axis=2) > 30
+    """Pixels of a coloured surface: saturated (max - min channel above 45), which the
+    background gradient (25 at most), the grey floor, its shadows and the container lines
+    are not."""
+    return (img.max(axis=2) - img.min(axis=2)) > 45
 
 
 @pytest.mark.parametrize("name", list(g.CASES))
@@ -65,8 +67,9 @@ def test_same_input_in_another_process_passes_and_one_degree_fails(meshes, tmp_p
 
 @pytest.mark.parametrize("name", list(g.CASES))
 def test_images_are_not_blank(name, meshes, tmp_path):
-    """The block covers a sensible share of the picture (measured 27-30% at 320 x 240:
-    the camera fits the bounding sphere), and the size is the one asked for."""
+    """The block covers a sensible share of the picture (the camera frames the action;
+    measured 36-38% at 320 x 240, counting saturated pixels), and the size is the one
+    asked for."""
     img = _image(g.render_case(name, meshes, str(tmp_path / name)))
     assert img.shape == (g.RES[1], g.RES[0], 3)
     share = _object_mask(img).mean()
@@ -214,30 +217,75 @@ def test_bad_render_input_is_one_line_exit_2(args, words, meshes, tmp_path):
         p.suffix == ".png" for p in (tmp_path / "png").iterdir())
 
 
-def test_shadows_render_without_shader_errors(meshes, tmp_path, capfd):
-    """VTK's shadow pass cannot shade line actors (measured: a shader error, drawn as a red
-    box); the container edges are tubes with shadows on. No VTK error, and the image
-    differs from the one without shadows."""
+def test_shadows_fall_on_the_floor_and_never_on_lit_faces(meshes):
+    """Shadow acne is the shadow-map artefact of a surface shadowing itself: dark bands
+    across lit faces (issue 17 saw them with VTK's shadow pass). Drawn once without the
+    block, once with it and no shadows, once with shadows: the block's pixels (those the
+    block changes, two pixels in from its outline) must not darken with shadows on (below
+    0.2 % by more than 20 grey levels), and the floor around it must (above 2 %).
+    Measured values are printed."""
     import dataclasses
 
     from sphpipe.render import images
-    from sphpipe.render.settings import RenderSettings
+    from sphpipe.render.canvas import Canvas
 
-    container = ((0.0, 0.0, 0.0), (0.3, 0.2, 0.15), True)
+    parts = [images.read_mesh(p) + ("mesh",) for p in images.mesh_sequence(meshes)[0]]
+    pts = parts[0][0]
+    extent = (pts.min(axis=0), pts.max(axis=0))
+    base = images.settings_for(None, color_by="phase", resolution=(320, 240))
+    camera = images.fit_camera(extent, base.resolution)
+    shots = {}
+    for name, shadows, content in (("empty", True, []), ("plain", False, parts),
+                                   ("shadow", True, parts)):
+        c = Canvas(dataclasses.replace(base, shadows=shadows), camera, extent)
+        try:
+            c.draw(content)
+            shots[name] = c.image()[..., :3].astype(int)
+        finally:
+            c.close()
+    from scipy.ndimage import binary_dilation, binary_erosion
 
-    frames = images.mesh_sequence(meshes)
-    pngs = []
-    for shadows in (False, True):
-        s = dataclasses.replace(RenderSettings(resolution=(320, 240), color_by="phase"),
-                                container=container, shadows=shadows)
-        r = images.render_sequence(frames, lambda ps: [images.read_mesh(p) + ("mesh",)
-                                                       for p in ps],
-                                   str(tmp_path / str(shadows)), s,
-                                   signature=images._signature, extent=container[:2])
-        pngs.append(r["pngs"][0])
-    err = capfd.readouterr().err
-    assert "ERR|" not in err, err[-500:]
-    a, b = _image(pngs[0]), _image(pngs[1])
-    red = (b[..., 0] > 200) & (b[..., 1] < 60) & (b[..., 2] < 60)
-    assert red.mean() < 1e-3
-    assert np.abs(a - b).mean() > 2
+    block = np.abs(shots["plain"] - shots["empty"]).max(axis=2) > 10
+    darker = (shots["plain"].mean(axis=2) - shots["shadow"].mean(axis=2)) > 20
+    # two pixels in from the outline: anti-aliased edge pixels blend the floor behind
+    inner, outer = binary_erosion(block, iterations=2), ~binary_dilation(block, iterations=2)
+    on_block, on_floor = darker[inner].mean(), darker[outer].mean()
+    print(f"\nblock covers {block.mean():.1%}; darkened by the shadows: {on_block:.2%} of the "
+          f"block, {on_floor:.1%} of the rest")
+    assert block.mean() > 0.15
+    assert on_block < 0.002
+    assert on_floor > 0.02
+
+
+def test_cut_away_keeps_only_what_lies_behind_the_plane(meshes):
+    """The clip plane is vertical, through the focal point, facing the camera; with
+    ``clip`` every surface point drawn lies behind it, and particles in a slab one
+    spacing thick behind it are drawn as well."""
+    import dataclasses
+
+    from sphpipe.render import images
+    from sphpipe.render.canvas import Canvas, clip_plane
+
+    parts = [images.read_mesh(p) + ("mesh",) for p in images.mesh_sequence(meshes)[0]]
+    pts = parts[0][0]
+    extent = (pts.min(axis=0), pts.max(axis=0))
+    s = dataclasses.replace(images.settings_for(None, color_by="phase", resolution=(320, 240)),
+                            clip=True, shadows=False)
+    camera = images.fit_camera(extent, s.resolution)
+    origin, normal = clip_plane(camera)
+    assert normal[2] == 0 and np.count_nonzero(normal) == 1
+    assert np.dot(np.subtract(camera[0], origin), normal) > 0, "faces the camera"
+    cloud = pts[::3]
+    slab = {"phase": np.zeros(len(cloud), np.int8), "size": 4.0, "slab": 0.02}
+    c = Canvas(s, camera, extent)
+    try:
+        c.draw(parts + [(cloud, None, slab, "points")])
+        c.image()  # the mappers take their input when drawn
+        drawn = [c.p.actors[n].mapper.dataset for n in c.names]
+    finally:
+        c.close()
+    assert len(drawn) >= 2
+    for obj in drawn:
+        depth = (np.asarray(obj.points) - origin) @ normal
+        assert depth.max() <= 1e-9 and obj.n_points > 0
+    assert ((np.asarray(drawn[-1].points) - origin) @ normal).min() >= -0.02 - 1e-12

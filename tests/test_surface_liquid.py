@@ -71,7 +71,7 @@ def test_all_liquid_or_all_solid_is_the_one_field_of_its_radius():
 
 
 def test_a_solid_block_in_a_liquid_pool_is_one_closed_surface_around_both():
-    """Union of the two fields: a solid block standing in a liquid layer that touches it
+    """Smooth union of the two fields: a solid block standing in a liquid layer that touches it
     gives one closed, consistently wound surface; where the block stands above the
     liquid the surface is the solid's (its top within 0.05 s of the flat offset 0.5 s)."""
     pool = box_sites((0, 0, 0), (16, 16, 3))

@@ -67,7 +67,7 @@ _CANVAS = {}
 
 
 def _canvas_for(settings, camera, key):
-    from ..render.images import Canvas
+    from ..render.canvas import Canvas
     from ..render.offscreen import configure
 
     ident = json.dumps(key, sort_keys=True)
@@ -76,14 +76,14 @@ def _canvas_for(settings, camera, key):
             old.close()
         _CANVAS.clear()
         configure()
-        _CANVAS[ident] = Canvas(settings, camera)
+        _CANVAS[ident] = Canvas(settings, camera, key["extent"])
     return _CANVAS[ident]
 
 
 def render_task(settings, camera, key, item, force=False, log=None):
     """One frame's image (render.images.render_frames with one item). Returns
     dict(png, signature, wrote) or dict(png, error)."""
-    from ..render.images import load_meshes, render_frames
+    from ..render.images import mesh_loader, render_frames
     from ..render.offscreen import RenderUnavailable
     from ..render.settings import RenderError
 
@@ -94,8 +94,8 @@ def render_task(settings, camera, key, item, force=False, log=None):
         out.update(png=png, signature=sig, wrote=wrote)
 
     try:
-        render_frames(settings, camera, key, [item], load_meshes, force=force, done=done,
-                      canvas=_canvas_for(settings, camera, key))
+        render_frames(settings, camera, key, [item], mesh_loader(settings, camera),
+                      force=force, done=done, canvas=_canvas_for(settings, camera, key))
     except (RenderError, RenderUnavailable) as e:
         return {"png": item[0], "error": str(e)}
     if out["wrote"]:

@@ -1,10 +1,9 @@
 """Render a mesh folder (or a frame file's particles) to PNGs and an MP4.
 
-One PyVista plotter draws every frame: the container lightly (outline and a pale floor),
-then the frame's surface(s), coloured by temperature over a fixed range, by phase or by
-object, from one camera fitted to the whole sequence (or the scene's). Images are
-written under a temporary name and renamed; ``render.json`` in the output folder records
-the settings and each image's source, so a second run redraws only what changed.
+One canvas (canvas.py: the look) draws every frame from one camera fitted to the action
+over the whole sequence (or the scene's camera). Images are written under a temporary
+name and renamed; ``render.json`` in the output folder records the settings and each
+image's source, so a second run redraws only what changed.
 """
 
 import json
@@ -16,12 +15,9 @@ import numpy as np
 
 from ..io.meshes import FORMATS
 from ..phases import Phase
+from .canvas import LOOK_VERSION, Canvas
 from .settings import RenderError, fit_camera, settings_for
 
-PHASE_RGB = {Phase.LIQUID: (0.22, 0.47, 0.85),
-             Phase.ELASTIC: (0.93, 0.62, 0.22),
-             Phase.RIGID: (0.55, 0.55, 0.58),
-             Phase.BOUNDARY: (0.22, 0.47, 0.85)}  # fluid fixed on the ground outside the tank
 MESH_RE = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.(\w+)$")
 PNG_RE = re.compile(r"^frame_\d{6,}\.png$")
 MANIFEST = "render.json"
@@ -74,108 +70,7 @@ def _signature(paths):
     return [[os.path.basename(p), os.path.getsize(p), os.stat(p).st_mtime_ns] for p in paths]
 
 
-# ----------------------------------------------------------------------------- drawing
-
-def vertex_colors(point_data, n, settings):
-    """(scalars, kwargs) for add_mesh: temperature through the colormap, or RGB by phase
-    or object."""
-    if settings.color_by == "temperature":
-        t = np.asarray(point_data.get("temperature", np.full(n, np.nan)), dtype=float)
-        return t, dict(cmap=settings.colormap, clim=settings.temperature_range,
-                       scalar_bar_args=dict(title="T (K)", n_labels=3, fmt="%.0f", vertical=True,
-                                            position_x=0.84, position_y=0.2, height=0.6,
-                                            width=0.04))
-    if settings.color_by == "phase":
-        ph = np.asarray(point_data.get("phase", np.zeros(n)), dtype=int)
-        rgb = np.array([PHASE_RGB.get(int(k), (0.5, 0.5, 0.5)) for k in range(4)])
-        return (rgb[np.clip(ph, 0, 3)] * 255).astype(np.uint8), dict(rgb=True)
-    import matplotlib
-
-    ids = np.asarray(point_data.get("object_id", np.zeros(n)), dtype=int)
-    tab = np.asarray(matplotlib.colormaps["tab10"].colors)
-    return (tab[np.mod(ids, 10)] * 255).astype(np.uint8), dict(rgb=True)
-
-
-class Canvas:
-    """One off-screen plotter reused for every frame of a sequence."""
-
-    def __init__(self, settings, camera):
-        import pyvista as pv
-
-        self.pv = pv
-        self.s = settings
-        w, h = settings.resolution
-        # three lights (key, fill, back) keep the faces turned from the key light readable;
-        # with shadows one scene light from above casts them (VTK's shadow pass draws the
-        # light kit's lights as red frusta) and a dim headlight fills
-        self.p = pv.Plotter(off_screen=True, window_size=(w, h),
-                            lighting=None if settings.shadows else "three lights")
-        self.p.set_background("white")
-        self.p.enable_anti_aliasing("ssaa") if hasattr(self.p, "enable_anti_aliasing") else None
-        if settings.container is not None:
-            lo, hi, _ = settings.container
-            box = pv.Box(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))
-            edges = box.outline()
-            if settings.shadows:  # VTK's shadow pass cannot shade lines: thin tubes instead
-                edges = edges.tube(radius=0.002 * float(np.linalg.norm(np.subtract(hi, lo))))
-            self.p.add_mesh(edges, color=(0.55, 0.55, 0.6), line_width=1.5, reset_camera=False)
-            floor = pv.Plane(center=(0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]),
-                             i_size=hi[0] - lo[0], j_size=hi[1] - lo[1])
-            self.p.add_mesh(floor, color=(0.85, 0.85, 0.87), opacity=0.6, reset_camera=False)
-        if settings.color_by == "temperature":
-            # the colour bar hangs on a hidden one-point actor that lives as long as the
-            # canvas: re-adding it with every frame's mesh costs a render each time
-            _, kw = vertex_colors({}, 1, settings)
-            dot = pv.PolyData(np.zeros((1, 3)))
-            dot["T"] = np.array([settings.temperature_range[0]])
-            actor = self.p.add_mesh(dot, scalars="T", reset_camera=False, show_scalar_bar=True,
-                                    **kw)
-            actor.SetVisibility(False)
-        self.p.camera_position = [camera[0], camera[1], camera[2]]
-        if settings.shadows:
-            pos, focal = np.asarray(camera[0]), np.asarray(camera[1])
-            up = np.asarray(camera[2], dtype=float) / np.linalg.norm(camera[2])
-            above = focal + 0.5 * (pos - focal) + up * np.linalg.norm(pos - focal)
-            self.p.add_light(pv.Light(position=tuple(above), focal_point=tuple(focal),
-                                      intensity=0.9, light_type="scene light"))
-            self.p.add_light(pv.Light(light_type="headlight", intensity=0.6))
-            self.p.enable_shadows()
-        self.p.camera.view_angle = 30.0
-        self.names = []
-
-    def draw(self, parts):
-        """Replace the frame content by ``parts``: [(points, faces, point_data, kind)],
-        kind 'mesh' or 'points' (with point_data['size'] the sphere diameter in pixels)."""
-        # render=False: pyvista otherwise redraws the old frame on every removal (measured:
-        # 1.2 s instead of 0.4 s per frame of a 100k-triangle mesh)
-        for n in self.names:
-            self.p.remove_actor(n, render=False)
-        self.names = []
-        for k, (pts, faces, data, kind) in enumerate(parts):
-            if len(pts) == 0:
-                continue
-            name = f"part{k}"
-            scalars, kw = vertex_colors(data, len(pts), self.s)
-            if kind == "mesh":
-                cells = np.hstack([np.full((len(faces), 1), 3), faces]).astype(np.int64).ravel()
-                obj = self.pv.PolyData(pts, cells)
-                style = dict(smooth_shading=True, specular=0.3, specular_power=20)
-            else:
-                obj = self.pv.PolyData(pts)
-                style = dict(render_points_as_spheres=True, point_size=float(data["size"]))
-            kw = dict(kw)
-            kw.pop("scalar_bar_args", None)
-            self.p.add_mesh(obj, scalars=scalars, name=name, reset_camera=False, render=False,
-                            show_scalar_bar=False, nan_color=(0.6, 0.6, 0.6), **style, **kw)
-            self.names.append(name)
-
-    def image(self):
-        self.p.render()
-        return self.p.screenshot(return_img=True)
-
-    def close(self):
-        self.p.close()
-
+# ----------------------------------------------------------------------------- writing
 
 def write_png(path, img, stamp=None):
     """Write ``img`` to ``path`` atomically; ``stamp`` (text) goes into the PNG's own
@@ -273,7 +168,9 @@ def plan_render(frames, out_dir, settings, force=False, signature=None, extent=N
     os.makedirs(out_dir, exist_ok=True)
     camera = settings.camera or fit_camera(extent, settings.resolution)
     doc = load_manifest(out_dir)
-    key = dict(settings.as_dict(), camera=[list(c) for c in camera])
+    key = dict(settings.as_dict(), camera=[list(c) for c in camera],
+               extent=None if extent is None else [[float(v) for v in b] for b in extent],
+               look=LOOK_VERSION)
     if doc.get("settings") != key:
         doc = {"settings": key, "frames": {}}
     todo, pngs = [], []
@@ -311,7 +208,7 @@ def render_frames(settings, camera, key, items, load, force=False, done=None, ca
             if wrote:
                 if canvas is None:
                     configure()
-                    canvas = Canvas(settings, camera)
+                    canvas = Canvas(settings, camera, key["extent"])
                 canvas.draw(load(src))
                 write_png(png, canvas.image(), stamp)
             if done:
@@ -383,53 +280,118 @@ def _draw_plan(plan, load, movie, progress):
 def plan_meshes(mesh_dir, out_dir, force=False, **options):
     """render_meshes' plan: the images of the meshes in ``mesh_dir`` that are missing or
     stale in ``out_dir``, the settings from the frame file the meshes came from, the camera
-    fitted to every mesh. Returns a RenderPlan (draw its todo with load_meshes)."""
+    fitted to the action (every mesh's extent). Returns a RenderPlan (draw its todo with
+    mesh_loader)."""
     frames = mesh_sequence(mesh_dir)
     settings = settings_for(source_of(next(iter(frames.values()))), **options)
-    boxes = [b for paths in frames.values() for b in map(mesh_bounds, paths) if b is not None]
-    if settings.container is not None:
-        boxes.append(settings.container[:2])
+    boxes = [b for paths in frames.values() for b in map(mesh_extent, paths) if b is not None]
     if not boxes:
         raise RenderError(f"{mesh_dir}: every mesh is empty")
+    lo, hi = _bounds(boxes)
+    pad = settings.particle_spacing or 0.0  # the surface lies about s/2 outside the particles
     return plan_render(frames, out_dir, settings, force=force, signature=_signature,
-                       extent=_bounds(boxes))
+                       extent=(lo - pad, hi + pad))
 
 
-def mesh_bounds(path):
-    """(lo, hi) of a mesh's vertices, None when it has none: from its sidecar when
-    `sphpipe reconstruct` wrote one after the mesh (the mesh's own bounds), else read
-    off the mesh."""
+def extent_of(points):
+    """(lo, hi) of the bulk of ``points`` (N, 3): the 0.5th and 99.5th percentiles along
+    each axis, so that a few drops of spray do not shrink the action in the picture; the
+    whole bounds for fewer than 200 points."""
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 200:
+        return p.min(axis=0), p.max(axis=0)
+    return np.percentile(p, 0.5, axis=0), np.percentile(p, 99.5, axis=0)
+
+
+def mesh_extent(path):
+    """(lo, hi) of the bulk of a mesh's particles (extent_of), None when it has no vertex:
+    from its sidecar when `sphpipe reconstruct` wrote one after the mesh (``extent``, or
+    ``bounds`` from older versions), else the bounds of the mesh's vertices."""
     side = f"{path}.json"
     try:
         if os.stat(side).st_mtime_ns >= os.stat(path).st_mtime_ns:
             with open(side) as fh:
                 doc = json.load(fh)
-            if "bounds" in doc:
-                b = doc["bounds"]
-                return None if b is None else (np.asarray(b[0], float), np.asarray(b[1], float))
+            for key in ("extent", "bounds"):
+                if key in doc:
+                    b = doc[key]
+                    return None if b is None else (np.asarray(b[0], float),
+                                                   np.asarray(b[1], float))
     except (OSError, ValueError, TypeError, KeyError, IndexError):
         pass
-    pts = read_mesh(path)[0]
+    pts = read_mesh(path)[0]  # a mesh of ours without sidecar, or of another tool
     return (pts.min(axis=0), pts.max(axis=0)) if len(pts) else None
 
 
-def load_meshes(paths):
-    """Canvas.draw's parts for one frame's mesh files."""
-    return [read_mesh(p) + ("mesh",) for p in paths]
+def particle_pixels(settings, camera):
+    """Diameter in pixels of a sphere 1.15 particle spacings wide (neighbours overlap a
+    little, so a cut shows no gaps) at the focal distance (VTK's 30 degree vertical
+    view), at least 1."""
+    dist = float(np.linalg.norm(np.subtract(camera[0], camera[1])))
+    spacing = 1.15 * (settings.particle_spacing or 0.0)
+    return max(spacing * settings.resolution[1] / (2.0 * dist * np.tan(np.radians(15.0))), 1.0)
+
+
+def mesh_loader(settings, camera):
+    """``load(paths)``: Canvas.draw's parts for one frame's mesh files, and with
+    ``settings.clip`` the frame's particles within one spacing behind the cut (from the
+    frame file and frame the meshes' sidecars name; none when it cannot be read)."""
+    size = particle_pixels(settings, camera)
+
+    def load(paths):
+        parts = [read_mesh(p) + ("mesh",) for p in paths]
+        if settings.clip and settings.particle_spacing:
+            parts += _cut_particles(paths, size, settings.particle_spacing)
+        return parts
+
+    return load
+
+
+def _cut_particles(paths, size, spacing):
+    from ..io.frames import FormatError, open_frames
+
+    src, frame = source_of(paths), None
+    for p in paths:
+        try:
+            with open(f"{p}.json") as fh:
+                frame = int(json.load(fh)["frame"])
+            break
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    if src is None or frame is None:
+        return []
+    try:
+        pts, data = _frame_particles(open_frames(src), frame)
+    except (FormatError, OSError, KeyError):
+        return []
+    data.update(size=size, slab=spacing)
+    return [(pts, None, data, "points")]
+
+
+def _frame_particles(f, k):
+    """(positions, {temperature, phase, object_id}) of frame ``k`` of the open frame file
+    ``f`` (closed after), without the particles still waiting in an emitter."""
+    with f:
+        g = f["frames"][f"{k:06d}"]
+        data = {n: g[n][()] for n in ("temperature", "phase", "object_id")}
+        pts = g["position"][()].astype(float)
+    shown = data["phase"] != Phase.WAITING
+    return pts[shown], {n: a[shown] for n, a in data.items()}
 
 
 def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **options):
     """PNG per frame of the meshes in ``mesh_dir`` (liquid and solid parts together).
 
-    ``options``: color_by, resolution, shadows, colormap, temperature_range (None: the
-    scene's, from the frame file the meshes came from, else the defaults).
+    ``options``: color_by, resolution, shadows, clip, colormap, temperature_range (None:
+    the scene's, from the frame file the meshes came from, else the defaults).
     """
     plan = plan_meshes(mesh_dir, out_dir, force=force, **options)
-    return _draw_plan(plan, load_meshes, movie, progress)
+    return _draw_plan(plan, mesh_loader(plan.settings, plan.camera), movie, progress)
 
 
 def render_particles(frames_path, out_dir, movie=False, force=False, progress=None, **options):
-    """PNG per frame of a frame file's particles drawn as spheres of the particle spacing."""
+    """PNG per frame of a frame file's particles drawn as spheres of the particle spacing
+    (with ``clip``, those behind the cut)."""
     from ..io.frames import FormatError, check_frame, frame_names, open_frames
 
     try:
@@ -444,32 +406,20 @@ def render_particles(frames_path, out_dir, movie=False, force=False, progress=No
                 names.append(n)
             except FormatError as e:  # a damaged frame: named, skipped
                 bad.append(f"{frames_path}: {e}")
-        boxes = [(f["frames"][n]["position"][()].min(axis=0),
-                  f["frames"][n]["position"][()].max(axis=0)) for n in names
+        boxes = [extent_of(f["frames"][n]["position"][()]) for n in names
                  if len(f["frames"][n]["position"])]
         stamp = [os.path.getsize(frames_path), os.stat(frames_path).st_mtime_ns]
     settings = settings_for(frames_path, **options)
-    if settings.container is not None:
-        boxes.append(settings.container[:2])
-    camera = settings.camera or fit_camera(_bounds(boxes), settings.resolution)
-    dist = float(np.linalg.norm(np.subtract(camera[0], camera[1])))
-    # sphere diameter in pixels: one spacing seen at the focal distance, 30 degree view
-    size = settings.particle_spacing * settings.resolution[1] / (
-        2.0 * dist * np.tan(np.radians(15.0)))
-
-    def load(k):
-        with open_frames(frames_path) as f:
-            g = f["frames"][f"{k:06d}"]
-            data = {n: g[n][()] for n in ("temperature", "phase", "object_id")}
-            pts = g["position"][()].astype(float)
-            shown = data["phase"] != Phase.WAITING  # not yet out of an emitter
-            data = {n: a[shown] for n, a in data.items()}
-            pts = pts[shown]
-        data["size"] = max(size, 1.0)
-        return [(pts, None, data, "points")]
-
     if not boxes:
         raise RenderError(f"{frames_path}: no frame with particles to draw")
+    camera = settings.camera or fit_camera(_bounds(boxes), settings.resolution)
+    size = particle_pixels(settings, camera)
+
+    def load(k):
+        pts, data = _frame_particles(open_frames(frames_path), k)
+        data["size"] = size
+        return [(pts, None, data, "points")]
+
     r = render_sequence({int(n): int(n) for n in names}, load, out_dir,
                         settings, movie=movie, force=force, progress=progress,
                         signature=lambda k: stamp + [k], extent=_bounds(boxes))

@@ -28,14 +28,18 @@ class RenderSettings:
     """Everything that decides the pixels of a frame (all lengths in m, temperatures in K).
 
     resolution : (width, height) pixels, even.
-    color_by : 'temperature', 'phase' or 'object'.
+    color_by : 'temperature', 'material', 'phase' or 'object'.
     colormap : matplotlib colormap name (temperature).
     temperature_range : (low, high) fixed colour range.
     camera : ((position), (focal point), (view up)), or None to fit to the sequence.
-    shadows : bool.
+    shadows : bool, the surfaces' shadows on the floor.
+    clip : bool, the cut-away view (the half nearest the camera cut off).
     movie_fps : frames per second of the MP4.
     container : ((min), (max), open_top) of the tank drawn lightly, or None.
-    particle_spacing : m, or None (used for the particle size in --particles images).
+    particle_spacing : m, or None (the particle size in --particles images and on a cut).
+    materials : ((r, g, b) or None, opacity) per material index (None: by phase).
+    object_material : material index of each object id (the scene's objects, then its
+        emitters), empty when not known.
     """
 
     resolution: tuple = (1280, 720)
@@ -43,10 +47,13 @@ class RenderSettings:
     colormap: str = "coolwarm"
     temperature_range: tuple = (283.15, 303.15)
     camera: tuple | None = None
-    shadows: bool = False
+    shadows: bool = True
+    clip: bool = False
     movie_fps: float = 30.0
     container: tuple | None = None
     particle_spacing: float | None = None
+    materials: tuple = ()
+    object_material: tuple = ()
 
     def as_dict(self):
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -78,8 +85,25 @@ def _temperature_range(scene):
     return (mid - half, mid + half)
 
 
+def _materials(scene, names):
+    """(materials, object_material) of RenderSettings for a scene whose material indices
+    follow ``names`` (the frame file's material_names)."""
+    import matplotlib.colors
+
+    names = [str(n) for n in names] or list(scene.materials)
+    mats = []
+    for n in names:
+        m = scene.materials.get(n)
+        rgb = (tuple(float(c) for c in matplotlib.colors.to_rgb(m.color))
+               if m is not None and m.color is not None else None)
+        mats.append((rgb, float(m.opacity) if m is not None else 1.0))
+    owners = list(scene.objects) + list(scene.emitters)
+    objects = tuple(names.index(o.material) if o.material in names else -1 for o in owners)
+    return tuple(mats), objects
+
+
 def settings_for(frames_path=None, color_by=None, resolution=None, shadows=None,
-                 colormap=None, temperature_range=None):
+                 colormap=None, temperature_range=None, clip=None):
     """RenderSettings from the scene in ``frames_path`` (may be None) and CLI overrides."""
     r = Render()
     extra = {}
@@ -95,6 +119,8 @@ def settings_for(frames_path=None, color_by=None, resolution=None, shadows=None,
         extra["temperature_range"] = tuple(r.temperature_range or _temperature_range(scene))
         extra["varied_temperature"] = (r.temperature_range is not None or len(
             {o.temperature for o in scene.objects}) > 1)
+        extra["materials"], extra["object_material"] = _materials(
+            scene, attrs.get("material_names", ()))
     elif r.movie_fps:
         extra["movie_fps"] = float(r.movie_fps)
     camera = None
@@ -103,12 +129,12 @@ def settings_for(frames_path=None, color_by=None, resolution=None, shadows=None,
         camera = (tuple(r.camera_position), tuple(focal), tuple(r.view_up))
     by = color_by or r.color_by
     if by == "auto":
-        by = "temperature" if extra.get("varied_temperature") else "phase"
+        by = "temperature" if extra.get("varied_temperature") else "material"
     extra.pop("varied_temperature", None)
     s = RenderSettings(resolution=tuple(resolution or r.resolution),
                        color_by=by, colormap=colormap or r.colormap,
-                       shadows=r.shadows if shadows is None else bool(shadows), camera=camera,
-                       **extra)
+                       shadows=r.shadows if shadows is None else bool(shadows),
+                       clip=r.clip if clip is None else bool(clip), camera=camera, **extra)
     if temperature_range is not None:
         s = dataclasses.replace(s, temperature_range=tuple(temperature_range))
     return validate(s)
@@ -118,8 +144,9 @@ def validate(s):
     w, h = s.resolution
     if not (16 <= w <= 8192 and 16 <= h <= 8192 and w % 2 == 0 and h % 2 == 0):
         raise RenderError(f"--resolution {w}x{h}: expected even sizes from 16 to 8192")
-    if s.color_by not in ("temperature", "phase", "object"):
-        raise RenderError(f"--color-by {s.color_by}: expected temperature, phase or object")
+    if s.color_by not in ("temperature", "material", "phase", "object"):
+        raise RenderError(f"--color-by {s.color_by}: expected temperature, material, phase "
+                          f"or object")
     lo, hi = s.temperature_range
     if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
         raise RenderError(f"temperature range {lo}..{hi}: expected low < high")
@@ -132,19 +159,29 @@ def validate(s):
 
 
 def fit_camera(bounds, resolution, view_up=(0.0, 0.0, 1.0), direction=(0.35, -1.0, 0.55),
-               view_angle=30.0):
+               view_angle=30.0, margin=0.08):
     """Camera (position, focal point, view up) that shows the box ``bounds`` (lo, hi) whole.
 
     Looks at the box centre from ``direction`` (front, a little from the right and above),
-    far enough that the box's bounding sphere fits the narrower field of view.
+    as close as lets every corner of the box lie inside the picture with ``margin`` (a
+    share of the half-width and half-height) to spare. ``view_angle`` is VTK's, vertical.
     """
     lo, hi = (np.asarray(b, dtype=float) for b in bounds)
     centre = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-9)
-    w, h = resolution
-    half = np.radians(view_angle) / 2.0  # VTK's view angle is vertical
-    half = min(half, np.arctan(np.tan(half) * w / h))
     d = np.asarray(direction, dtype=float)
     d /= np.linalg.norm(d)
-    pos = centre + d * radius / np.sin(half)
-    return (tuple(map(float, pos)), tuple(map(float, centre)), tuple(map(float, view_up)))
+    up = np.asarray(view_up, dtype=float)
+    up = up - np.dot(up, d) * d
+    up /= np.linalg.norm(up)
+    right = np.cross(up, d)
+    w, h = resolution
+    tan_v = np.tan(np.radians(view_angle) / 2.0) * (1.0 - margin)
+    tan_h = np.tan(np.radians(view_angle) / 2.0) * w / h * (1.0 - margin)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])]) - centre
+    ahead = corners @ d
+    dist = np.max(np.maximum(ahead + np.abs(corners @ right) / tan_h,
+                             ahead + np.abs(corners @ up) / tan_v))
+    dist = max(float(dist), 1e-9, 1.01 * float(np.max(ahead)))
+    pos = centre + d * dist
+    return (tuple(map(float, pos)), tuple(map(float, centre)), tuple(map(float, up)))

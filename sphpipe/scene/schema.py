@@ -10,7 +10,7 @@ live in :mod:`sphpipe.scene.load` because they need the whole scene.
 import math
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, Strict
+from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator
 
 # Strict numbers: TOML has real numbers, so a string or a boolean where a number
 # belongs is a mistake to report, not to coerce (integers are still accepted).
@@ -203,6 +203,25 @@ class Material(_Strict):
     gradient_correction: Annotated[bool, Strict()] = Field(
         True, description="Bonet-Lok kernel-gradient correction of grad u (beyond the paper: "
                           "exact for affine deformation at surfaces too; measured in tests).")
+    color: str | None = Field(
+        None, min_length=1, json_schema_extra={"default_text": "by phase: water blue, "
+                                               "elastic amber, rigid grey"},
+        description="Colour of the material's surface in images with `render.color_by = "
+                    "\"material\"` (a matplotlib colour: a name such as `\"tan\"` or "
+                    "`\"#d9a441\"`).")
+    opacity: Float = Field(
+        1.0, gt=0, le=1, description="Opacity of the material's surface in images (-); below "
+                                     "1 shows what is inside it (a solid melting in a pool).")
+
+    @field_validator("color")
+    @classmethod
+    def _known_colour(cls, v):
+        if v is not None:
+            from matplotlib.colors import is_color_like
+
+            if not is_color_like(v):
+                raise ValueError(f"{v!r} is not a colour name or #rrggbb")
+        return v
 
 
 class _ObjectBase(_Strict):
@@ -290,10 +309,11 @@ class Render(_Strict):
                       Annotated[Int, Field(ge=16, le=8192, multiple_of=2)]] = Field(
         (1280, 720), description="Image width and height (pixels; even, 16 to 8192: the "
                                  "MP4 encoder needs even sizes).")
-    color_by: Literal["auto", "temperature", "phase", "object"] = Field(
+    color_by: Literal["auto", "temperature", "material", "phase", "object"] = Field(
         "auto", description="What the surface colour shows: temperature (a colormap over "
-                            "`temperature_range`), phase, or object; `auto` is temperature "
-                            "when the objects start at different temperatures, else phase.")
+                            "`temperature_range`), material (each material's `color`), phase, "
+                            "or object; `auto` is temperature when the objects start at "
+                            "different temperatures, else material.")
     colormap: str = Field("coolwarm", min_length=1,
                           description="Named matplotlib colormap for the temperature.")
     temperature_range: tuple[Annotated[Float, Field(gt=0, le=1e5)], Annotated[Float, Field(gt=0, le=1e5)]] | None = Field(
@@ -305,7 +325,13 @@ class Render(_Strict):
     focal_point: Vec3 | None = Field(
         None, json_schema_extra={"default_text": "the fitted bounds' centre"}, description="Point the camera looks at (m); default: the centre of the fitted bounds.")
     view_up: Vec3 = Field((0.0, 0.0, 1.0), description="Up direction of the image (-).")
-    shadows: Annotated[bool, Strict()] = Field(False, description="Cast shadows (slower).")
+    shadows: Annotated[bool, Strict()] = Field(
+        True, description="Shadows of the surfaces on the floor (projected from the key light).")
+    clip: Annotated[bool, Strict()] = Field(
+        False, description="Cut-away view: the half of the scene nearest the camera is cut off "
+                           "at a vertical plane through the middle of the action, and the "
+                           "particles on the cut are drawn, coloured like the surface "
+                           "(Solenthaler 2007 Fig. 11).")
     movie_fps: Float | None = Field(
         None, gt=0, le=240, json_schema_extra={"default_text": "the scene's `fps`"},
         description="Frames per second of the MP4; default: the scene's `fps`.")

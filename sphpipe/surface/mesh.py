@@ -38,7 +38,7 @@ class SurfaceParams:
         follows their rows (ridges 1.5 to 4 spacings long, measured on the dam break);
         3 spacings averages over them. Solids keep the lattice they were sampled on
         and, with 2 spacings, their sharp concave edges (Solenthaler 2007 §Surface Reconstruction).
-        The two surfaces are joined as the union of their fields (phi = min).
+        The two surfaces are joined as the smooth union of their fields.
         None: liquids use ``influence_radius`` and ``radius``.
     grid_spacing : marching-cubes node spacing; default half a particle spacing.
     t_low, t_high : thresholds of Eq. 25 (paper: 0.4 and 2.0).
@@ -140,7 +140,8 @@ def surface_nodes(positions, params, liquid=None, block=BLOCK):
     """Marching-cubes mesh of phi = 0 in node units of the lattice at ``origin_of``.
 
     ``liquid`` (N,) bool marks the particles whose field uses the liquid i_r and R
-    (None: none of them); phi is the union (min) of the liquid and the solid field.
+    (None: none of them); phi is the union of the liquid and the solid field
+    (smooth_union with the solid R as blend width).
     Returns vertices (V, 3) float and faces (F, 3) int64, outward winding.
     """
     dx, reach = params.grid_spacing, params.reach()
@@ -162,10 +163,21 @@ def surface_nodes(positions, params, liquid=None, block=BLOCK):
                         g.cell, g.dims, ir, radius, params.t_low, params.t_high,
                         params.correction, reach, NODE_GAP * dx, numba.get_num_threads(),
                         part)
-        np.minimum(phi, part, out=phi)
+        smooth_union(phi, part, params.radius, out=phi)
     # phi < 0 inside; with "descent" the triangles wind counter-clockwise seen from
     # outside (outward normals, positive signed volume; tested)
     return block_mesh(phi, blocks, 0.0, block)
+
+
+def smooth_union(a, b, k, out=None):
+    """min(a, b), rounded where a and b are within ``k`` of each other: the polynomial
+    smooth minimum min(a, b) - k h^2 / 4, h = max(k - |a - b|, 0) / k (Quilez 2013).
+    Where a liquid meets a solid the two offset surfaces would meet in a sharp groove;
+    this fills it with a fillet at most k/4 deep. Elsewhere it is min(a, b) exactly."""
+    with np.errstate(invalid="ignore"):  # inf - inf where neither field has a particle
+        h = np.clip(k - np.abs(a - b), 0.0, None) / k
+    h = np.nan_to_num(h, nan=0.0)
+    return np.subtract(np.minimum(a, b), 0.25 * k * h * h, out=out)
 
 
 def liquid_mask(attributes):

@@ -295,7 +295,8 @@ def reconstruct_frame(job, k, digest, force=False):
                                                          positions=digest, part=tag.strip("_")
                                                          or "all",
                                                          vertices=int(len(mesh.vertices)),
-                                                         bounds=_bounds(mesh.vertices)))
+                                                         bounds=_bounds(mesh.vertices),
+                                                         extent=_extent(pos[keep])))
     return True
 
 
@@ -304,6 +305,17 @@ def _bounds(vertices):
     renderer fits its camera to them without reading every mesh."""
     v = np.asarray(vertices, dtype=np.float64)
     return [v.min(axis=0).tolist(), v.max(axis=0).tolist()] if len(v) else None
+
+
+def _extent(positions):
+    """The bulk of a mesh's particles (render.images.extent_of: without a few drops of
+    spray) as [[lo], [hi]], None without particles: the renderer frames the action."""
+    from ..render.images import extent_of
+
+    if len(positions) == 0:
+        return None
+    lo, hi = extent_of(positions)
+    return [lo.tolist(), hi.tolist()]
 
 
 def _read_series(path):

@@ -1,0 +1,284 @@
+"""The look of a frame: one off-screen PyVista plotter reused for every frame of a sequence.
+
+- Physically based shading (VTK's PBR, metallic 0): image-based light from a procedural
+  sky (``sky_image``: pale blue above, white at the horizon, grey ground) and three lights,
+  a key light from above and to the left in the scene, a fill and a back light that move
+  with the camera. Liquids are glossy (roughness 0.12), solids matte (0.55); a material's
+  ``opacity`` below 1 makes its surface translucent (VTK's depth peeling sorts it).
+- A matte floor under the action: the container's floor, widened. Shadows are the
+  surfaces projected onto the floor along the key light (planar projected shadows,
+  Blinn 1988, "Me and my (fake) shadow"), drawn flat in a darker floor colour: there is
+  no shadow map, so no shadow acne on lit faces, and a shadow costs one more draw of the
+  mesh.
+- Colour by temperature (a colormap over a fixed range and a colour bar), by material
+  (the scene's ``[materials.NAME] color``, by phase where it has none), by phase or by
+  object.
+- A cut-away view (``clip``): the half of the scene nearest the camera is cut off at a
+  vertical plane through the focal point, and the particles just behind the cut are drawn
+  as spheres coloured like the surface, as in the paper's Fig. 11.
+- FXAA anti-aliasing.
+"""
+
+import numpy as np
+
+from ..phases import Phase
+
+# the look's version: part of every image's settings key, so that images drawn with an
+# older look are drawn again
+LOOK_VERSION = 2
+
+PHASE_RGB = {Phase.LIQUID: (0.20, 0.50, 0.90),
+             Phase.ELASTIC: (0.91, 0.62, 0.25),
+             Phase.RIGID: (0.60, 0.60, 0.63),
+             Phase.BOUNDARY: (0.20, 0.50, 0.90)}  # fluid fixed on the ground outside the tank
+LIQUID_PHASES = (Phase.LIQUID, Phase.BOUNDARY)
+FLOOR_RGB = (0.90, 0.90, 0.91)
+SHADOW_RGB = (0.62, 0.63, 0.66)
+LOOK = {True: dict(roughness=0.12), False: dict(roughness=0.55)}  # liquid: glossy
+
+
+def sky_image(height=64, width=128):
+    """(H, W, 3) uint8 equirectangular environment: pale blue sky, white horizon, grey
+    ground, and a soft bright patch where the key light stands."""
+    v = np.linspace(0.0, 1.0, height)[:, None, None]      # 0 top .. 1 bottom
+    u = np.linspace(0.0, 1.0, width)[None, :, None]
+    sky, horizon, ground = (np.array(c) for c in ((0.72, 0.80, 0.93), (0.97, 0.97, 0.97),
+                                                  (0.42, 0.42, 0.44)))
+    img = np.where(v < 0.5, sky + (horizon - sky) * (v / 0.5) ** 2,
+                   horizon + (ground - horizon) * np.sqrt(np.clip(v - 0.5, 0, None) / 0.5))
+    img = img + 0.6 * np.exp(-(((u - 0.3) / 0.06) ** 2 + ((v - 0.22) / 0.07) ** 2))
+    return (np.clip(img, 0.0, 1.0) * 255).astype(np.uint8)
+
+
+def vertex_colors(point_data, n, settings):
+    """(scalars, kwargs) for add_mesh: temperature through the colormap, or RGB by
+    material, phase or object."""
+    if settings.color_by == "temperature":
+        t = np.asarray(point_data.get("temperature", np.full(n, np.nan)), dtype=float)
+        return t, dict(cmap=settings.colormap, clim=settings.temperature_range)
+    phase = np.clip(np.asarray(point_data.get("phase", np.zeros(n)), dtype=int), 0, 3)
+    by_phase = np.array([PHASE_RGB[Phase(k)] for k in range(4)])[phase]
+    if settings.color_by == "material":
+        rgb = by_phase
+        mats = material_of(point_data, n, settings)
+        for m, (colour, _) in enumerate(settings.materials):
+            if colour is not None:
+                rgb = np.where((mats == m)[:, None], np.asarray(colour)[None, :], rgb)
+    elif settings.color_by == "phase":
+        rgb = by_phase
+    else:
+        import matplotlib
+
+        ids = np.asarray(point_data.get("object_id", np.zeros(n)), dtype=int)
+        rgb = np.asarray(matplotlib.colormaps["tab10"].colors)[np.mod(ids, 10)]
+    return (rgb * 255).astype(np.uint8), dict(rgb=True)
+
+
+def material_of(point_data, n, settings):
+    """(n,) material index of each vertex from its object_id (-1: unknown)."""
+    table = np.asarray(settings.object_material + (-1,), dtype=np.int64)
+    ids = np.asarray(point_data.get("object_id", np.full(n, -1)), dtype=np.int64)
+    return table[np.where((ids >= 0) & (ids < len(table) - 1), ids, -1)]
+
+
+def clip_plane(camera):
+    """(origin, normal) of the cut-away plane: vertical, through the focal point, facing
+    the camera along the horizontal axis (x or y) the view is most along."""
+    pos, focal = np.asarray(camera[0], dtype=float), np.asarray(camera[1], dtype=float)
+    view = pos - focal
+    axis = int(np.argmax(np.abs(view[:2])))
+    normal = np.zeros(3)
+    normal[axis] = np.sign(view[axis]) or 1.0
+    return focal, normal
+
+
+def key_light(camera):
+    """Unit vector towards the key light: above the scene, from the camera's left and a
+    little in front."""
+    pos, focal, up = (np.asarray(c, dtype=float) for c in camera)
+    back = (pos - focal) / np.linalg.norm(pos - focal)
+    up = np.array([0.0, 0.0, 1.0]) if abs(up[2]) >= max(abs(up[0]), abs(up[1])) else up
+    right = np.cross(back, up)
+    right /= np.linalg.norm(right)
+    d = 1.6 * up - 0.9 * right + 0.5 * back   # about 50 degrees above the floor
+    return d / np.linalg.norm(d)
+
+
+def floor_of(settings, extent):
+    """(centre, size x, size y) of the floor plane: the container's floor (or the action's
+    lowest z) spread a third wider than the container and the action together."""
+    lo, hi = (np.asarray(b, dtype=float) for b in extent)
+    if settings.container is not None:
+        clo, chi = (np.asarray(b, dtype=float) for b in settings.container[:2])
+        lo, hi = np.minimum(lo, clo), np.maximum(hi, chi)
+        z = float(clo[2])
+    else:
+        z = float(lo[2])
+    span = max(float(np.max(hi[:2] - lo[:2])), 1e-6)
+    size = hi[:2] - lo[:2] + 0.35 * span
+    centre = (0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), z)
+    return centre, float(size[0]), float(size[1])
+
+
+class Canvas:
+    """One off-screen plotter reused for every frame of a sequence (module docstring)."""
+
+    def __init__(self, settings, camera, extent=None):
+        import pyvista as pv
+
+        self.pv = pv
+        self.s = settings
+        self.camera = camera
+        w, h = settings.resolution
+        self.p = pv.Plotter(off_screen=True, window_size=(w, h), lighting="none")
+        self.p.set_background((0.985, 0.985, 0.99), top=(0.84, 0.88, 0.94))
+        tex = pv.Texture(sky_image())
+        tex.SetMipmap(True)
+        tex.SetInterpolate(True)
+        self.p.set_environment_texture(tex, is_srgb=True)
+        # smaller pre-filtered maps than VTK's defaults: the first frame took 1.9 s on
+        # llvmpipe with them, 0.7 s with these, and looks the same on a matte-to-glossy
+        # range (the sky has no detail to lose)
+        ren = self.p.renderer
+        ren.UseSphericalHarmonicsOn()
+        ren.GetEnvMapIrradiance().SetIrradianceSize(16)
+        ren.GetEnvMapPrefiltered().SetPrefilterMaxSamples(64)
+        ren.GetEnvMapPrefiltered().SetPrefilterLevels(4)
+        ren.GetEnvMapLookupTable().SetLUTSize(64)
+        ren.GetEnvMapLookupTable().SetLUTSamples(64)
+        self.light = key_light(camera)
+        focal = np.asarray(camera[1], dtype=float)
+        far = float(np.linalg.norm(np.subtract(camera[0], camera[1]))) * 10.0
+        self.p.add_light(pv.Light(position=tuple(focal + far * self.light),
+                                  focal_point=tuple(focal), intensity=0.75,
+                                  light_type="scene light"))
+        self.p.add_light(pv.Light(position=(-1.5, 0.3, 0.6), light_type="camera light",
+                                  intensity=0.25))
+        self.p.add_light(pv.Light(position=(0.2, 1.0, -2.0), light_type="camera light",
+                                  intensity=0.3))
+        if extent is None:
+            extent = settings.container[:2] if settings.container is not None else (
+                focal - 1.0, focal + 1.0)
+        self.floor = floor_of(settings, extent)
+        centre, sx, sy = self.floor
+        self.p.add_mesh(pv.Plane(center=centre, i_size=sx, j_size=sy), color=FLOOR_RGB,
+                        pbr=True, metallic=0.0, roughness=0.9, reset_camera=False)
+        if settings.container is not None:
+            lo, hi, _ = settings.container
+            box = pv.Box(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))
+            self.p.add_mesh(box.outline(), color=(0.55, 0.56, 0.6), line_width=1.2,
+                            reset_camera=False)
+        if settings.color_by == "temperature":
+            # the colour bar hangs on a hidden one-point actor that lives as long as the
+            # canvas: re-adding it with every frame's mesh costs a render each time
+            _, kw = vertex_colors({}, 1, settings)
+            dot = pv.PolyData(np.zeros((1, 3)))
+            dot["T (K)"] = np.array([settings.temperature_range[0]])
+            actor = self.p.add_mesh(dot, scalars="T (K)", reset_camera=False,
+                                    show_scalar_bar=True, scalar_bar_args=dict(
+                                        title="T (K)", n_labels=3, fmt="%.0f", vertical=True,
+                                        position_x=0.85, position_y=0.3, height=0.4,
+                                        width=0.03, color="black"), **kw)
+            actor.SetVisibility(False)
+        if any(op < 1.0 for _, op in settings.materials):
+            self.p.enable_depth_peeling(number_of_peels=4)
+        self.p.enable_anti_aliasing("ssaa")
+        self.p.camera_position = [camera[0], camera[1], camera[2]]
+        self.p.camera.view_angle = 30.0
+        self.plane = clip_plane(camera)
+        self.names = []
+
+    # ------------------------------------------------------------------ per frame
+
+    def draw(self, parts):
+        """Replace the frame content by ``parts``: [(points, faces, point_data, kind)],
+        kind 'mesh', or 'points' (point_data['size']: the sphere diameter in pixels)."""
+        # render=False: pyvista otherwise redraws the old frame on every removal (measured:
+        # 1.2 s instead of 0.4 s per frame of a 100k-triangle mesh)
+        for n in self.names:
+            self.p.remove_actor(n, render=False)
+        self.names = []
+        for pts, faces, data, kind in parts:
+            if len(pts) == 0:
+                continue
+            if kind == "mesh":
+                self._mesh(np.asarray(pts, dtype=float), np.asarray(faces), data)
+            else:
+                self._points(np.asarray(pts, dtype=float), data)
+
+    def _add(self, obj, **kw):
+        name = f"part{len(self.names)}"
+        self.p.add_mesh(obj, name=name, reset_camera=False, render=False,
+                        show_scalar_bar=False, **kw)
+        self.names.append(name)
+
+    def _mesh(self, pts, faces, data):
+        pv, s = self.pv, self.s
+        if len(faces) == 0:
+            return
+        scalars, colour = vertex_colors(data, len(pts), s)
+        first = faces[:, 0]
+        liquid = np.isin(np.asarray(data.get("phase", np.zeros(len(pts))))[first],
+                         LIQUID_PHASES)
+        mats = material_of(data, len(pts), s)[first]
+        normals = data.get("normals")
+        shadow = []
+        for m in np.unique(mats):
+            opacity = s.materials[m][1] if 0 <= m < len(s.materials) else 1.0
+            for liq in (True, False):
+                sel = (mats == m) & (liquid == liq)
+                if not sel.any():
+                    continue
+                obj = _polydata(pv, pts, faces[sel])
+                obj.point_data["colour"] = scalars
+                if normals is not None:
+                    obj.point_data["Normals"] = np.asarray(normals, dtype=np.float32)
+                    obj.point_data.active_normals_name = "Normals"
+                if s.clip:
+                    obj = obj.clip(normal=tuple(self.plane[1]), origin=tuple(self.plane[0]))
+                    if obj.n_cells == 0:
+                        continue
+                shadow.append(obj)
+                self._add(obj, scalars="colour", smooth_shading=True, pbr=True,
+                          metallic=0.0, opacity=opacity, nan_color=(0.6, 0.6, 0.6),
+                          **LOOK[liq], **colour)
+        if s.shadows:
+            for obj in shadow:
+                self._add(self._shadow(obj), color=SHADOW_RGB, lighting=False)
+
+    def _shadow(self, obj):
+        """The surface ``obj`` flattened onto the floor along the key light."""
+        z0 = self.floor[0][2]
+        pts = np.asarray(obj.points, dtype=float)
+        t = np.clip(pts[:, 2] - z0, 0.0, None) / self.light[2]
+        flat = pts - t[:, None] * self.light
+        flat[:, 2] = z0 + 1e-4 * max(self.floor[1], self.floor[2])  # above the floor
+        return self.pv.PolyData(flat, obj.faces)
+
+    def _points(self, pts, data):
+        scalars, colour = vertex_colors(data, len(pts), self.s)
+        if self.s.clip:
+            keep = (pts - self.plane[0]) @ self.plane[1] <= 0.0
+            pts, scalars = pts[keep], scalars[keep]
+            lo = data.get("slab")
+            if lo is not None:  # only the particles just behind the cut
+                near = (pts - self.plane[0]) @ self.plane[1] >= -lo
+                pts, scalars = pts[near], scalars[near]
+        if len(pts) == 0:
+            return
+        obj = self.pv.PolyData(pts)
+        obj.point_data["colour"] = scalars
+        self._add(obj, scalars="colour", render_points_as_spheres=True,
+                  point_size=float(data["size"]), nan_color=(0.6, 0.6, 0.6), **colour)
+
+    def image(self):
+        self.p.render()
+        return self.p.screenshot(return_img=True)
+
+    def close(self):
+        self.p.close()
+
+
+def _polydata(pv, pts, faces):
+    cells = np.hstack([np.full((len(faces), 1), 3), faces]).astype(np.int64).ravel()
+    return pv.PolyData(pts, cells)
