@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+TARGET = 0.1  # s per 1280 x 720 frame of a 100k-triangle mesh in steady batch (issue 17)
 
 CHILD = r"""
 import json, os, sys, time
@@ -89,14 +90,15 @@ def bumpy_sphere(triangles):
 def write_frames(folder, v, f, n):
     """``n`` PLY frames of the mesh, moved along x and warmed a little each frame."""
     from sphpipe.io.meshes import write_mesh
-    from sphpipe.surface.mesh import SurfaceMesh
+    from sphpipe.surface.mesh import SurfaceMesh, vertex_normals
 
     os.makedirs(folder, exist_ok=True)
     for k in range(n):
         pts = v + np.array([0.004 * k, 0.0, 0.001 * k])
         data = {"temperature": 288.0 + 100.0 * (v[:, 2] + 0.1) + 0.5 * k,
                 "phase": (v[:, 2] > 0.03).astype(np.int32),
-                "object_id": (v[:, 0] > 0).astype(np.int32)}
+                "object_id": (v[:, 0] > 0).astype(np.int32),
+                "normals": vertex_normals(v, f)}  # as sphpipe reconstruct writes them
         write_mesh(os.path.join(folder, f"frame_{k:06d}.ply"), SurfaceMesh(pts, f, data), "ply")
 
 
@@ -185,6 +187,9 @@ def main():
     per = statistics.median(s["per frame (progress to progress)"] for s in sts)
     print(f"\nsteady rate: {1.0 / per:.2f} frames/s; first frame costs "
           f"{statistics.median(u['TOTAL spawn -> first PNG'] for u in ups) / per:.1f} steady frames")
+    verdict = "met" if per <= TARGET else f"missed by {per / TARGET:.1f}x"
+    print(f"steady per-frame time {per:.3f} s against the target {TARGET} s "
+          f"(issue 17, 1280x720, 100k triangles): {verdict}")
 
 
 if __name__ == "__main__":

@@ -90,6 +90,10 @@ CASES = {
     # particles); the output's folders must not be made first
     "too-many-particles": (_sub("particle_spacing = 0.05", "particle_spacing = 0.0001"), [],
                            ["the scene needs about", "particles", "this machine has"], None),
+    "unknown-colour": (_sub('gas_constant = 100.0', 'gas_constant = 100.0\ncolor = "blurple"'),
+                       [], ["materials.water.color", "blurple", "not a colour"], None),
+    "opacity-above-one": (_sub('gas_constant = 100.0', 'gas_constant = 100.0\nopacity = 1.5'),
+                          [], ["materials.water.opacity", "less than or equal to 1"], None),
     "scale-zero": (BASE, ["--scale", "0"], ["--scale"], None),
     "scale-negative": (BASE, ["--scale", "-1"], ["--scale"], None),
 }

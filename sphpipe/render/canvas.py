@@ -6,17 +6,18 @@
   with the camera. Liquids are glossy (roughness 0.12), solids matte (0.55); a material's
   ``opacity`` below 1 makes its surface translucent (VTK's depth peeling sorts it).
 - A matte floor under the action: the container's floor, widened. Shadows are the
-  surfaces projected onto the floor along the key light (planar projected shadows,
-  Blinn 1988, "Me and my (fake) shadow"), drawn flat in a darker floor colour: there is
-  no shadow map, so no shadow acne on lit faces, and a shadow costs one more draw of the
-  mesh.
+  surfaces' vertices projected onto the floor along the key light (planar projected
+  shadows, Blinn 1988, "Me and my (fake) shadow"), splatted onto the floor's grid (one
+  particle spacing) and blurred a little: soft-edged, no shadow map and so no shadow acne
+  on lit faces, and almost free to draw (a second, projected copy of a 100k-triangle mesh
+  cost 0.08 s a frame on llvmpipe).
 - Colour by temperature (a colormap over a fixed range and a colour bar), by material
   (the scene's ``[materials.NAME] color``, by phase where it has none), by phase or by
   object.
 - A cut-away view (``clip``): the half of the scene nearest the camera is cut off at a
   vertical plane through the focal point, and the particles just behind the cut are drawn
   as spheres coloured like the surface, as in the paper's Fig. 11.
-- FXAA anti-aliasing.
+- FXAA anti-aliasing (VTK's, on the renderer).
 """
 
 import numpy as np
@@ -33,7 +34,7 @@ PHASE_RGB = {Phase.LIQUID: (0.20, 0.50, 0.90),
              Phase.BOUNDARY: (0.20, 0.50, 0.90)}  # fluid fixed on the ground outside the tank
 LIQUID_PHASES = (Phase.LIQUID, Phase.BOUNDARY)
 FLOOR_RGB = (0.90, 0.90, 0.91)
-SHADOW_RGB = (0.62, 0.63, 0.66)
+SHADOW_DEPTH = 0.35  # the floor's darkening where the shadow is whole
 LOOK = {True: dict(roughness=0.12), False: dict(roughness=0.55)}  # liquid: glossy
 
 
@@ -161,8 +162,22 @@ class Canvas:
                 focal - 1.0, focal + 1.0)
         self.floor = floor_of(settings, extent)
         centre, sx, sy = self.floor
-        self.p.add_mesh(pv.Plane(center=centre, i_size=sx, j_size=sy), color=FLOOR_RGB,
-                        pbr=True, metallic=0.0, roughness=0.9, reset_camera=False)
+        # the floor is a grid of about one particle spacing (240 cells a side at most)
+        # whose vertex colours carry the shadow
+        spacing = settings.particle_spacing or max(sx, sy) / 240.0
+        cell = max(spacing, max(sx, sy) / 240.0)
+        nx, ny = max(1, int(np.ceil(sx / cell))), max(1, int(np.ceil(sy / cell)))
+        self.floor_mesh = pv.Plane(center=centre, i_size=sx, j_size=sy, i_resolution=nx,
+                                   j_resolution=ny)
+        xy = np.asarray(self.floor_mesh.points)[:, :2]
+        self.cell = (sx / nx, sy / ny)
+        self.floor_ij = np.rint((xy - [centre[0] - 0.5 * sx, centre[1] - 0.5 * sy])
+                                / self.cell).astype(np.int64)
+        self.grid_shape = (nx + 1, ny + 1)
+        self.hole = 1.0  # blur, in cells
+        self.floor_mesh.point_data["floor"] = self._floor_colours(None)
+        self.p.add_mesh(self.floor_mesh, scalars="floor", rgb=True, ambient=0.35,
+                        diffuse=0.75, specular=0.0, reset_camera=False, show_scalar_bar=False)
         if settings.container is not None:
             lo, hi, _ = settings.container
             box = pv.Box(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))
@@ -182,7 +197,15 @@ class Canvas:
             actor.SetVisibility(False)
         if any(op < 1.0 for _, op in settings.materials):
             self.p.enable_depth_peeling(number_of_peels=4)
+        # FXAA straight on the renderer: pyvista refuses it under EGL/OSMesa and takes
+        # SSAA instead, which cost 0.4 s a 1280 x 720 frame here; FXAA costs 0.045 s and
+        # smooths the silhouettes as well (measured on llvmpipe, EGL). On the renderer's
+        # default pipeline FXAA drew every pixel black here; enabling and removing
+        # pyvista's SSAA pass leaves VTK's render-pass pipeline in place, where it works
+        # (tests/test_render.py's images would be black otherwise).
         self.p.enable_anti_aliasing("ssaa")
+        self.p.disable_anti_aliasing()
+        self.p.renderer.UseFXAAOn()
         self.p.camera_position = [camera[0], camera[1], camera[2]]
         self.p.camera.view_angle = 30.0
         self.plane = clip_plane(camera)
@@ -198,6 +221,7 @@ class Canvas:
         for n in self.names:
             self.p.remove_actor(n, render=False)
         self.names = []
+        self.shadow_points = []
         for pts, faces, data, kind in parts:
             if len(pts) == 0:
                 continue
@@ -205,6 +229,9 @@ class Canvas:
                 self._mesh(np.asarray(pts, dtype=float), np.asarray(faces), data)
             else:
                 self._points(np.asarray(pts, dtype=float), data)
+        if self.s.shadows:
+            pts = np.concatenate(self.shadow_points) if self.shadow_points else None
+            self.floor_mesh.point_data["floor"] = self._floor_colours(pts)
 
     def _add(self, obj, **kw):
         name = f"part{len(self.names)}"
@@ -242,18 +269,26 @@ class Canvas:
                 self._add(obj, scalars="colour", smooth_shading=True, pbr=True,
                           metallic=0.0, opacity=opacity, nan_color=(0.6, 0.6, 0.6),
                           **LOOK[liq], **colour)
-        if s.shadows:
-            for obj in shadow:
-                self._add(self._shadow(obj), color=SHADOW_RGB, lighting=False)
+        self.shadow_points.extend(np.asarray(obj.points, dtype=float) for obj in shadow)
 
-    def _shadow(self, obj):
-        """The surface ``obj`` flattened onto the floor along the key light."""
-        z0 = self.floor[0][2]
-        pts = np.asarray(obj.points, dtype=float)
-        t = np.clip(pts[:, 2] - z0, 0.0, None) / self.light[2]
-        flat = pts - t[:, None] * self.light
-        flat[:, 2] = z0 + 1e-4 * max(self.floor[1], self.floor[2])  # above the floor
-        return self.pv.PolyData(flat, obj.faces)
+    def _floor_colours(self, points):
+        """(V, 3) uint8 colours of the floor's vertices: FLOOR_RGB, darkened up to
+        SHADOW_DEPTH under ``points`` (N, 3) projected along the key light (None: no
+        shadow)."""
+        shade = np.zeros(self.grid_shape)
+        if points is not None and len(points):
+            from scipy.ndimage import gaussian_filter
+
+            (cx, cy, z0), sx, sy = self.floor
+            t = np.clip(points[:, 2] - z0, 0.0, None) / self.light[2]
+            flat = points[:, :2] - t[:, None] * self.light[:2]
+            ij = np.rint((flat - [cx - 0.5 * sx, cy - 0.5 * sy]) / self.cell).astype(np.int64)
+            ok = np.all((ij >= 0) & (ij < self.grid_shape), axis=1)
+            shade[ij[ok, 0], ij[ok, 1]] = 1.0
+            shade = np.clip(2.0 * gaussian_filter(shade, self.hole), 0.0, 1.0)
+        v = shade[self.floor_ij[:, 0], self.floor_ij[:, 1]]
+        rgb = np.asarray(FLOOR_RGB)[None, :] * (1.0 - SHADOW_DEPTH * v[:, None])
+        return (rgb * 255).astype(np.uint8)
 
     def _points(self, pts, data):
         scalars, colour = vertex_colors(data, len(pts), self.s)

@@ -82,7 +82,9 @@ def write_png(path, img, stamp=None):
     if stamp is not None:
         info.add_text("sphpipe", stamp)
     tmp = f"{path}.partial.png"
-    Image.fromarray(np.asarray(img)).save(tmp, format="PNG", pnginfo=info)
+    # zlib level 1: 0.08 s for a 1280 x 720 frame against 0.25 s at PIL's default 6
+    # (measured), for a file a third larger
+    Image.fromarray(np.asarray(img)).save(tmp, format="PNG", pnginfo=info, compress_level=1)
     os.replace(tmp, path)
 
 
@@ -196,23 +198,50 @@ def render_frames(settings, camera, key, items, load, force=False, done=None, ca
     """Draw and write the images ``items`` [(png, source, signature)] with one canvas
     (``canvas``, kept open, or one made here for them); an image whose stamp says it was
     drawn from the same source and settings is kept unless ``force``. ``done(png,
-    signature, wrote)`` after each. Runs in the process that renders (the caller's, or a
-    Dask worker's)."""
+    signature, wrote)`` after each, in order, once its PNG is on disk. Runs in the
+    process that renders (the caller's, or a Dask worker's).
+
+    Two threads beside the drawing one: the next frame's input is read while this one is
+    drawn, and each PNG is encoded and written while the next is drawn (VTK, meshio's
+    numpy reads and PNG's zlib release the GIL)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from .offscreen import configure
 
+    jobs = []
+    for png, src, sig in items:
+        stamp = json.dumps([key, sig], sort_keys=True)
+        jobs.append((png, src, sig, stamp, force or png_stamp(png) != stamp))
+    sources = iter([j[1] for j in jobs if j[4]])
     own = canvas is None
-    try:
-        for png, src, sig in items:
-            stamp = json.dumps([key, sig], sort_keys=True)
-            wrote = force or png_stamp(png) != stamp
-            if wrote:
-                if canvas is None:
-                    configure()
-                    canvas = Canvas(settings, camera, key["extent"])
-                canvas.draw(load(src))
-                write_png(png, canvas.image(), stamp)
+    pending = []  # [(write future or None, png, signature, wrote)] in order
+
+    def settle(wait):
+        while pending and (wait or pending[0][0] is None or pending[0][0].done()):
+            fut, png, sig, wrote = pending.pop(0)
+            if fut is not None:
+                fut.result()
             if done:
                 done(png, sig, wrote)
+
+    try:
+        with ThreadPoolExecutor(max_workers=2, thread_name_prefix="render-io") as io:
+            first = next(sources, None)
+            ahead = None if first is None else io.submit(load, first)
+            for png, src, sig, stamp, wrote in jobs:
+                fut = None
+                if wrote:
+                    parts = ahead.result()
+                    following = next(sources, None)
+                    ahead = None if following is None else io.submit(load, following)
+                    if canvas is None:
+                        configure()
+                        canvas = Canvas(settings, camera, key["extent"])
+                    canvas.draw(parts)
+                    fut = io.submit(write_png, png, canvas.image(), stamp)
+                pending.append((fut, png, sig, wrote))
+                settle(wait=False)
+            settle(wait=True)
     finally:
         if own and canvas is not None:
             canvas.close()
