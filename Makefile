@@ -55,14 +55,20 @@ test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 
 # ParaView itself (pvpython, Debian's python3-paraview: installed with apt when missing
-# and we may) opens a coarse run's .xdmf with its default reader: a vertex cell per
-# particle, every array, a time step per frame. Not part of make test (CI has no ParaView).
+# and we may) opens a coarse run's .xdmf with its default reader (a vertex cell per
+# particle, every array, a time step per frame) and its surfaces' surface.vtu.series
+# (triangles, every vertex array, a time step per mesh). Not part of make test (CI has
+# no ParaView).
 paraview-check: $(STAMP)
 	@command -v pvpython >/dev/null || { echo "installing python3-paraview for pvpython"; \
 	  $(SUDO) apt-get install -y -qq --no-install-recommends python3-paraview >/dev/null; }
 	$(BIN)/sphpipe simulate scenes/dam_break.toml -o $(OUT)/paraview_check/dam_break.h5 \
 	  --scale 0.25 --set simulation.duration=0.1 --no-progress
 	pvpython --force-offscreen-rendering tests/paraview/check_xdmf.py $(OUT)/paraview_check/dam_break.xdmf
+	$(BIN)/sphpipe reconstruct $(OUT)/paraview_check/dam_break.h5 -o $(OUT)/paraview_check/meshes \
+	  --no-progress
+	pvpython --force-offscreen-rendering tests/paraview/check_series.py \
+	  $(OUT)/paraview_check/meshes/surface.vtu.series
 
 bench: $(STAMP)
 	$(BIN)/pip install --quiet -c constraints.txt -e '.[bench]'

@@ -156,9 +156,11 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
         _fail(str(e))
     finally:
         bar.close()
+    formats = [f.strip() for f in fmt.split(",")]
+    shown = "vtu" if "vtu" in formats else formats[0]  # ParaView's PLY reader drops attributes
     series = "surface.{fmt}.series" if by is None else "surface_liquid/_solid.{fmt}.series"
     click.echo(f"wrote {r['written']} meshes, skipped {r['skipped']} up to date, in {output} "
-               f"(open {series.format(fmt=fmt)} in ParaView)")
+               f"(open {series.format(fmt=shown)} in ParaView)")
     _damaged(r["bad"])
 
 

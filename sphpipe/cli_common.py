@@ -80,9 +80,10 @@ def _options(*decorators):
 
 
 _surface_options = _options(
-    click.option("--format", "fmt", default="ply", show_default=True,
-                 type=click.Choice(["ply", "vtu", "vtk", "obj", "stl"]),
-                 help="Mesh format; ply, vtu and vtk keep temperature, phase and object_id."),
+    click.option("--format", "fmt", default="ply,vtu", show_default=True,
+                 help="Mesh format(s), comma-separated: ply (Blender), vtu (ParaView), vtk, "
+                      "obj, stl; ply, vtu and vtk keep temperature, phase, object_id, "
+                      "velocity and the normals."),
     click.option("--no-correction", is_flag=True,
                  help="Plain Zhu & Bridson 2005 (f = 1) instead of the paper's correction."),
     click.option("--influence-radius", type=float, default=None,

@@ -13,13 +13,13 @@ import os
 import signal
 
 import h5py
-import meshio
 import numpy as np
 import pytest
 
 import golden_cases as g
 from sphpipe.batch import ClusterSpec, grid_points, open_client, outcome, run_batch
 from sphpipe.batch.index import read_journal
+from sphpipe.io.meshes import read_mesh
 
 pytest.importorskip("pyvista")
 
@@ -48,7 +48,8 @@ def scene(tmp_path_factory):
 def _outputs(folder, name):
     base = os.path.join(folder, name)
     return ([os.path.join(base, "warm_cold.h5")]
-            + [os.path.join(base, "meshes", f"frame_{k:06d}.ply") for k in range(FRAMES)]
+            + [os.path.join(base, "meshes", f"frame_{k:06d}.{ext}") for k in range(FRAMES)
+               for ext in ("ply", "vtu")]
             + [os.path.join(base, "png", f"frame_{k:06d}.png") for k in range(FRAMES)]
             + [os.path.join(base, "png", "movie.mp4")])
 
@@ -171,17 +172,18 @@ def test_a_worker_killed_mid_batch_loses_only_its_task(cluster, swept, scene, tm
             for k in range(FRAMES):
                 assert np.array_equal(a["frames"][f"{k:06d}"]["position"][()],
                                       b["frames"][f"{k:06d}"]["position"][()])
-        for a, b in zip(mine[1:1 + FRAMES], theirs[1:1 + FRAMES]):
-            ma, mb = meshio.read(a), meshio.read(b)  # (the PLY header has a date)
-            assert np.array_equal(ma.points, mb.points), a
-            assert np.array_equal(ma.cells_dict["triangle"], mb.cells_dict["triangle"]), a
-            assert sorted(ma.point_data) == sorted(mb.point_data) == [
-                "nx", "ny", "nz", "object_id", "phase", "temperature", "vx", "vy", "vz"]
-            for name in ma.point_data:
-                assert np.array_equal(ma.point_data[name], mb.point_data[name]), (a, name)
+        meshes = slice(1, 1 + 2 * FRAMES)  # a PLY and a VTU per frame
+        for a, b in zip(mine[meshes], theirs[meshes]):
+            # (read_mesh gives both formats' arrays one set of names; a PLY header has a date)
+            (pa, fa, da), (pb, fb, db) = read_mesh(a), read_mesh(b)
+            assert np.array_equal(pa, pb) and np.array_equal(fa, fb), a
+            assert sorted(da) == sorted(db) == [
+                "normals", "object_id", "phase", "temperature", "velocity"]
+            for name in da:
+                assert np.array_equal(da[name], db[name]), (a, name)
         import imageio.v3 as iio
 
-        for a, b in zip(mine[1 + FRAMES:-1], theirs[1 + FRAMES:-1]):
+        for a, b in zip(mine[1 + 2 * FRAMES:-1], theirs[1 + 2 * FRAMES:-1]):
             assert np.array_equal(iio.imread(a), iio.imread(b)), a
         assert len(list(iio.imiter(mine[-1]))) == FRAMES
 

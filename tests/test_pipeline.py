@@ -186,3 +186,36 @@ def test_xdmf_gives_every_particle_its_vertex_cell(run_dir):
             assert path.endswith("/vertex_index")
             np.testing.assert_array_equal(f[path][()], np.arange(n))
             assert n == f[gr.find("Geometry/DataItem").text.strip().partition(":")[2]].shape[0]
+
+
+def test_vtu_series_opens_with_every_vertex_array_in_vtks_own_reader(run_dir):
+    """meshes/surface.vtu.series (the default --format ply,vtu writes it beside the PLY
+    series) lists one VTU per frame with increasing times, and VTK's XML reader (the one
+    ParaView's .series reader wraps) gets triangles and every vertex array of each:
+    temperature, phase, object_id, velocity (3) and Normals (3). ParaView's PLY reader
+    drops the attributes, which is why the VTU is there (README)."""
+    import json
+
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+
+    d, _ = run_dir
+    meshes = os.path.join(d, "out", "meshes")
+    with open(os.path.join(meshes, "surface.vtu.series")) as fh:
+        files = json.load(fh)["files"]
+    assert len(files) == g.SCENE_FRAMES
+    times = [e["time"] for e in files]
+    assert times == sorted(times) and len(set(times)) == len(times)
+    want = {"temperature": 1, "phase": 1, "object_id": 1, "velocity": 3, "Normals": 3}
+    for e in files:
+        r = vtkXMLUnstructuredGridReader()
+        r.SetFileName(os.path.join(meshes, e["name"]))
+        r.Update()
+        grid = r.GetOutput()
+        assert grid.GetNumberOfCells() > 100 and grid.GetNumberOfPoints() > 50
+        assert grid.GetCellType(0) == 5  # VTK_TRIANGLE
+        pd = grid.GetPointData()
+        got = {pd.GetArrayName(i): pd.GetArray(i).GetNumberOfComponents()
+               for i in range(pd.GetNumberOfArrays())}
+        assert got == want, e["name"]
+        normals = np.array([pd.GetArray("Normals").GetTuple3(i) for i in range(0, 50)])
+        np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)

@@ -146,12 +146,18 @@ def test_one_mesh_per_frame_and_a_series(frames, tmp_path):
     out = tmp_path / "mesh"
     written, skipped = _run(frames, out, tmp_path)
     assert (written, skipped) == (N_FRAMES, 0)
+    # the default --format ply,vtu: PLY (Blender) and VTU (ParaView) side by side
     names = _meshes(out)
     assert names == [f"frame_{k:06d}.ply" for k in range(N_FRAMES)]
-    assert sorted(os.listdir(out)) == sorted(names + [n + ".json" for n in names]
-                                             + ["surface.ply.series"]), "no stray files"
+    vtus = _meshes(out, ".vtu")
+    assert vtus == [f"frame_{k:06d}.vtu" for k in range(N_FRAMES)]
+    assert sorted(os.listdir(out)) == sorted(
+        names + vtus + [n + ".json" for n in names + vtus]
+        + ["surface.ply.series", "surface.vtu.series"]), "no stray files"
     series = _series(out)
     assert sorted(n for n, _ in series) == names, "the series lists every mesh file"
+    with open(out / "surface.vtu.series") as fh:
+        assert sorted(e["name"] for e in json.load(fh)["files"]) == vtus
     assert all((out / n).is_file() for n, _ in series)
     times = [t for _, t in series]
     assert all(a < b for a, b in zip(times, times[1:])), times

@@ -55,8 +55,9 @@ def reconstruct_task(job, frame, digest, threads=None, force=False, log=None):
         return {"frame": frame, "error": f"{job['frames_path']}: {e}"}
     if wrote:
         for tag, _ in PARTS[job["by"]]:
-            journal(log, os.path.join(job["out_dir"], mesh_name(frame, job["fmt"], tag)),
-                    "reconstruct", started)
+            for fmt in job["formats"]:
+                journal(log, os.path.join(job["out_dir"], mesh_name(frame, fmt, tag)),
+                        "reconstruct", started)
     return {"frame": frame, "wrote": wrote}
 
 

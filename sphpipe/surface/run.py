@@ -49,7 +49,21 @@ PARTS = {None: (("", (Phase.LIQUID, Phase.ELASTIC, Phase.RIGID, Phase.BOUNDARY))
                    ("_solid", (Phase.ELASTIC, Phase.RIGID)))}
 
 
-def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
+DEFAULT_FORMAT = "ply,vtu"
+
+
+def parse_formats(fmt):
+    """The mesh formats of a ``--format`` text: one of io.meshes.FORMATS or several,
+    comma-separated ('ply,vtu': PLY for Blender, VTU for ParaView, side by side)."""
+    formats = tuple(f.strip() for f in str(fmt).split(","))
+    bad = [f for f in formats if f not in FORMATS]
+    if bad or len(set(formats)) != len(formats):
+        raise FormatError(f"--format {fmt}: expected one of {', '.join(FORMATS)} or several "
+                          f"of them, comma-separated, each once (e.g. ply,vtu)")
+    return formats
+
+
+def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, force=False,
                      correction=True, influence_radius=None, radius=None,
                      liquid_influence_radius=None, liquid_radius=None,
                      grid_spacing=None, by=None, smooth_iterations=0, decimate=0.0,
@@ -60,7 +74,8 @@ def reconstruct_file(frames_path, out_dir, fmt="ply", frames=None, force=False,
     ----------
     frames_path : path of a sphpipe frame file (HDF5).
     out_dir : folder for the meshes, created if missing.
-    fmt : one of io.meshes.FORMATS.
+    fmt : one of io.meshes.FORMATS, or several comma-separated (parse_formats): each
+        frame's mesh is written in each, with a ``.series`` per format.
     frames : slice text ('10:50:2'), a frame number, or None for all.
     force : rewrite meshes that exist with the same parameters and frame content.
     correction, influence_radius, radius, liquid_influence_radius, liquid_radius,
@@ -139,14 +154,13 @@ class ReconstructPlan:
     count: int
 
 
-def plan_reconstruct(frames_path, out_dir, fmt="ply", frames=None, force=False,
+def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, force=False,
                      correction=True, influence_radius=None, radius=None, grid_spacing=None,
                      by=None, smooth_iterations=0, decimate=0.0, liquid_influence_radius=None,
                      liquid_radius=None):
     """The frames of ``frames_path`` whose meshes in ``out_dir`` are missing or stale
     (reconstruct_file's arguments); creates ``out_dir``. Returns a ReconstructPlan."""
-    if fmt not in FORMATS:
-        raise FormatError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
+    formats = parse_formats(fmt)
     if by not in PARTS:
         raise FormatError(f"--by {by}: expected 'phase' or nothing")
     with open_frames(frames_path) as f:
@@ -167,7 +181,8 @@ def plan_reconstruct(frames_path, out_dir, fmt="ply", frames=None, force=False,
                 "by": by}
         chosen = parse_frames(frames, len(names))
         os.makedirs(out_dir, exist_ok=True)
-        series = {tag: os.path.join(out_dir, f"surface{tag}.{fmt}.series") for tag, _ in PARTS[by]}
+        outputs = _outputs(formats, by)
+        series = {o: os.path.join(out_dir, f"surface{o[0]}.{o[1]}.series") for o in outputs}
         entries = {tag: dict(_read_series(path)) for tag, path in series.items()}
         todo, skipped, bad = [], 0, []
         for k in chosen:
@@ -182,13 +197,13 @@ def plan_reconstruct(frames_path, out_dir, fmt="ply", frames=None, force=False,
                 bad.append(f"{frames_path}: {e}" if isinstance(e, FormatError)
                            else f"{frames_path}: frame {k}: unreadable")
                 continue
-            for tag, _ in PARTS[by]:
-                entries[tag][mesh_name(k, fmt, tag)] = t
-            if not force and _frame_up_to_date(out_dir, fmt, by, k, meta, digest):
+            for tag, f_ in outputs:
+                entries[tag, f_][mesh_name(k, f_, tag)] = t
+            if not force and _frame_up_to_date(out_dir, formats, by, k, meta, digest):
                 skipped += 1
             else:
                 todo.append((k, digest))
-    job = dict(frames_path=str(frames_path), out_dir=str(out_dir), fmt=fmt, params=params,
+    job = dict(frames_path=str(frames_path), out_dir=str(out_dir), formats=formats, params=params,
                by=by, meta=meta)
     return ReconstructPlan(job=job, todo=todo, chosen=chosen, skipped=skipped, bad=bad,
                            entries=entries, series=series, count=len(names))
@@ -198,9 +213,10 @@ def finish_reconstruct(plan, written):
     """After the plan's frames are done (``written`` of them): remove meshes of frames
     the file no longer has and write the ``.series`` indexes. Returns reconstruct_file's
     dict."""
-    out_dir, fmt, by = plan.job["out_dir"], plan.job["fmt"], plan.job["by"]
+    out_dir, formats, by = plan.job["out_dir"], plan.job["formats"], plan.job["by"]
+    outputs = _outputs(formats, by)
     removed = _remove_stale(out_dir, plan.count)
-    current = {mesh_name(k, fmt, tag) for k in range(plan.count) for tag, _ in PARTS[by]}
+    current = {mesh_name(k, f, tag) for k in range(plan.count) for tag, f in outputs}
     for tag, path in plan.series.items():
         # keep meshes of earlier calls (other --frames) that still exist for frames this
         # file has; list them in time order
@@ -212,7 +228,7 @@ def finish_reconstruct(plan, written):
     parts = len(PARTS[by])
     return {"written": written * parts, "skipped": plan.skipped * parts, "removed": removed,
             "bad": sorted(plan.bad),
-            "files": [mesh_name(k, fmt, tag) for k in plan.chosen for tag, _ in PARTS[by]],
+            "files": [mesh_name(k, f, tag) for k in plan.chosen for tag, f in outputs],
             "params": plan.job["params"].as_dict()}
 
 
@@ -268,9 +284,14 @@ def _up_to_date(path, meta, digest):
             and old.get("positions") == digest)
 
 
-def _frame_up_to_date(out_dir, fmt, by, k, meta, digest):
-    return all(_up_to_date(os.path.join(out_dir, mesh_name(k, fmt, tag)), meta, digest)
-               for tag, _ in PARTS[by])
+def _outputs(formats, by):
+    """[(tag, format)]: every mesh file a frame gets (a part of ``by`` in a format)."""
+    return [(tag, f) for tag, _ in PARTS[by] for f in formats]
+
+
+def _frame_up_to_date(out_dir, formats, by, k, meta, digest):
+    return all(_up_to_date(os.path.join(out_dir, mesh_name(k, f, tag)), meta, digest)
+               for tag, f in _outputs(formats, by))
 
 
 def reconstruct_frame(job, k, digest, force=False):
@@ -278,7 +299,7 @@ def reconstruct_frame(job, k, digest, force=False):
     date and not ``force``; returns whether it wrote. Runs in a worker process (a local
     one or a Dask worker): a task that is run again (its worker died after writing) finds
     its meshes and writes nothing."""
-    if not force and _frame_up_to_date(job["out_dir"], job["fmt"], job["by"], k, job["meta"],
+    if not force and _frame_up_to_date(job["out_dir"], job["formats"], job["by"], k, job["meta"],
                                        digest):
         return False
     with open_frames(job["frames_path"]) as f:
@@ -289,14 +310,12 @@ def reconstruct_frame(job, k, digest, force=False):
     for tag, phases in PARTS[job["by"]]:
         keep = np.isin(data["phase"], phases)
         mesh = reconstruct(pos[keep], job["params"], {n: a[keep] for n, a in attrs.items()})
-        path = os.path.join(job["out_dir"], mesh_name(k, job["fmt"], tag))
-        write_mesh(path, mesh, job["fmt"], metadata=dict(job["meta"], frame=k,
-                                                         time=float(data["time"]),
-                                                         positions=digest, part=tag.strip("_")
-                                                         or "all",
-                                                         vertices=int(len(mesh.vertices)),
-                                                         bounds=_bounds(mesh.vertices),
-                                                         extent=_extent(pos[keep])))
+        side = dict(job["meta"], frame=k, time=float(data["time"]), positions=digest,
+                    part=tag.strip("_") or "all", vertices=int(len(mesh.vertices)),
+                    bounds=_bounds(mesh.vertices), extent=_extent(pos[keep]))
+        for f in job["formats"]:
+            write_mesh(os.path.join(job["out_dir"], mesh_name(k, f, tag)), mesh, f,
+                       metadata=side)
     return True
 
 
