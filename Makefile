@@ -27,12 +27,17 @@ $(STAMP): pyproject.toml constraints.txt | system-deps
 	$(BIN)/pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
 
-# The whole pipeline on the default scene: frames, meshes, PNGs and a movie.
+# The whole pipeline on the default scene, 2 s of it (61 frames at 30 fps) at scale 0.9
+# (29k particles: at full scale, 39k, it took 285 s with a warm Numba cache, too near
+# 5 minutes): frames, meshes, PNGs and a movie; the surfaces two frames at a time.
+DEMO_SECONDS ?= 2.0
+DEMO_SCALE ?= 0.9
 demo: $(STAMP)
-	$(BIN)/sphpipe run scenes/dam_break.toml -o $(OUT)/dam_break
+	$(BIN)/sphpipe run scenes/dam_break.toml -o $(OUT)/dam_break --scale $(DEMO_SCALE) \
+	  --set simulation.duration=$(DEMO_SECONDS) --workers 2
 	@echo "demo: particles $(OUT)/dam_break/dam_break.h5 (ParaView: dam_break.xdmf),"
-	@echo "      meshes $(OUT)/dam_break/meshes/ (surface.ply.series), images $(OUT)/dam_break/png/"
-	@echo "      movie: $(OUT)/dam_break/png/movie.mp4"
+	@echo "      meshes $(OUT)/dam_break/meshes/ (ParaView: surface.vtu.series; Blender: the PLYs),"
+	@echo "      images $(OUT)/dam_break/png/, movie: $(OUT)/dam_break/png/movie.mp4"
 
 # Every scene end to end, one folder each (out/scenes/NAME/), as tasks on a local Dask
 # cluster sized to the cores; out/scenes/batch.json indexes the runs and a second
@@ -64,10 +69,10 @@ paraview-check: $(STAMP)
 	  $(SUDO) apt-get install -y -qq --no-install-recommends python3-paraview >/dev/null; }
 	$(BIN)/sphpipe simulate scenes/dam_break.toml -o $(OUT)/paraview_check/dam_break.h5 \
 	  --scale 0.25 --set simulation.duration=0.1 --no-progress
-	pvpython --force-offscreen-rendering tests/paraview/check_xdmf.py $(OUT)/paraview_check/dam_break.xdmf
+	pvpython --force-offscreen-rendering tests/paraview/check_outputs.py $(OUT)/paraview_check/dam_break.xdmf
 	$(BIN)/sphpipe reconstruct $(OUT)/paraview_check/dam_break.h5 -o $(OUT)/paraview_check/meshes \
 	  --no-progress
-	pvpython --force-offscreen-rendering tests/paraview/check_series.py \
+	pvpython --force-offscreen-rendering tests/paraview/check_outputs.py \
 	  $(OUT)/paraview_check/meshes/surface.vtu.series
 
 bench: $(STAMP)
