@@ -311,7 +311,10 @@ def test_material_colours_come_from_the_scene():
 
 def test_scene_materials_reach_the_render_settings(tmp_path):
     """The scene's material colours and opacities, and which object uses which material,
-    are read from the frame file's stored scene."""
+    are read from the scene text a frame file stores (its root attributes, as
+    io.frames writes them; the material order is the file's material_names)."""
+    import h5py
+
     from sphpipe.render.settings import settings_for
 
     from tiny_scene import TINY
@@ -319,11 +322,11 @@ def test_scene_materials_reach_the_render_settings(tmp_path):
     text = TINY.replace("[materials.water]", '[materials.water]\ncolor = "#ff8000"\n'
                                              'opacity = 0.5', 1)
     assert text != TINY
-    (tmp_path / "tiny.toml").write_text(text, encoding="utf-8")
-    r = subprocess.run([sys.executable, "-m", "sphpipe.cli", "simulate", "tiny.toml", "-o",
-                        "tiny.h5", "--set", "simulation.duration=0.01"], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    s = settings_for(str(tmp_path / "tiny.h5"))
+    path = tmp_path / "tiny.h5"
+    with h5py.File(path, "w") as f:
+        f.attrs.update(scene=text, overrides="", particle_spacing=0.02,
+                       container_min=[0.0, 0.0, 0.0], container_max=[0.3, 0.3, 0.3],
+                       material_names=np.array(["water"], dtype=h5py.string_dtype()))
+    s = settings_for(str(path))
     assert s.color_by == "material"  # auto, one temperature
     assert s.materials[s.object_material[0]] == ((1.0, 128 / 255, 0.0), 0.5)
