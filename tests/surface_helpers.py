@@ -127,21 +127,21 @@ def two_spheres(gap):
 def ridge_height(mesh, s, lo_xy, size, wavelengths=(1.0, 4.0)):
     """RMS height (in spacings ``s``) of a mesh's upward-facing surface over the square
     ``lo_xy`` + [0, ``size``]^2, counting only wavelengths within ``wavelengths`` (in
-    spacings): the particle-row ridges. The heights (mean z of the upward vertices in
-    each s/2 cell; every cell must have one) lose their best-fit plane, then Parseval on
-    the 2-D FFT gives the band's RMS."""
+    spacings): the particle-row ridges. The heights of the upward vertices (normal z >
+    0.5) are interpolated linearly onto an s/2 grid over the square (scipy's griddata;
+    binning vertices into cells of the marching-cubes spacing left cells empty where the
+    vertices sit on the cell edges), lose their best-fit plane, then Parseval on the 2-D
+    FFT gives the band's RMS."""
+    from scipy.interpolate import griddata
+
     v, n = mesh.vertices, mesh.point_data["normals"]
     up = n[:, 2] > 0.5
     cell = 0.5 * s
     m = int(round(size / cell))
-    ij = np.floor((v[up, :2] - lo_xy) / cell).astype(int)
-    inside = np.all((ij >= 0) & (ij < m), axis=1)
-    ij, z = ij[inside], v[up, 2][inside]
-    height, count = np.zeros((m, m)), np.zeros((m, m))
-    np.add.at(height, (ij[:, 0], ij[:, 1]), z)
-    np.add.at(count, (ij[:, 0], ij[:, 1]), 1)
-    assert count.min() > 0, "a cell of the window has no upward vertex"
-    height /= count
+    axis = lo_xy[:, None] + (np.arange(m) + 0.5) * cell
+    gx, gy = np.meshgrid(axis[0], axis[1], indexing="ij")
+    height = griddata(v[up, :2], v[up, 2], (gx, gy), method="linear")
+    assert np.isfinite(height).all(), "the window reaches beyond the upward surface"
     x, y = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
     a = np.c_[x.ravel(), y.ravel(), np.ones(m * m)]
     height -= (a @ np.linalg.lstsq(a, height.ravel(), rcond=None)[0]).reshape(m, m)

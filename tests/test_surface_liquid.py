@@ -36,20 +36,42 @@ def test_liquid_radius_puts_a_flat_surface_half_a_spacing_out():
     assert abs(d.mean() - 0.5) < 0.02, d
 
 
-def test_a_disordered_liquid_layer_shows_no_particle_row_ridges():
+def _tilted_layer(degrees=15.0):
+    """A lattice turned by ``degrees`` about y and cut by the planes z = -0.5 s and
+    4.3 s: the top surface crosses the particle rows at a shallow angle, the rows ending
+    in steps one spacing high every s / tan(15 deg) = 3.7 s (the corduroy of a flowing
+    liquid's rows, on a perfect lattice)."""
+    th = np.radians(degrees)
+    idx = np.array(np.meshgrid(np.arange(-8, 40), np.arange(0, 28), np.arange(-12, 12),
+                               indexing="ij")).reshape(3, -1).T.astype(float)
+    x = idx[:, 0] * np.cos(th) - idx[:, 2] * np.sin(th)
+    z = idx[:, 0] * np.sin(th) + idx[:, 2] * np.cos(th)
+    pts = np.c_[x, idx[:, 1], z]
+    keep = (pts[:, 2] < 4.3) & (pts[:, 2] > -0.5) & (pts[:, 0] > 0) & (pts[:, 0] < 28)
+    return pts[keep] * S
+
+
+# case: (particles, bound in spacings); measured with i_r = 2 s for every particle (the
+# old default) and with the liquid defaults: jittered 0.056 / 0.020 s, tilted 0.176 /
+# 0.094 s. Each bound fails the old defaults by a third at least and passes the new.
+RIDGE_CASES = {"jittered": (_jittered_layer, 0.035), "tilted": (_tilted_layer, 0.13)}
+
+
+@pytest.mark.parametrize("case", list(RIDGE_CASES))
+def test_a_liquid_layer_shows_no_particle_row_ridges(case):
     """Ridges: the band 1..4 s of the top surface's height, over the layer's middle 16 s
-    square (6 s from the sides, beyond every influence radius). Measured: 0.060 s with
-    the solids' i_r = 2 s for every particle (what every surface used before), 0.021 s
-    as a liquid. Bound 0.035 s: the old defaults fail it, the new ones pass by 40 %."""
-    pos = _jittered_layer()
+    square (6 s from the sides, beyond every influence radius), on a disordered layer
+    (jittered) and on rows meeting the surface at 15 degrees (tilted)."""
+    make, bound = RIDGE_CASES[case]
+    pos = make()
     liquid = {"phase": np.full(len(pos), Phase.LIQUID, np.int8)}
     window = (np.array([6 * S, 6 * S]), 16 * S)
     as_solid = ridge_height(reconstruct(pos, SurfaceParams.from_spacing(S)), S, *window)
     as_liquid = ridge_height(reconstruct(pos, SurfaceParams.from_spacing(S), liquid), S, *window)
-    print(f"\nridges (RMS of 1..4 s wavelengths): i_r = 2 s {as_solid:.4f} s, "
-          f"liquid defaults {as_liquid:.4f} s")
-    assert as_solid > 0.035, "the case no longer shows the ridges it is meant to measure"
-    assert as_liquid < 0.035
+    print(f"\n{case} ridges (RMS of 1..4 s wavelengths): i_r = 2 s {as_solid:.4f} s, "
+          f"liquid defaults {as_liquid:.4f} s (bound {bound} s)")
+    assert as_solid > bound, "the case no longer shows the ridges it is meant to measure"
+    assert as_liquid < bound
 
 
 def test_all_liquid_or_all_solid_is_the_one_field_of_its_radius():
