@@ -98,3 +98,25 @@ def _left_in(folder, grace=10.0):
     while running() and time.monotonic() < deadline:
         time.sleep(0.2)
     return running()
+
+
+def test_the_ctrl_c_race_report_is_dropped_and_nothing_else():
+    """A full `make test` once showed tornado's traceback for distributed's ``sync``
+    cancel callback after the interrupt's one line; open_client's filter drops that
+    record from tornado's logger, and only that one."""
+    import logging
+
+    from sphpipe.batch.cluster import _CancelRace, _quiet_cancel_race
+
+    _quiet_cancel_race()
+    _quiet_cancel_race()  # once only
+    log = logging.getLogger("tornado.application")
+
+    def record(msg):
+        return logging.LogRecord(log.name, logging.ERROR, __file__, 1, msg, None, None)
+
+    race = record("Exception in callback functools.partial(<function sync.<locals>.cancel "
+                  "at 0x7f9ffaba9a80>)")
+    other = record("Exception in callback functools.partial(<function other at 0x1>)")
+    assert sum(isinstance(f, _CancelRace) for f in log.filters) == 1
+    assert not log.filter(race) and log.filter(other)

@@ -94,6 +94,23 @@ def _local_cluster(LocalCluster, workers, threads, quiet):
                                  "LP_NUM_THREADS": str(threads)})
 
 
+class _CancelRace(logging.Filter):
+    """Drops tornado's report of a known race on Ctrl-C: distributed's ``sync`` schedules
+    ``cancel`` on the event loop as the interrupt propagates, and when the loop is closed
+    first (our client and cluster shut down on the way out) tornado logs the callback's
+    exception with a traceback, on stderr, after the one line the interrupt gets (seen
+    once in a full `make test`, tests/test_batch_cli.py's Ctrl-C test)."""
+
+    def filter(self, record):
+        return "sync.<locals>.cancel" not in record.getMessage()
+
+
+def _quiet_cancel_race():
+    log = logging.getLogger("tornado.application")
+    if not any(isinstance(f, _CancelRace) for f in log.filters):
+        log.addFilter(_CancelRace())
+
+
 @contextlib.contextmanager
 def open_client(spec, points=1, announce=None):
     """A connected ``distributed.Client`` for ``spec`` and the Numba threads per task
@@ -101,6 +118,7 @@ def open_client(spec, points=1, announce=None):
     ``announce(line)`` is told the dashboard's address."""
     from distributed import Client, LocalCluster
 
+    _quiet_cancel_race()
     quiet = logging.ERROR  # a lost worker is logged as a warning; the batch says what failed
     if spec.scheduler:
         if spec.kind != "local":
