@@ -140,10 +140,10 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
     Example:
       sphpipe reconstruct out/dam_break.h5 -o out/meshes --smooth 5"""
     from .io.frames import FormatError
-    from .surface.run import reconstruct_file
+    from .surface.run import parse_formats, reconstruct_file
 
     kwargs = _surface_kwargs(surface, workers)
-    fmt, by = kwargs["fmt"], kwargs["by"]
+    by = kwargs["by"]
     bar = _Progress("reconstruct", progress)
 
     def report(done, total):
@@ -156,7 +156,7 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
         _fail(str(e))
     finally:
         bar.close()
-    formats = [f.strip() for f in fmt.split(",")]
+    formats = parse_formats(kwargs["fmt"])  # valid: reconstruct_file took them
     shown = "vtu" if "vtu" in formats else formats[0]  # ParaView's PLY reader drops attributes
     series = "surface.{fmt}.series" if by is None else "surface_liquid/_solid.{fmt}.series"
     click.echo(f"wrote {r['written']} meshes, skipped {r['skipped']} up to date, in {output} "

@@ -7,7 +7,7 @@ always complete.
 
 Vector attributes (the vertex normals, the velocity) are 3-component arrays in VTU and
 VTK (``Normals``, ``velocity``) and three scalar properties in PLY, where meshio writes
-no vectors: ``nx ny nz`` (the names Blender's and ParaView's PLY readers take as
+no vectors: ``nx ny nz`` (the PLY convention for vertex normals, which readers take as
 normals) and ``vx vy vz``. ``read_mesh`` joins them again.
 """
 
@@ -77,8 +77,9 @@ def write_series(path, entries):
 
 
 def read_mesh(path):
-    """(points (V, 3), faces (F, 3), point_data) of a mesh file through meshio (VTK's PLY
-    reader drops PLY attributes: DESIGN.md, Platform facts), with the vector attributes
+    """(points (V, 3), faces (F, 3), point_data) of a mesh file: our own binary PLYs with
+    numpy (_read_triangle_ply), anything else through meshio (VTK's PLY reader drops PLY
+    attributes: DESIGN.md, Platform facts), with the vector attributes
     under their names in ``VECTORS`` whichever format they were written in. Raises
     OSError or ValueError (meshio's errors, whatever their kind, as ValueError)."""
     import meshio
@@ -112,7 +113,8 @@ def _read_triangle_ply(path):
     """(points, faces, point_data) of a binary little-endian PLY holding only a vertex
     element of scalar properties and triangles as ``list uint8 int32`` (what write_mesh
     writes), read with numpy alone: meshio's general PLY reader took 0.14 s for a
-    141k-triangle dam-break mesh, this 0.02 s (measured; same arrays, tested). None for any other PLY (meshio reads it)."""
+    141k-triangle dam-break mesh, this 0.02 s (measured; same arrays, tested). None for
+    any other PLY (meshio reads it)."""
     with open(path, "rb") as fh:
         head = fh.read(4096)
         end = head.find(b"end_header\n")

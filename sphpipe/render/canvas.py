@@ -23,6 +23,7 @@
 import numpy as np
 
 from ..phases import Phase
+from .settings import VIEW_ANGLE
 
 # the look's version: part of every image's settings key, so that images drawn with an
 # older look are drawn again
@@ -164,8 +165,7 @@ class Canvas:
         centre, sx, sy = self.floor
         # the floor is a grid of about one particle spacing (240 cells a side at most)
         # whose vertex colours carry the shadow
-        spacing = settings.particle_spacing or max(sx, sy) / 240.0
-        cell = max(spacing, max(sx, sy) / 240.0)
+        cell = max(settings.particle_spacing or 0.0, max(sx, sy) / 240.0)
         nx, ny = max(1, int(np.ceil(sx / cell))), max(1, int(np.ceil(sy / cell)))
         self.floor_mesh = pv.Plane(center=centre, i_size=sx, j_size=sy, i_resolution=nx,
                                    j_resolution=ny)
@@ -174,7 +174,7 @@ class Canvas:
         self.floor_ij = np.rint((xy - [centre[0] - 0.5 * sx, centre[1] - 0.5 * sy])
                                 / self.cell).astype(np.int64)
         self.grid_shape = (nx + 1, ny + 1)
-        self.hole = 1.0  # blur, in cells
+        self.blur = 1.0  # the shadow's soft edge, in cells
         self.floor_mesh.point_data["floor"] = self._floor_colours(None)
         self.p.add_mesh(self.floor_mesh, scalars="floor", rgb=True, ambient=0.35,
                         diffuse=0.75, specular=0.0, reset_camera=False, show_scalar_bar=False)
@@ -207,7 +207,7 @@ class Canvas:
         self.p.disable_anti_aliasing()
         self.p.renderer.UseFXAAOn()
         self.p.camera_position = [camera[0], camera[1], camera[2]]
-        self.p.camera.view_angle = 30.0
+        self.p.camera.view_angle = VIEW_ANGLE
         self.plane = clip_plane(camera)
         self.names = []
 
@@ -249,7 +249,9 @@ class Canvas:
                          LIQUID_PHASES)
         mats = material_of(data, len(pts), s)[first]
         normals = data.get("normals")
-        shadow = []
+        if normals is not None:
+            normals = np.asarray(normals, dtype=np.float32)
+        clipped = []
         for m in np.unique(mats):
             opacity = s.materials[m][1] if 0 <= m < len(s.materials) else 1.0
             for liq in (True, False):
@@ -259,17 +261,18 @@ class Canvas:
                 obj = _polydata(pv, pts, faces[sel])
                 obj.point_data["colour"] = scalars
                 if normals is not None:
-                    obj.point_data["Normals"] = np.asarray(normals, dtype=np.float32)
+                    obj.point_data["Normals"] = normals
                     obj.point_data.active_normals_name = "Normals"
                 if s.clip:
                     obj = obj.clip(normal=tuple(self.plane[1]), origin=tuple(self.plane[0]))
                     if obj.n_cells == 0:
                         continue
-                shadow.append(obj)
+                    clipped.append(np.asarray(obj.points, dtype=float))
                 self._add(obj, scalars="colour", smooth_shading=True, pbr=True,
                           metallic=0.0, opacity=opacity, nan_color=(0.6, 0.6, 0.6),
                           **LOOK[liq], **colour)
-        self.shadow_points.extend(np.asarray(obj.points, dtype=float) for obj in shadow)
+        # what casts the shadow: the part's vertices, or what is left of them after the cut
+        self.shadow_points.extend(clipped if s.clip else [pts])
 
     def _floor_colours(self, points):
         """(V, 3) uint8 colours of the floor's vertices: FLOOR_RGB, darkened up to
@@ -285,7 +288,7 @@ class Canvas:
             ij = np.rint((flat - [cx - 0.5 * sx, cy - 0.5 * sy]) / self.cell).astype(np.int64)
             ok = np.all((ij >= 0) & (ij < self.grid_shape), axis=1)
             shade[ij[ok, 0], ij[ok, 1]] = 1.0
-            shade = np.clip(2.0 * gaussian_filter(shade, self.hole), 0.0, 1.0)
+            shade = np.clip(2.0 * gaussian_filter(shade, self.blur), 0.0, 1.0)
         v = shade[self.floor_ij[:, 0], self.floor_ij[:, 1]]
         rgb = np.asarray(FLOOR_RGB)[None, :] * (1.0 - SHADOW_DEPTH * v[:, None])
         return (rgb * 255).astype(np.uint8)

@@ -16,7 +16,7 @@ import numpy as np
 from ..io.meshes import FORMATS
 from ..phases import Phase
 from .canvas import LOOK_VERSION, Canvas
-from .settings import RenderError, fit_camera, settings_for
+from .settings import VIEW_ANGLE, RenderError, fit_camera, settings_for
 
 MESH_RE = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.(\w+)$")
 PNG_RE = re.compile(r"^frame_\d{6,}\.png$")
@@ -45,15 +45,24 @@ def mesh_sequence(mesh_dir):
 def source_of(mesh_paths):
     """The frame file named by the meshes' sidecars (relative to the mesh's folder, or
     absolute in sidecars of older versions), or None."""
+    return _source_and_frame(mesh_paths)[0]
+
+
+def _source_and_frame(mesh_paths):
+    """(frame file, frame number or None) from the first sidecar that names a source;
+    (None, None) without one."""
     for p in mesh_paths:
         try:
             with open(f"{p}.json") as fh:
-                src = json.load(fh).get("source")
-        except (OSError, ValueError):
+                doc = json.load(fh)
+            src = doc.get("source")
+        except (OSError, ValueError, AttributeError):
             continue
         if src:
-            return os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(p)), src))
-    return None
+            frame = doc.get("frame")
+            return (os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(p)), src)),
+                    int(frame) if isinstance(frame, int) else None)
+    return None, None
 
 
 def read_mesh(path):
@@ -202,8 +211,8 @@ def render_frames(settings, camera, key, items, load, force=False, done=None, ca
     process that renders (the caller's, or a Dask worker's).
 
     Two threads beside the drawing one: the next frame's input is read while this one is
-    drawn, and each PNG is encoded and written while the next is drawn (VTK, meshio's
-    numpy reads and PNG's zlib release the GIL)."""
+    drawn, and each PNG is encoded and written while the next is drawn (VTK, numpy's
+    file reads and PNG's zlib release the GIL)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from .offscreen import configure
@@ -358,7 +367,8 @@ def particle_pixels(settings, camera):
     view), at least 1."""
     dist = float(np.linalg.norm(np.subtract(camera[0], camera[1])))
     spacing = 1.15 * (settings.particle_spacing or 0.0)
-    return max(spacing * settings.resolution[1] / (2.0 * dist * np.tan(np.radians(15.0))), 1.0)
+    half = np.tan(np.radians(VIEW_ANGLE / 2.0))
+    return max(spacing * settings.resolution[1] / (2.0 * dist * half), 1.0)
 
 
 def mesh_loader(settings, camera):
@@ -377,30 +387,25 @@ def mesh_loader(settings, camera):
 
 
 def _cut_particles(paths, size, spacing):
-    from ..io.frames import FormatError, open_frames
+    from ..io.frames import FormatError
 
-    src, frame = source_of(paths), None
-    for p in paths:
-        try:
-            with open(f"{p}.json") as fh:
-                frame = int(json.load(fh)["frame"])
-            break
-        except (OSError, ValueError, KeyError, TypeError):
-            continue
+    src, frame = _source_and_frame(paths)
     if src is None or frame is None:
         return []
     try:
-        pts, data = _frame_particles(open_frames(src), frame)
+        pts, data = _frame_particles(src, frame)
     except (FormatError, OSError, KeyError):
         return []
     data.update(size=size, slab=spacing)
     return [(pts, None, data, "points")]
 
 
-def _frame_particles(f, k):
-    """(positions, {temperature, phase, object_id}) of frame ``k`` of the open frame file
-    ``f`` (closed after), without the particles still waiting in an emitter."""
-    with f:
+def _frame_particles(frames_path, k):
+    """(positions, {temperature, phase, object_id}) of frame ``k`` of a frame file,
+    without the particles still waiting in an emitter."""
+    from ..io.frames import open_frames
+
+    with open_frames(frames_path) as f:
         g = f["frames"][f"{k:06d}"]
         data = {n: g[n][()] for n in ("temperature", "phase", "object_id")}
         pts = g["position"][()].astype(float)
@@ -445,7 +450,7 @@ def render_particles(frames_path, out_dir, movie=False, force=False, progress=No
     size = particle_pixels(settings, camera)
 
     def load(k):
-        pts, data = _frame_particles(open_frames(frames_path), k)
+        pts, data = _frame_particles(frames_path, k)
         data["size"] = size
         return [(pts, None, data, "points")]
 

@@ -158,8 +158,11 @@ def validate(s):
     return s
 
 
+VIEW_ANGLE = 30.0  # degrees, vertical: the canvas's camera and every fit to it
+
+
 def fit_camera(bounds, resolution, view_up=(0.0, 0.0, 1.0), direction=(0.35, -1.0, 0.55),
-               view_angle=30.0, margin=0.08):
+               view_angle=VIEW_ANGLE, margin=0.08):
     """Camera (position, focal point, view up) that shows the box ``bounds`` (lo, hi) whole.
 
     Looks at the box centre from ``direction`` (front, a little from the right and above),
