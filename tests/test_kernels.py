@@ -259,3 +259,56 @@ def test_wendland_gradient_factor_is_minus_dw_dr_over_r(h):
     assert np.allclose(got, want, rtol=1e-12, atol=0.0)
     assert K.wendland_gf(h, h) == 0.0 and K.wendland_gf(1.5 * h, h) == 0.0
     assert K.wendland_gf(0.0, h) == pytest.approx(210.0 / (math.pi * h**5), rel=1e-14)
+
+
+# --- Akinci 2013's force profiles (sim/surface_tension.py) ----------------------------
+
+
+def _piecewise_integral(f, h, pieces, n=64):
+    """4 pi int_0^h f(r) r^2 dr by Gauss-Legendre on each piece [a h, b h] (exact for the
+    polynomial pieces of the cohesion profile)."""
+    x, wts = np.polynomial.legendre.leggauss(n)
+    total = 0.0
+    for a, b in pieces:
+        r = 0.5 * (b - a) * h * x + 0.5 * (a + b) * h
+        total += 0.5 * (b - a) * h * sum(wi * f(ri, h) * ri * ri for wi, ri in zip(wts, r))
+    return 4.0 * math.pi * total
+
+
+@pytest.mark.parametrize("h", H_VALUES)
+def test_cohesion_profile_has_akincis_constant(h):
+    # Akinci, Akinci, Teschner 2013, Eq. 2: C(r) = 32/(pi h^9) ((h-r)^3 r^3 beyond h/2,
+    # 2 (h-r)^3 r^3 - h^6/64 within). With q = r/h its volume integral is
+    # 128 int_0^1 q^2 g(q) dq, a pure number computed here by exact polynomial integration
+    # (numpy.polynomial); the quadrature of the code's C must match to 1e-10 relative (a
+    # wrong power of h or constant is O(1)). Continuous at h/2, where it is 1/(2 pi h^3);
+    # zero at the root of 2 (1-q)^3 q^3 = 1/64 and at h.
+    P = np.polynomial.Polynomial
+    g = P([0, 1]) ** 3 * P([1, -1]) ** 3
+    q2 = P([0, 0, 1])
+    inner = (q2 * (2 * g - 1.0 / 64.0)).integ()
+    outer = (q2 * g).integ()
+    want = 128.0 * ((inner(0.5) - inner(0.0)) + (outer(1.0) - outer(0.5)))
+    got = _piecewise_integral(K.cohesion, h, [(0.0, 0.5), (0.5, 1.0)])
+    assert got == pytest.approx(want, rel=1e-10)
+    half = 1.0 / (2.0 * math.pi * h**3)
+    assert K.cohesion(0.5 * h, h) == pytest.approx(half, rel=1e-12)
+    assert K.cohesion(0.5 * h * (1 + 1e-9), h) == pytest.approx(half, rel=1e-6)
+    root = [r.real for r in (2 * g - 1.0 / 64.0).roots() if abs(r.imag) < 1e-12 and 0 < r.real < 0.5][0]
+    assert abs(K.cohesion(root * h, h)) < 1e-9 * half
+    assert K.cohesion(0.9 * root * h, h) < 0.0 < K.cohesion(1.1 * root * h, h)
+    assert K.cohesion(h, h) == 0.0 and K.cohesion(1.2 * h, h) == 0.0
+
+
+@pytest.mark.parametrize("h", H_VALUES)
+def test_adhesion_profile_peaks_at_three_quarters_of_h(h):
+    # Eq. 7: A(r) = 0.007 / h^3.25 (-4 r^2 / h + 6 r - 2 h)^(1/4) on (h/2, h], 0 elsewhere:
+    # the bracket is -(4/h)(r - h/2)(r - h), largest at 3h/4 where it is h/4, so
+    # A(3h/4) = 0.007 / (sqrt(2) h^3); it is zero at and inside h/2 and at h.
+    peak = 0.007 / (math.sqrt(2.0) * h**3)
+    assert K.adhesion(0.75 * h, h) == pytest.approx(peak, rel=1e-12)
+    r = np.linspace(0.5, 1.0, 2001)[1:-1] * h
+    vals = np.array([K.adhesion(v, h) for v in r])
+    assert vals.max() <= peak * (1 + 1e-12) and abs(r[vals.argmax()] / h - 0.75) < 1e-3
+    assert K.adhesion(0.5 * h, h) == 0.0 and K.adhesion(0.3 * h, h) == 0.0
+    assert K.adhesion(h, h) == 0.0

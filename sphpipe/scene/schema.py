@@ -146,6 +146,25 @@ class Material(_Strict):
                     "Its explicit step bound is dt <= 0.125 s^2 rho / mu (s the spacing): 1 Pa s "
                     "of water at 1 cm caps dt at 12.5 ms; `dfsph` integrates a liquid's "
                     "viscosity implicitly where that bound would be the least.")
+    surface_tension: Float = Field(
+        0.0, ge=0, le=100,
+        description="Surface tension coefficient gamma of Akinci et al. 2013 (cohesion and "
+                    "curvature forces between the material's liquid particles; SPlisHSPlasH's "
+                    "`surfaceTension`, same meaning). Its accelerations do not depend on the "
+                    "spacing (a neighbour at h/2 pulls with gamma rho0 v / (2 pi h^3), v the "
+                    "particle volume: 19 m/s^2 per unit gamma for water at the default smoothing "
+                    "ratio), so the rim a puddle keeps is a number of spacings "
+                    "that grows with resolution. Liquids of two materials use the mean of "
+                    "their gammas. 0: off. Typical: 0.1 to 2.")
+    adhesion: Float = Field(
+        0.0, ge=0, le=1000,
+        description="Adhesion coefficient beta of Akinci et al. 2013: the pull of the "
+                    "material's liquid particles towards walls and solid particles (elastic "
+                    "or rigid, which take the opposite force); SPlisHSPlasH's "
+                    "`surfaceTensionBoundary`. Higher spreads the liquid over what it touches "
+                    "(a wetting liquid); 0: off. A wall neighbour at 3h/4 pulls with "
+                    "0.007 beta rho0 v / (sqrt(2) h^3), 0.6 m/s^2 per unit beta for water at the "
+                    "default smoothing ratio; typical: 1 to 50.")
     phase: Literal["liquid", "elastic", "rigid"] = Field(
         "liquid", description="`liquid` (SPH fluid), `elastic` (bonded elastic body, "
                               "Solenthaler 2007 §Elastic Bodies; the keys below apply to it) or "

@@ -129,3 +129,31 @@ def wendland_gf(r, h):
         return 0.0
     a = 1.0 - r / h
     return 210.0 / (PI * h**5) * a * a * a
+
+
+# --- Akinci, Akinci, Teschner 2013: cohesion and adhesion profiles --------------
+# Not smoothing kernels (they change sign or start at h/2): force profiles of the
+# surface-tension model (sim/surface_tension.py), with the paper's constants.
+# Cohesion, Eq. 2: C(r) = 32 / (pi h^9) * { (h - r)^3 r^3            h/2 < r <= h
+#                                         { 2 (h - r)^3 r^3 - h^6/64  0 < r <= h/2
+# attractive beyond ~0.28 h, repulsive closer, continuous at h/2 (both h^6/64). Its
+# volume integral 4 pi int C r^2 dr is a pure number (tests/test_kernels.py).
+@njit(cache=True, inline="always")
+def cohesion(r, h):
+    if r >= h:
+        return 0.0
+    d = (h - r) * r
+    d3 = d * d * d
+    c = 32.0 / (PI * h**9)
+    if 2.0 * r > h:
+        return c * d3
+    return c * (2.0 * d3 - h**6 / 64.0)
+
+
+# Adhesion, Eq. 7: A(r) = 0.007 / h^3.25 (-4 r^2 / h + 6 r - 2 h)^(1/4) for h/2 < r <= h,
+# else 0: zero at both ends, largest at 3h/4, where it is 0.007 / (sqrt(2) h^3).
+@njit(cache=True, inline="always")
+def adhesion(r, h):
+    if r >= h or 2.0 * r <= h:
+        return 0.0
+    return 0.007 / h**3.25 * max(-4.0 * r * r / h + 6.0 * r - 2.0 * h, 0.0) ** 0.25

@@ -56,6 +56,8 @@ class Materials:
     t_melt: np.ndarray = None         # (M,) K, +inf: never melts
     t_solid: np.ndarray = None        # (M,) K, +inf: always its solid kind (if any)
     body_pressure: np.ndarray = None  # (M,) share of pressure inside one body, 0..1
+    surface_tension: np.ndarray = None  # (M,) Akinci 2013 gamma (sim/surface_tension.py)
+    adhesion: np.ndarray = None       # (M,) Akinci 2013 beta
 
     @property
     def changes_phase(self):
@@ -370,6 +372,8 @@ def build(loaded):
         fracture_limit=np.array([sc.materials[k].fracture_limit for k in names]),
         correction=np.array([sc.materials[k].gradient_correction for k in names]),
         zero_energy=np.array([sc.materials[k].zero_energy_control for k in names]),
+        surface_tension=np.array([sc.materials[k].surface_tension for k in names]),
+        adhesion=np.array([sc.materials[k].adhesion for k in names]),
         rigid=np.array([sc.materials[k].phase == "rigid" for k in names]),
         body_pressure=np.array([
             sc.materials[k].body_pressure if sc.materials[k].body_pressure is not None

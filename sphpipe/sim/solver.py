@@ -1,7 +1,7 @@
 """The solver: the particle state, the effects that act on it, and the time step.
 
 The effects are peers owned here (walls, elastic bodies and their bonds, rigid bodies,
-heat, phase change, emitters); the time step itself is a strategy behind one seam
+heat, phase change, surface tension and adhesion, emitters); the time step itself is a strategy behind one seam
 (:mod:`sphpipe.sim.solvers`: ``wcsph`` or ``dfsph``, the scene's
 ``simulation.solver``). What every strategy shares lives here: the cell sort, releases
 and emitters, heat and phase change, the blow-up checks and landing on frame times.
@@ -22,6 +22,7 @@ from .model import object_motion
 from .neighbours import Grid, SortedGrid, gather, gather_vec
 from .phase import PhaseChange
 from .rigid import RigidBodies
+from .surface_tension import SurfaceTension
 from .solvers import time_step
 
 
@@ -73,6 +74,7 @@ class Solver:
         self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
         self.heat = Heat(model, self.walls, state)
         self.phase_change = PhaseChange(model, state)
+        self.surface_tension = SurfaceTension(model, state.n)
         rel = model.object_release or ()
         self._releases = sorted((t, oid) for oid, t in enumerate(rel) if t > 0)
         self._scratch = {name: np.empty_like(getattr(state, name))

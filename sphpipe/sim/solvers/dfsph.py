@@ -182,13 +182,16 @@ class DFSPH:
         return it
 
     def non_pressure_forces(self, dt):
-        """Gravity, viscosity, contact between bodies, elastic forces -> state.a."""
+        """Gravity, viscosity, contact between bodies, surface tension and adhesion,
+        elastic forces -> state.a."""
         sv = self.solver
         m, st = sv.model, sv.state
         nl, w = self.list, sv.walls
         inc.non_pressure(st.x, st.v, nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bnbr, nl.bgrad,
                          w.x, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
                          self.solve, m.h, m.v0, m.wall_friction, m.gravity, self.implicit, st.a)
+        # surface tension and adhesion (Akinci 2013), where a material sets them
+        sv.surface_tension.add(st, nl, w, m, st.a)
         if sv.elastic_solve is not None and dt > 0.0:
             # elastic forces backward in time, the other forces as their load, with the
             # stiffness of the contact forces on elastic particles (implicit_contact.py)
@@ -213,7 +216,7 @@ class DFSPH:
         elastic body moves, sqrt(k) of the solids while a moving body touches a wall or
         another body. The force bound takes the particles that move on their own and each
         rigid body as a whole (the pair forces inside a body cancel). What bounded the
-        step: ``self.bound`` (flow, elastic, contact, force, viscosity or dt_max)."""
+        step: ``self.bound`` (flow, elastic, contact, force, viscosity, tension or dt_max)."""
         sv = self.solver
         m, st = sv.model, sv.state
         c = 0.0
@@ -237,9 +240,12 @@ class DFSPH:
                          and viscous < others)
         if not self.implicit:
             bounds["viscosity"] = viscous
+        tension = sv.surface_tension.dt_bound
+        if math.isfinite(tension):
+            bounds["tension"] = tension
         self.bound = min(bounds, key=bounds.get)
-        return integrate.stable_dt(vmax, amax, c, 0.0 if self.implicit else m.nu_max,
-                                   m.spacing, m.cfl, m.dt_min, m.dt_max)
+        return min(integrate.stable_dt(vmax, amax, c, 0.0 if self.implicit else m.nu_max,
+                                       m.spacing, m.cfl, m.dt_min, m.dt_max), tension)
 
     def step(self, dt):
         sv = self.solver

@@ -7,7 +7,10 @@ kick after it. The solver's frames are those of sphpipe before the pressure-solv
 bit for bit (tests/test_wcsph_regression.py).
 """
 
+import numpy as np
+
 from .. import boundary, fluid, integrate
+from ..neighbour_list import NeighbourList
 
 
 class WCSPH:
@@ -18,6 +21,9 @@ class WCSPH:
 
     def __init__(self, solver):
         self.solver = solver
+        # surface tension walks a pair list (sim/surface_tension.py); its build also
+        # gives the number density, in place of fluid.density's cell walk
+        self.list = NeighbourList(solver.state.n) if solver.surface_tension.enabled else None
 
     def compute_forces(self, dt=0.0):
         """Density, pressure and forces at the current positions (``dt``: the step being
@@ -28,8 +34,12 @@ class WCSPH:
         cs, dims = sv.sorter.cell_start, sv.grid.dims
         w = sv.walls
         # density: fluid and wall particles (Mueller 2005 number density)
-        fluid.density(st.x, st.cells, st.mass, cs, w.x, w.cell_start, w.near, dims, m.h,
-                      st.rho, st.delta)
+        if self.list is None:
+            fluid.density(st.x, st.cells, st.mass, cs, w.x, w.cell_start, w.near, dims, m.h,
+                          st.rho, st.delta)
+        else:  # with the pair list surface tension walks
+            self.list.build(st.x, st.cells, cs, w, dims, m.h, st.waiting, st.delta)
+            np.multiply(st.mass, st.delta, out=st.rho)
         # which body particles touch anything but their own body (all fluid does)
         sv.find_contacts()
         # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
@@ -41,6 +51,9 @@ class WCSPH:
                      st.shield, st.contact, cs, w.x,
                      w.cell_start, w.vol, w.pd, w.near, dims, m.h, m.v0, m.wall_friction,
                      m.gravity, st.a)
+        # forces: surface tension and adhesion (Akinci 2013), where a material sets them
+        if self.list is not None:
+            sv.surface_tension.add(st, self.list, w, m, st.a)
         # forces: elastic bodies (Solenthaler 2007 §Elastic Bodies)
         sv.elastic.forces(st, dt)
 
@@ -52,10 +65,11 @@ class WCSPH:
         sv.rigid.prime(sv.state)
 
     def choose_dt(self, vmax, amax):
-        """dt <= cfl s / (c + |v|max), the force and the viscous bounds (integrate.py)."""
+        """dt <= cfl s / (c + |v|max), the force and the viscous bounds (integrate.py), and
+        surface tension's (sim/surface_tension.py)."""
         m = self.solver.model
-        return integrate.stable_dt(vmax, amax, m.sound_speed, m.nu_max, m.spacing, m.cfl,
-                                   m.dt_min, m.dt_max)
+        return min(integrate.stable_dt(vmax, amax, m.sound_speed, m.nu_max, m.spacing, m.cfl,
+                                       m.dt_min, m.dt_max), self.solver.surface_tension.dt_bound)
 
     def step(self, dt):
         """Advance by ``dt`` seconds with kick-drift-kick Leap-Frog."""

@@ -1,0 +1,211 @@
+"""Surface tension and adhesion (sim/surface_tension.py, Akinci, Akinci, Teschner 2013)
+on both pressure solvers: what the model is for, measured on small drops.
+
+- A drop of a cohesive liquid on a floor settles into a puddle several spacings high with
+  a rim; without cohesion the same drop runs out into a film one particle thick to the
+  walls (Akinci 2013, Figs. 1 and 7: "Wetting and non-wetting" drops).
+- Adhesion pulls the liquid over the floor: the same drop spreads further with it
+  (Akinci 2013, Fig. 8, contact angles falling with the adhesion coefficient).
+- A cube of liquid in zero gravity relaxes into a sphere (the minimal surface; Akinci
+  2013, Fig. 6, and the classic test of every surface-tension model).
+- Every pair force is antisymmetric: total momentum is conserved to round-off.
+
+The tolerances are set from the measured values printed by each test, with margins of a
+spacing or more, far from the outcome without the effect.
+"""
+
+import functools
+
+import numpy as np
+import pytest
+
+from sphpipe.scene import load_scene
+from sphpipe.sim.model import build
+from sphpipe.sim.solver import Solver
+
+S = 0.01  # spacing (m)
+
+SCENE = """\
+name = "surface_tension_test"
+[simulation]
+solver = "{solver}"
+duration = 1.0
+particle_spacing = 0.01
+gravity = {gravity}
+dt_max = 0.005
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.6, 0.6, 0.3]
+[materials.melt]
+rest_density = 1000.0
+gas_constant = 1000.0
+viscosity = 0.5
+surface_tension = {gamma}
+adhesion = {beta}
+[materials.rubber]
+rest_density = 1000.0
+gas_constant = 1000.0
+phase = "elastic"
+youngs_modulus = 1e5
+[materials.stone]
+rest_density = 2000.0
+gas_constant = 1000.0
+phase = "rigid"
+[[objects]]
+name = "drop"
+shape = "box"
+material = "melt"
+min = {lo}
+max = {hi}
+"""
+
+DROP = ([0.25, 0.25, 0.0], [0.35, 0.35, 0.08])   # 10 x 10 x 8 particles on the floor
+CUBE = ([0.25, 0.25, 0.1], [0.35, 0.35, 0.2])    # 10^3 particles, mid-air
+
+
+def solver(tmp_path, gamma, beta, box=DROP, solver="dfsph", gravity="[0.0, 0.0, -9.81]",
+           extra=""):
+    path = tmp_path / f"st_{solver}_{gamma}_{beta}.toml"
+    path.write_text(SCENE.format(solver=solver, gravity=gravity, gamma=gamma, beta=beta,
+                                 lo=list(box[0]), hi=list(box[1])) + extra, encoding="utf-8")
+    model, st, bx = build(load_scene(path))
+    return Solver(model, st, bx)
+
+
+def shape(st):
+    """Height of the puddle (90th percentile of the particle centres' z) and its footprint
+    (90th percentile of the distance from its vertical axis), in spacings."""
+    xy = st.x[:2] - st.x[:2].mean(axis=1, keepdims=True)
+    r = np.sqrt((xy**2).sum(axis=0))
+    return float(np.percentile(st.x[2], 90)) / S, float(np.percentile(r, 90)) / S
+
+
+@functools.lru_cache(maxsize=None)
+def settled(gamma, beta, solver="dfsph", t=0.6):
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        sol = globals()["solver"](Path(d), gamma, beta, solver=solver)
+        sol.advance_to(t)
+    return shape(sol.state) + (sol.scheme.stats().get("bound"), float(np.abs(sol.state.v).max()))
+
+
+@pytest.mark.parametrize("solver_name", ["dfsph", "wcsph"])
+def test_a_cohesive_drop_settles_with_a_rim(solver_name):
+    # measured (dfsph, 0.6 s): gamma 1 -> height 2.8 s, footprint 8.5 s; gamma 0 -> height
+    # 0.3 s (a film one particle thick: every centre in the bottom layer), footprint 38 s
+    # (at the walls). wcsph gives the same puddle within a tenth of a spacing. Asserted:
+    # several spacings high and within 12 spacings with cohesion, a film at most a spacing
+    # high and twice as wide without (wcsph, 0.4 s: 0.6 s and 21.6 s, still spreading).
+    t = 0.6 if solver_name == "dfsph" else 0.4
+    h1, r1, bound, _ = settled(1.0, 0.0, solver_name, t)
+    h0, r0, _, _ = settled(0.0, 0.0, solver_name, t)
+    print(f"\n{solver_name} t {t}: gamma 1: height {h1:.2f} s, footprint {r1:.2f} s; "
+          f"gamma 0: height {h0:.2f} s, footprint {r0:.2f} s (bound {bound})")
+    assert h1 >= 2.0 and r1 <= 12.0
+    assert h0 <= 1.0 and r0 >= 2.0 * r1
+
+
+def test_adhesion_spreads_the_drop():
+    # the same cohesive drop with adhesion beta = 20 to the floor: measured footprint 29 s
+    # against 8.5 s without, height 0.5 s against 2.8 s (it wets the floor); asserted:
+    # half as far again and lower by a spacing
+    h0, r0, _, _ = settled(1.0, 0.0)
+    h1, r1, _, _ = settled(1.0, 20.0)
+    print(f"\nbeta 0: height {h0:.2f} s, footprint {r0:.2f} s; beta 20: height {h1:.2f} s, "
+          f"footprint {r1:.2f} s")
+    assert r1 >= 1.5 * r0
+    assert h1 <= h0 - 1.0
+
+
+def _radii(st):
+    c = st.x.mean(axis=1, keepdims=True)
+    return np.sqrt(((st.x - c) ** 2).sum(axis=0))
+
+
+def test_a_cube_in_zero_gravity_becomes_a_sphere(tmp_path):
+    # 10^3 particles: the cube's corner centres lie 0.078 m from its centre, a sphere of its
+    # volume has R = 0.1 (3 / 4 pi)^(1/3) = 0.062 m. Measured after 0.5 s: farthest centre
+    # 0.0624 m with gamma 1 (the corners pulled in), 0.078 m without (the cube stays: no
+    # force acts on it). Asserted: within 5% of R, and the control within 2% of the corner.
+    R = 0.1 * (3.0 / (4.0 * np.pi)) ** (1.0 / 3.0)
+    got = {}
+    for gamma in (1.0, 0.0):
+        sol = solver(tmp_path, gamma, 0.0, box=CUBE, gravity="[0.0, 0.0, 0.0]")
+        corner = _radii(sol.state).max()
+        sol.advance_to(0.5)
+        got[gamma] = _radii(sol.state).max()
+    print(f"\nfarthest centre: gamma 1 {got[1.0]:.4f} m, gamma 0 {got[0.0]:.4f} m; sphere "
+          f"R {R:.4f} m, cube corner {corner:.4f} m")
+    assert abs(got[1.0] - R) <= 0.05 * R
+    assert abs(got[0.0] - corner) <= 0.02 * corner
+
+
+def test_the_forces_conserve_momentum_with_bodies(tmp_path):
+    # A liquid blob touching an elastic and a rigid block in mid-air, cohesion and
+    # adhesion on: the sum of m a over every particle of the surface-tension forces alone
+    # is 0 to round-off (1e-13 of sum m |a|), while each block's share is far from 0
+    # (adhesion moves momentum between the liquid and the bodies; the two blocks sit on
+    # opposite sides, so the liquid's own share nearly cancels).
+    extra = """
+[[objects]]
+name = "rubber"
+shape = "box"
+material = "rubber"
+min = [0.35, 0.25, 0.1]
+max = [0.41, 0.35, 0.2]
+[[objects]]
+name = "stone"
+shape = "box"
+material = "stone"
+min = [0.19, 0.25, 0.1]
+max = [0.25, 0.35, 0.2]
+"""
+    sol = solver(tmp_path, 1.0, 20.0, box=CUBE, gravity="[0.0, 0.0, 0.0]", extra=extra)
+    sol.prime()
+    st, sc = sol.state, sol.scheme
+    a = np.zeros_like(st.a)
+    sol.surface_tension.add(st, sc.list, sol.walls, sol.model, a)
+    f = st.mass * a
+    scale = np.abs(f).sum()
+    total = np.abs(f.sum(axis=1)).max()
+    shares = [abs(float(f[0, st.object_id == oid].sum())) for oid in (1, 2)]
+    print(f"\nsum m|a| {scale:.3e} N, |sum m a| {total:.2e} N, the blocks' x shares "
+          f"{shares[0]:.3e}, {shares[1]:.3e} N")
+    assert total <= 1e-13 * scale
+    assert min(shares) >= 1e-3 * scale
+
+
+def test_a_run_with_cohesion_conserves_momentum(tmp_path):
+    # 30 dfsph steps of a mid-air blob with random velocities (zero gravity, no wall within
+    # reach): pressure, viscosity and surface tension all act in antisymmetric pairs, so
+    # sum m v stays what it was to 1e-12 of sum m |v|
+    sol = solver(tmp_path, 1.0, 0.0, box=CUBE, gravity="[0.0, 0.0, 0.0]")
+    st = sol.state
+    st.v[:] = np.random.default_rng(1).normal(0.0, 0.1, st.v.shape)
+    p0 = (st.mass * st.v).sum(axis=1)
+    scale = (st.mass * np.abs(st.v)).sum()
+    for _ in range(30):
+        sol.step(sol.choose_dt())
+    drift = np.abs((st.mass * st.v).sum(axis=1) - p0).max()
+    print(f"\nmomentum drift {drift / scale:.1e} of sum m|v|")
+    assert drift <= 1e-12 * scale
+
+
+def test_the_step_keeps_the_bound_of_strong_cohesion(tmp_path):
+    # gamma 10: the forces' stiffness bounds the step (SurfaceTension.dt_bound, 0.38 ms
+    # here) and the drop rests quietly; measured max |v| after 0.3 s: 0.13 m/s at the bound,
+    # 0.49 m/s when the bound is relaxed 4x (the force bound then sets a 1 ms step and the
+    # surface rings). Asserted: the bound is what bounds the step, and it halves the noise.
+    sol = solver(tmp_path, 10.0, 0.0)
+    sol.advance_to(0.3)
+    quiet = float(np.abs(sol.state.v).max())
+    bound = sol.scheme.stats()["bound"]
+    loose = solver(tmp_path, 10.0, 0.0)
+    loose.surface_tension.dt_bound *= 4.0
+    loose.advance_to(0.3)
+    noisy = float(np.abs(loose.state.v).max())
+    print(f"\nbound {bound}: max |v| {quiet:.3f} m/s; 4x the bound: {noisy:.3f} m/s")
+    assert bound == "tension"
+    assert quiet <= 0.5 * noisy
