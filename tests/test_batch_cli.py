@@ -65,7 +65,7 @@ def test_ctrl_c_stops_a_sweep_in_one_line_and_the_same_command_finishes_it(tmp_p
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    assert proc.returncode == 130, (proc.returncode, out, err)
     lines = [ln for ln in err.splitlines() if not ln.startswith("Dask dashboard:")]
     assert lines == ["error: interrupted; finished outputs are kept in out: run the same "
                      "command again to go on"]

@@ -63,6 +63,19 @@ class Materials:
     def changes_phase(self):
         return self.t_melt is not None and bool(np.isfinite(self.t_melt).any())
 
+    @property
+    def can_be_elastic(self):
+        """(M,) bool: materials whose particles can be elastic, so carry explicit elastic
+        waves: elastic ones, and rigid ones that soften between t_solid and t_melt (elastic
+        there with E up to youngs_modulus; sim/phase.py). Missing the second kind let the
+        last softening particles of a melting rigid ball run at twice their P-wave step
+        bound and shoot out at 1-4 m/s."""
+        n = len(self.names)
+        out = np.zeros(n, dtype=bool) if self.elastic is None else self.elastic.copy()
+        if self.solid_kind is not None and self.t_melt is not None:
+            out |= (self.solid_kind > 0) & np.isfinite(self.t_melt) & (self.t_solid < self.t_melt)
+        return out
+
 
 @dataclasses.dataclass(frozen=True)
 class HeatSourceModel:
@@ -152,12 +165,14 @@ class Model:
     @property
     def sound_speed(self):
         """Largest signal speed over the materials (m/s): sqrt(k) of the fluid EOS, and
-        the elastic P-wave speed sqrt((lambda + 2 G) / rho0) of elastic materials."""
+        the elastic P-wave speed sqrt((lambda + 2 G) / rho0) of materials that can be
+        elastic (Materials.can_be_elastic)."""
         m = self.materials
         c = float(np.sqrt(m.gas_constant.max()))
-        if m.elastic is not None and m.elastic.any():
+        elastic = m.can_be_elastic
+        if elastic.any() and m.lame_lambda is not None:
             wave = np.sqrt((m.lame_lambda + 2.0 * m.shear_modulus) / m.rest_density)
-            c = max(c, float(wave[m.elastic].max()))
+            c = max(c, float(wave[elastic].max()))
         return c
 
     @property

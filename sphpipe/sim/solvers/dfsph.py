@@ -38,8 +38,14 @@ class DFSPH:
     WARM_START = 0.5
     WARM_START_V = 0.5
     # largest start-of-step compression one constant-density solve removes (incompressible.
-    # errors): 1%, the density error the solver promises to stay within
+    # errors): 1%, the density error the solver promises to stay within, and at most
+    # COMPRESSION_RATE dt. Removing a compression c within one step moves particles apart
+    # at c s / dt: a solid that melts where it pressed on the floor (the foot of a wax ball,
+    # 2% under its weight through the contact pressure) was pushed out at 0.66 m/s in the
+    # 0.1 ms steps of rigid contact; at 10 /s (1% per ms, what the 1% cap gives at a 1 ms
+    # step) an overlap leaves at no more than 10 s per second, 0.04 m/s at 4 mm.
     COMPRESSION_CAP = 0.01
+    COMPRESSION_RATE = 10.0
     # a solve also goes on while any particle's predicted error exceeds 1%, besides the
     # mean (measured on the 39k dam break: 271 steps to 0.5 s without it, 266 with it, at
     # 4.4 and 5.0 density iterations; the largest compression, 21% in a corner, unchanged)
@@ -83,9 +89,10 @@ class DFSPH:
             can_solid = can_solid | mats.elastic
         self.contact_speed = float(np.sqrt(mats.gas_constant[can_solid]).max(initial=0.0))
         self.wave_speed = 0.0
-        if mats.elastic is not None and mats.elastic.any():
+        elastic = mats.can_be_elastic  # elastic materials and rigid ones that soften
+        if elastic.any() and mats.lame_lambda is not None:
             wave = np.sqrt((mats.lame_lambda + 2.0 * mats.shear_modulus) / mats.rest_density)
-            self.wave_speed = float(wave[mats.elastic].max())
+            self.wave_speed = float(wave[elastic].max())
         self.touching = False
         self.last = {"density_iterations": 0, "divergence_iterations": 0,
                      "viscosity_iterations": 0, "elastic_iterations": 0,
@@ -155,7 +162,8 @@ class DFSPH:
         while True:
             e, worst = inc.errors(nl.off, nl.end, nl.nbr, nl.grad, st.v, self.solve, self.wsum, st.delta,
                            self.inv_alpha, self.list.count, self.nmin, m.v0, dt,
-                           divergence, self.COMPRESSION_CAP, self.err, self.P)
+                           divergence, min(self.COMPRESSION_CAP, self.COMPRESSION_RATE * dt),
+                           self.err, self.P)
             if (it >= least and e <= tol and worst <= self.MAX_ERROR) or it >= m.max_iterations:
                 break
             self.apply(self.P, dt, total)
