@@ -75,7 +75,8 @@ def test_a_compressed_block_expands_at_a_rate_that_does_not_depend_on_the_step(t
     # compression, so the block opens with a velocity divergence of at most
     # COMPRESSION_RATE (10 /s) whatever dt is: the largest speed, at the block's corners
     # (half-diagonal L), stays below COMPRESSION_RATE L. Without the rate cap the 1% cap
-    # acts per step and the speed grows as 1/dt (measured: 10x from 1e-4 to 1e-5 s).
+    # acts per step and the speed grows as 1/dt (measured: 3.0 m/s at 1e-4 s, 30 m/s at
+    # 1e-5 s).
     speeds = {}
     for dt in (1e-4, 1e-5):
         sol = solver_for(tmp_path, obj("blob", "water", [0.2, 0.2, 0.2], [0.36, 0.36, 0.36]),
