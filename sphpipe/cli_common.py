@@ -103,6 +103,9 @@ _surface_options = _options(
     click.option("--by", "by", default=None, type=click.Choice(["phase"]),
                  help="Separate surfaces: 'phase' writes frame_N_liquid and frame_N_solid "
                       "meshes."),
+    click.option("--materials", "materials", default=None, metavar="NAME[,NAME...]",
+                 help="Only the particles of these materials (the scene's names, "
+                      "comma-separated): a shell formed in a pool, lifted out of it."),
     click.option("--smooth", "smooth_iterations", default=0, show_default=True,
                  type=click.IntRange(min=0),
                  help="Taubin smoothing iterations after marching cubes (trimesh); 0 = off."),
@@ -136,7 +139,7 @@ _render_options = _options(
 )
 
 
-SURFACE_KEYS = ("fmt", "no_correction", "influence_radius", "radius", "liquid_influence_radius",
+SURFACE_KEYS = ("fmt", "no_correction", "materials", "influence_radius", "radius", "liquid_influence_radius",
                 "liquid_radius", "grid_spacing", "by", "smooth_iterations", "decimate")
 
 

@@ -330,3 +330,37 @@ def test_bad_post_options_are_one_line_exit_2(frames, tmp_path, args, capsys, mo
                                      monkeypatch, tmp_path))
     assert args[0] in line, line
     assert not out.exists()
+
+
+def test_materials_selects_the_particles_of_those_materials(frames, tmp_path, capsys,
+                                                            monkeypatch):
+    # the tiny file with the particles of x < 0.05 m given a second material, "wax":
+    # --materials wax reconstructs only them (every vertex within R of their side), both
+    # names give the whole cube again, and a name the file does not have is one line
+    # naming the ones it has, with nothing written
+    import meshio
+
+    h5 = tmp_path / "two.h5"
+    shutil.copyfile(frames, h5)
+    with h5py.File(h5, "r+") as f:
+        x0 = f["frames"]["000000"]["position"][:, 0]
+        f["particles"]["material"][...] = np.where(x0 < 0.05, 1, 0).astype(np.int32)
+        f.attrs["material_names"] = np.array(["water", "wax"], dtype=h5py.string_dtype())
+        wax_x = f["frames"]["000000"]["position"][:, 0][x0 < 0.05]
+    assert _run(h5, tmp_path / "wax", tmp_path, "--frames", "0", "--materials", "wax") == (1, 0)
+    wax = meshio.read(tmp_path / "wax" / "frame_000000.ply").points
+    R = SurfaceParams.from_spacing(0.02).radius
+    assert wax[:, 0].max() <= wax_x.max() + 2 * R + 1e-6
+    assert _run(h5, tmp_path / "both", tmp_path, "--frames", "0", "--materials",
+                "water,wax") == (1, 0)
+    assert _run(h5, tmp_path / "all", tmp_path, "--frames", "0") == (1, 0)
+    both = meshio.read(tmp_path / "both" / "frame_000000.ply").points
+    every = meshio.read(tmp_path / "all" / "frame_000000.ply").points
+    assert len(both) == len(every) and len(wax) < 0.7 * len(every)
+    # another selection is another setting: the meshes are rewritten
+    assert _run(h5, tmp_path / "wax", tmp_path, "--frames", "0", "--materials", "water") == (1, 0)
+    out = tmp_path / "none"
+    line = _one_line_error(cli_here(["reconstruct", h5, "-o", out, "--materials", "choc"],
+                                    capsys, monkeypatch, tmp_path))
+    assert "--materials choc" in line and "water, wax" in line
+    assert not out.exists() or not any(out.iterdir())

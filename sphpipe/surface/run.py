@@ -67,7 +67,7 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                      correction=True, influence_radius=None, radius=None,
                      liquid_influence_radius=None, liquid_radius=None,
                      grid_spacing=None, by=None, smooth_iterations=0, decimate=0.0,
-                     workers=1, progress=None):
+                     materials=None, workers=1, progress=None):
     """Write one mesh per selected frame of ``frames_path`` into ``out_dir``.
 
     Parameters
@@ -83,6 +83,8 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
         SurfaceParams (None: the default from the file's particle spacing).
     by : None (one surface) or 'phase' (a liquid and a solid surface per frame, files
         ``frame_NNNNNN_liquid`` / ``_solid`` with a ``.series`` each).
+    materials : None (every particle) or material names, a list or comma-separated text:
+        only their particles are reconstructed (the frame file's ``material_names``).
     workers : frames reconstructed at once, each in its own process (>= 1).
     progress : callable(done, total) or None.
 
@@ -101,7 +103,8 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                             correction=correction, influence_radius=influence_radius,
                             radius=radius, liquid_influence_radius=liquid_influence_radius,
                             liquid_radius=liquid_radius, grid_spacing=grid_spacing, by=by,
-                            smooth_iterations=smooth_iterations, decimate=decimate)
+                            smooth_iterations=smooth_iterations, decimate=decimate,
+                            materials=materials)
     total = len(plan.chosen)
     count = dict(done=plan.skipped, written=0)
     if progress:
@@ -157,7 +160,7 @@ class ReconstructPlan:
 def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, force=False,
                      correction=True, influence_radius=None, radius=None, grid_spacing=None,
                      by=None, smooth_iterations=0, decimate=0.0, liquid_influence_radius=None,
-                     liquid_radius=None):
+                     liquid_radius=None, materials=None):
     """The frames of ``frames_path`` whose meshes in ``out_dir`` are missing or stale
     (reconstruct_file's arguments); creates ``out_dir``. Returns a ReconstructPlan."""
     formats = parse_formats(fmt)
@@ -177,8 +180,11 @@ def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
         # the frame file relative to the meshes: a run folder moved or copied as a whole
         # still names its own frame file (render reads the scene's settings from it)
         source = os.path.relpath(os.path.abspath(str(frames_path)), os.path.abspath(str(out_dir)))
+        picked = _material_ids(f, materials, frames_path)
         meta = {"source": source, "params": params.as_dict(),
                 "by": by}
+        if picked is not None:
+            meta["materials"] = picked[1]
         chosen = parse_frames(frames, len(names))
         os.makedirs(out_dir, exist_ok=True)
         outputs = _outputs(formats, by)
@@ -204,9 +210,26 @@ def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
             else:
                 todo.append((k, digest))
     job = dict(frames_path=str(frames_path), out_dir=str(out_dir), formats=formats, params=params,
-               by=by, meta=meta)
+               by=by, meta=meta, materials=None if picked is None else picked[0])
     return ReconstructPlan(job=job, todo=todo, chosen=chosen, skipped=skipped, bad=bad,
                            entries=entries, series=series, count=len(names))
+
+
+def _material_ids(f, materials, frames_path):
+    """(ids, names) of the ``materials`` asked for (a list or comma-separated names) among
+    the frame file's ``material_names``, or None for every particle. FormatError naming
+    the known names for one that is not there."""
+    if materials is None:
+        return None
+    if isinstance(materials, str):
+        materials = [m.strip() for m in materials.split(",")]
+    known = [str(n.decode() if isinstance(n, bytes) else n) for n in f.attrs["material_names"]]
+    wanted = list(dict.fromkeys(materials))
+    missing = [m for m in wanted if m not in known]
+    if missing or not wanted:
+        raise FormatError(f"{frames_path}: --materials {','.join(materials)}: expected names "
+                          f"of the scene's materials ({', '.join(known)})")
+    return [known.index(m) for m in wanted], wanted
 
 
 def finish_reconstruct(plan, written):
@@ -281,7 +304,7 @@ def _up_to_date(path, meta, digest):
     except (OSError, ValueError):
         return False
     return (old.get("params") == meta["params"] and old.get("by") == meta["by"]
-            and old.get("positions") == digest)
+            and old.get("materials") == meta.get("materials") and old.get("positions") == digest)
 
 
 def _outputs(formats, by):
@@ -304,11 +327,16 @@ def reconstruct_frame(job, k, digest, force=False):
         return False
     with open_frames(job["frames_path"]) as f:
         data = read_frame(f, k)
+        chosen = None
+        if job.get("materials") is not None:  # a particle's material does not change
+            chosen = np.isin(f["particles"]["material"][()], job["materials"])
     pos = data["position"].astype(np.float64)
     attrs = {"temperature": data["temperature"], "phase": data["phase"],
              "object_id": data["object_id"], "velocity": data["velocity"]}
     for tag, phases in PARTS[job["by"]]:
         keep = np.isin(data["phase"], phases)
+        if chosen is not None:
+            keep &= chosen
         mesh = reconstruct(pos[keep], job["params"], {n: a[keep] for n, a in attrs.items()})
         side = dict(job["meta"], frame=k, time=float(data["time"]), positions=digest,
                     part=tag.strip("_") or "all", vertices=int(len(mesh.vertices)),
