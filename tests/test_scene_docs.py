@@ -93,8 +93,10 @@ def test_the_heat_example_in_the_docs_does_what_it_says(tmp_path):
     """docs/scene.md's heat and phase-change example (scenes/wax_ball_hot_plate.toml,
     included verbatim) at --scale 0.5 (81 particles, 1.5 s): the ball starts all rigid;
     it melts from the foot up (while both phases are present, the liquid lies lower than
-    what is still rigid); it ends all liquid, run out over the plate (its top below a
-    quarter of the ball's height)."""
+    what is still rigid); it ends all liquid, run out over the plate into a puddle that
+    surface tension holds together: its top below 3/4 of the ball's height and above 1.5
+    spacings (measured 2.4 spacings, 0.48 of the ball; without surface tension a film
+    one particle thick, its top at -0.1 spacings)."""
     import h5py
     import numpy as np
 
@@ -120,4 +122,4 @@ def test_the_heat_example_in_the_docs_does_what_it_says(tmp_path):
                 both += 1
                 assert z[liquid].mean() < z[rigid].mean(), name
         assert both >= 10  # it melts over a third of a second or more, not at once
-        assert np.all(ph == Phase.LIQUID) and z.max() < 0.25 * 0.04
+        assert np.all(ph == Phase.LIQUID) and 1.5 * 0.008 < z.max() < 0.75 * 0.04
