@@ -20,7 +20,7 @@ def test_only_the_heated_pair_merges():
     two bodies, distinct from the first (counted from body_id). The heated pair melts at
     its foot (Fig. 10): at the end of heating (0.4 s) each of its blocks keeps its top
     above 0.75 of its height and no particle melted above half of it (measured: tops 0.86,
-    0.84; fronts 0.29, 0.40); the unheated pair does not melt."""
+    0.84; fronts 0.28 to 0.40 from run to run); the unheated pair does not melt."""
     loaded = load_scene(SCENE, scale=0.25)
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)

@@ -119,3 +119,67 @@ def test_a_viscous_liquid_no_longer_bounds_the_step(tmp_path):
     print(f"\nmean dt {mean_dt:.2e} s against the explicit bound {bound:.2e} s")
     assert mean_dt > 4 * bound
     assert np.isfinite(sol.state.v).all()
+
+
+MELT_BESIDE_WATER = """\
+name = "melt_beside_water"
+[simulation]
+solver = "dfsph"
+duration = 1.0
+particle_spacing = 0.01
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.8, 0.3, 0.3]
+[materials.water]
+rest_density = 1000.0
+gas_constant = 1000.0
+viscosity = 0.001
+[materials.wax]
+rest_density = 900.0
+gas_constant = 1000.0
+viscosity = 200.0         # the melt: wax, chocolate and honey are 1 to 1e3 Pa s
+phase = "rigid"
+melting_point = 330.0
+diffusivity = 1e-6
+[[objects]]
+name = "water"
+shape = "box"
+material = "water"
+min = [0.1, 0.1, 0.0]
+max = [0.2, 0.2, 0.08]
+[[objects]]
+name = "melt"
+shape = "box"
+material = "wax"
+min = [0.6, 0.1, 0.0]
+max = [0.7, 0.2, 0.08]
+temperature = 360.0
+"""
+
+
+def test_a_melt_keeps_its_own_viscosity_beside_water(tmp_path):
+    # A wax above its melting point (liquid, 200 Pa s) and water (1 mPa s) as two equal
+    # blocks in one tank: each liquid flows with its own material's viscosity. Measured
+    # after 0.4 s: the water's front (90th percentile of the distance from its axis) 21.6
+    # spacings out, at the walls, the melt's 7.3 (its block's corners start 7 out: it has
+    # barely sagged); the melt's explicit bound 0.125 s^2 rho / mu = 0.055 ms, the mean
+    # step 1 ms (dt_max: its viscosity is implicit). Asserted: the water twice as far,
+    # the step above 5x the melt's explicit bound.
+    path = tmp_path / "melt.toml"
+    path.write_text(MELT_BESIDE_WATER, encoding="utf-8")
+    sol = Solver(*build(load_scene(path)))
+    st, m = sol.state, sol.model
+    assert (st.phase == 0).all()  # the wax starts melted
+    sol.advance_to(0.4)
+
+    def front(oid):
+        sel = st.object_id == oid
+        xy = st.x[:2, sel] - st.x[:2, sel].mean(axis=1, keepdims=True)
+        return float(np.percentile(np.sqrt((xy**2).sum(axis=0)), 90)) / m.spacing
+
+    bound = 0.125 * m.spacing**2 / m.nu_max
+    mean_dt = 0.4 / sol.steps
+    print(f"\nfronts: water {front(0):.1f} s, melt {front(1):.1f} s; mean dt {mean_dt:.2e} s, "
+          f"the melt's explicit bound {bound:.2e} s")
+    assert front(0) >= 2.0 * front(1)
+    assert mean_dt >= 5.0 * bound
