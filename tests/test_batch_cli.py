@@ -58,7 +58,9 @@ def test_ctrl_c_stops_a_sweep_in_one_line_and_the_same_command_finishes_it(tmp_p
     proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     log = tmp_path / "out" / "batch.log"
-    deadline = time.monotonic() + 120
+    # (120 s was once not enough under a loaded make test: the signal then came at a
+    # moment the command did not stop on and the sweep ran to its end)
+    deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         if log.exists() and len(log.read_text().splitlines()) >= 3:
             break  # both simulations and a surface are done

@@ -195,17 +195,25 @@ def test_a_run_with_cohesion_conserves_momentum(tmp_path):
 
 def test_the_step_keeps_the_bound_of_strong_cohesion(tmp_path):
     # gamma 10: the forces' stiffness bounds the step (SurfaceTension.dt_bound, 0.38 ms
-    # here) and the drop rests quietly; measured max |v| after 0.3 s: 0.13 m/s at the bound,
-    # 0.49 m/s when the bound is relaxed 4x (the force bound then sets a 1 ms step and the
-    # surface rings). Asserted: the bound is what bounds the step, and it halves the noise.
-    sol = solver(tmp_path, 10.0, 0.0)
-    sol.advance_to(0.3)
-    quiet = float(np.abs(sol.state.v).max())
-    bound = sol.scheme.stats()["bound"]
-    loose = solver(tmp_path, 10.0, 0.0)
-    loose.surface_tension.dt_bound *= 4.0
-    loose.advance_to(0.3)
-    noisy = float(np.abs(loose.state.v).max())
-    print(f"\nbound {bound}: max |v| {quiet:.3f} m/s; 4x the bound: {noisy:.3f} m/s")
+    # here) and the drop rests quietly; measured mean kinetic energy over 0.2-0.3 s: 0.58 mJ
+    # at the bound, 2.9 mJ when the bound is relaxed 4x (the force bound then sets a ~1 ms
+    # step and the surface rings). Asserted: the bound is what bounds the step, and it
+    # halves the ringing's energy at least.
+    def ringing(relax):
+        sol = solver(tmp_path, 10.0, 0.0)
+        sol.surface_tension.dt_bound *= relax
+        ke = []
+
+        def on_step(s):
+            if s.time > 0.2:
+                ke.append(0.5 * float((s.state.mass * s.state.v**2).sum()))
+
+        sol.advance_to(0.3, on_step=on_step)
+        return float(np.mean(ke)), sol.scheme.stats()["bound"]
+
+    quiet, bound = ringing(1.0)
+    noisy, _ = ringing(4.0)
+    print(f"\nbound {bound}: mean kinetic energy {quiet * 1e3:.2f} mJ; 4x the bound: "
+          f"{noisy * 1e3:.2f} mJ")
     assert bound == "tension"
     assert quiet <= 0.5 * noisy

@@ -18,7 +18,14 @@ import numpy as np
 from sphpipe.scene import load_scene
 from sphpipe.sim.run import simulate
 
-CASES = [("dam_break", 0.4, 0.1), ("rigid_elastic", 0.5, 0.1), ("fig09_melt_merge", 0.25, 0.3)]
+# (scene, scale, duration, overrides that give the scene as it was on the reference
+# commit: fig09 was retuned since, with a shorter heating and surface tension on its wax)
+FIG09_AS_IT_WAS = ("materials.rigid_wax.surface_tension=0",
+                   "materials.elastic_wax.surface_tension=0",
+                   "heat_sources.heated_ground.schedule=[[0.0, 0.4]]",
+                   "heat_sources.cooling.schedule=[[0.4, 100.0]]")
+CASES = [("dam_break", 0.4, 0.1, ()), ("rigid_elastic", 0.5, 0.1, ()),
+         ("fig09_melt_merge", 0.25, 0.3, FIG09_AS_IT_WAS)]
 DATASETS = ("position", "velocity", "temperature", "phase", "body_id", "density",
             "pressure", "strain")
 
@@ -27,9 +34,10 @@ def write(out_dir, overrides=()):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     root = Path(__file__).resolve().parents[1]
-    for name, scale, duration in CASES:
+    for name, scale, duration, as_it_was in CASES:
         loaded = load_scene(root / "scenes" / f"{name}.toml", scale=scale,
-                            overrides=[f"simulation.duration={duration}", *overrides])
+                            overrides=[f"simulation.duration={duration}", *as_it_was,
+                                       *overrides])
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / f"{name}.h5"
             result = simulate(loaded, path)
