@@ -73,11 +73,15 @@ def solver(tmp_path, gamma, beta, box=DROP, solver="dfsph", gravity="[0.0, 0.0, 
 
 
 def shape(st):
-    """Height of the puddle (90th percentile of the particle centres' z) and its footprint
-    (90th percentile of the distance from its vertical axis), in spacings."""
+    """Height of the puddle (90th percentile of the particle centres' z), its footprint
+    (90th percentile of the distance from its vertical axis) and the height of its rim
+    (the same percentile of z over the outer tenth of the footprint), in spacings."""
     xy = st.x[:2] - st.x[:2].mean(axis=1, keepdims=True)
     r = np.sqrt((xy**2).sum(axis=0))
-    return float(np.percentile(st.x[2], 90)) / S, float(np.percentile(r, 90)) / S
+    r90 = np.percentile(r, 90)
+    rim = (r >= 0.9 * r90) & (r <= r90)
+    return (float(np.percentile(st.x[2], 90)) / S, float(r90) / S,
+            float(np.percentile(st.x[2, rim], 90)) / S)
 
 
 @functools.lru_cache(maxsize=None)
@@ -93,26 +97,29 @@ def settled(gamma, beta, solver="dfsph", t=0.6):
 
 @pytest.mark.parametrize("solver_name", ["dfsph", "wcsph"])
 def test_a_cohesive_drop_settles_with_a_rim(solver_name):
-    # measured (dfsph, 0.6 s): gamma 1 -> height 2.8 s, footprint 8.5 s; gamma 0 -> height
+    # measured (dfsph, 0.6 s): gamma 1 -> height 2.8 s, footprint 8.5 s, rim (the outer
+    # tenth of the footprint) 2.2 s: a rounded edge, not a tapering film; gamma 0 -> height
     # 0.3 s (a film one particle thick: every centre in the bottom layer), footprint 38 s
-    # (at the walls). wcsph gives the same puddle within a tenth of a spacing. Asserted:
-    # several spacings high and within 12 spacings with cohesion, a film at most a spacing
-    # high and twice as wide without (wcsph, 0.4 s: 0.6 s and 21.6 s, still spreading).
+    # (at the walls), rim 0.2 s. wcsph (0.4 s): the same puddle within a tenth of a
+    # spacing; its film 0.6 s high, 21.6 s out, rim 0.5 s, still spreading. Asserted:
+    # with cohesion at least 2 spacings high, a rim of 1.5, within 12 spacings; without,
+    # at most a spacing high at the middle and the rim, twice as wide.
     t = 0.6 if solver_name == "dfsph" else 0.4
-    h1, r1, bound, _ = settled(1.0, 0.0, solver_name, t)
-    h0, r0, _, _ = settled(0.0, 0.0, solver_name, t)
-    print(f"\n{solver_name} t {t}: gamma 1: height {h1:.2f} s, footprint {r1:.2f} s; "
-          f"gamma 0: height {h0:.2f} s, footprint {r0:.2f} s (bound {bound})")
-    assert h1 >= 2.0 and r1 <= 12.0
-    assert h0 <= 1.0 and r0 >= 2.0 * r1
+    h1, r1, rim1, bound, _ = settled(1.0, 0.0, solver_name, t)
+    h0, r0, rim0, _, _ = settled(0.0, 0.0, solver_name, t)
+    print(f"\n{solver_name} t {t}: gamma 1: height {h1:.2f} s, footprint {r1:.2f} s, rim "
+          f"{rim1:.2f} s; gamma 0: height {h0:.2f} s, footprint {r0:.2f} s, rim {rim0:.2f} s "
+          f"(bound {bound})")
+    assert h1 >= 2.0 and r1 <= 12.0 and rim1 >= 1.5
+    assert h0 <= 1.0 and r0 >= 2.0 * r1 and rim0 <= 1.0
 
 
 def test_adhesion_spreads_the_drop():
     # the same cohesive drop with adhesion beta = 20 to the floor: measured footprint 29 s
     # against 8.5 s without, height 0.5 s against 2.8 s (it wets the floor); asserted:
     # half as far again and lower by a spacing
-    h0, r0, _, _ = settled(1.0, 0.0)
-    h1, r1, _, _ = settled(1.0, 20.0)
+    h0, r0, _, _, _ = settled(1.0, 0.0)
+    h1, r1, _, _, _ = settled(1.0, 20.0)
     print(f"\nbeta 0: height {h0:.2f} s, footprint {r0:.2f} s; beta 20: height {h1:.2f} s, "
           f"footprint {r1:.2f} s")
     assert r1 >= 1.5 * r0
