@@ -28,7 +28,8 @@ G = 9.81
 
 
 def test_a_melting_ball_throws_nothing_faster_than_a_free_fall_from_its_top():
-    # The wax ball at full scale (552 particles) through its whole melt, 1.5 s: energy
+    # The wax ball at full scale (552 particles) through its whole melt (all liquid by
+    # 0.86 s; run to 1.0 s of the scene's 1.5): energy
     # bounds every speed by a free fall from the ball's top, sqrt(2 g H) = 0.86 m/s (the
     # heat adds no kinetic energy). Measured: fastest particle over every step 0.74 m/s at
     # 0.021 s, the softening foot ringing in place between the ball and the floor before it
@@ -45,7 +46,7 @@ def test_a_melting_ball_throws_nothing_faster_than_a_free_fall_from_its_top():
         if sp.max() > fastest[0]:
             fastest[:] = [float(sp.max()), s.time]
 
-    sol.advance_to(1.5, on_step=on_step)
+    sol.advance_to(1.0, on_step=on_step)
     assert (st.phase == 0).all()  # it did melt
     print(f"\nfastest particle {fastest[0]:.3f} m/s at {fastest[1]:.3f} s; bound {bound:.3f} m/s")
     assert fastest[0] <= bound
