@@ -55,11 +55,14 @@ def test_ctrl_c_stops_a_sweep_in_one_line_and_the_same_command_finishes_it(tmp_p
     (tmp_path / "warm_cold.toml").write_text(g.SCENE)
     args = [sys.executable, "-m", "sphpipe.cli", "sweep", "warm_cold.toml", "-o", "out",
             "--grid", "materials.water.gas_constant=100,200", "--no-progress"]
+    # the command starts with SIGINT ignored, as a job started in the background by a
+    # non-interactive shell does (and as it did under a pytest-xdist worker whose earlier
+    # tests left SIGINT ignored: the sweep then ran to its end and exited 0); the batch
+    # installs its own handler, so the signal still stops it
     proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     log = tmp_path / "out" / "batch.log"
-    # (120 s was once not enough under a loaded make test: the signal then came at a
-    # moment the command did not stop on and the sweep ran to its end)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         if log.exists() and len(log.read_text().splitlines()) >= 3:

@@ -154,3 +154,19 @@ def test_the_shipped_sweep_file_gives_four_valid_scenes():
         assert s.simulation.duration == 1.0
         assert s.materials["wax"].melting_point == p.values["materials.wax.melting_point"]
         assert s.heat_sources[0].temperature == p.values["heat_sources.plate.temperature"]
+
+
+def test_a_retried_task_journals_an_output_once(tmp_path):
+    # a task retried after its worker died between writing its output and journaling it
+    # finds the output made (wrote False): journal_missing adds the line the dead attempt
+    # did not, and nothing for an output the journal already names
+    from sphpipe.batch.index import journal, journal_missing, read_journal
+
+    log = str(tmp_path / "batch.log")
+    a, b = str(tmp_path / "p" / "run.h5"), str(tmp_path / "p" / "meshes" / "frame_000000.ply")
+    journal(log, a, "simulate", 0.0)
+    journal_missing(log, a, "simulate", 0.0)   # the journal has it: no second line
+    journal_missing(log, b, "reconstruct", 0.0)  # the dead attempt's output: one line
+    journal_missing(log, b, "reconstruct", 0.0)
+    assert [(r["output"], r["task"]) for r in read_journal(log)] == [
+        ("p/run.h5", "simulate"), ("p/meshes/frame_000000.ply", "reconstruct")]

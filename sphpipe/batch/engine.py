@@ -76,7 +76,8 @@ class BatchResult:
 
 
 def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, force=False,
-              progress=None, announce=None, index="sweep.json", about=None, client=None):
+              progress=None, announce=None, index="sweep.json", about=None, client=None,
+              stop=None):
     """Run every stage of every point that is out of date.
 
     points : [Point]; each runs in ``out_dir``/<point.name>/ (<scene>.h5, meshes/, png/).
@@ -87,6 +88,9 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
         grid_spacing, by, smooth_iterations, decimate); ``looks``: render_meshes' (None
         values leave the scene's).
     progress(done, total, info) : after each task; ``announce(line)``: the dashboard.
+    stop() : true once the batch is to stop (a signal came): checked after each task, it
+        raises KeyboardInterrupt there, so a Ctrl-C that a library waiting inside the loop
+        swallowed still stops the batch (the cluster is closed on the way out).
     index : the index file's name in ``out_dir``; ``about``: what the batch is (the sweep's
         scene, grid, scale), stored in the index beside the points.
 
@@ -265,6 +269,8 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
         for run in runs:
             advance(run)
         for fut in state.get("ac") or ():
+            if stop is not None and stop():
+                raise KeyboardInterrupt
             _, run, kind = futures.pop(fut.key)
             arrived(fut, run, kind)
     save()

@@ -83,6 +83,18 @@ def journal(log, output, task, started):
         os.close(fd)
 
 
+def journal_missing(log, output, task, started):
+    """``journal`` for a task that found its ``output`` made already: a retry of a task
+    whose worker died after writing the output and before journaling it (seen once in a
+    fresh-clone test run). The line is written when the journal does not name the output
+    yet, so that the journal still lists every output exactly once."""
+    if not log:
+        return
+    name = os.path.relpath(output, os.path.dirname(log))
+    if all(r.get("output") != name for r in read_journal(log)):
+        journal(log, output, task, started)
+
+
 def read_journal(log):
     """The journal's records, in order ([] when there is none)."""
     try:

@@ -12,7 +12,7 @@ import os
 import time
 
 from ..threads import limit_numba_threads
-from .index import journal, outcome
+from .index import journal, journal_missing, outcome
 
 
 def simulate_task(point, folder, scale, threads=None, force=False, log=None):
@@ -34,8 +34,7 @@ def simulate_task(point, folder, scale, threads=None, force=False, log=None):
         message, wrote, resumed_from = simulate_stage(loaded, h5, force=force)
     except (SceneError, FormatError, CheckpointError, SimulationFailed) as e:
         return {"error": str(e), "seconds": time.time() - started}
-    if wrote:
-        journal(log, h5, "simulate", started)
+    (journal if wrote else journal_missing)(log, h5, "simulate", started)
     return {"wrote": wrote, "message": message, "seconds": time.time() - started,
             "resumed_from": resumed_from, "outcome": outcome(h5)}
 
@@ -53,11 +52,11 @@ def reconstruct_task(job, frame, digest, threads=None, force=False, log=None):
         wrote = reconstruct_frame(job, frame, digest, force=force)
     except FormatError as e:
         return {"frame": frame, "error": f"{job['frames_path']}: {e}"}
-    if wrote:
-        for tag, _ in PARTS[job["by"]]:
-            for fmt in job["formats"]:
-                journal(log, os.path.join(job["out_dir"], mesh_name(frame, fmt, tag)),
-                        "reconstruct", started)
+    for tag, _ in PARTS[job["by"]]:
+        for fmt in job["formats"]:
+            (journal if wrote else journal_missing)(
+                log, os.path.join(job["out_dir"], mesh_name(frame, fmt, tag)), "reconstruct",
+                started)
     return {"frame": frame, "wrote": wrote}
 
 
@@ -99,8 +98,7 @@ def render_task(settings, camera, key, item, force=False, log=None):
                       force=force, done=done, canvas=_canvas_for(settings, camera, key))
     except (RenderError, RenderUnavailable) as e:
         return {"png": item[0], "error": str(e)}
-    if out["wrote"]:
-        journal(log, out["png"], "render", started)
+    (journal if out["wrote"] else journal_missing)(log, out["png"], "render", started)
     return out
 
 
@@ -117,6 +115,5 @@ def movie_task(plan, log=None):
     if disk.get("settings") == plan.key and "movie" in disk:
         plan.doc["movie"] = disk["movie"]
     r = finish_render(plan, movie=True)
-    if r["movie_written"]:
-        journal(log, r["movie"], "movie", started)
+    (journal if r["movie_written"] else journal_missing)(log, r["movie"], "movie", started)
     return {"movie": r["movie"], "wrote": r["movie_written"]}
