@@ -46,39 +46,6 @@ _common_options = _options(
 )
 
 
-class _Interrupted:
-    """SIGINT while a batch runs: raise KeyboardInterrupt at once, as Python's own handler
-    does, and remember it, so that run_batch raises it again after the next task should
-    a library waiting inside its loop have swallowed the first (seen under load: the
-    sweep then ran to its end and exited 0). The previous handler comes back on exit."""
-
-    def __init__(self):
-        self.signum = 0
-        self._old = None
-
-    def __call__(self):
-        return self.signum
-
-    def _handle(self, signum, frame):
-        self.signum = signum
-        raise KeyboardInterrupt
-
-    def __enter__(self):
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._handle)
-        return self
-
-    def __exit__(self, *exc):
-        import signal
-
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-            self._old = None
-
-
 def _run(points, index, about, o):
     """Run the batch ``points`` with the commands' options ``o`` and a bar over its tasks;
     print a line per point; exit 3 when a point failed."""
@@ -92,7 +59,13 @@ def _run(points, index, about, o):
                        threads=o["threads"], queue=o["queue"], account=o["account"],
                        walltime=o["walltime"], memory=o["memory"])
     bar = _Progress("batch", o["progress"], unit="task")
-    interrupted = _Interrupted()
+    import signal
+
+    from .sim.signals import StopOnSignals
+
+    # SIGINT: stop at once; recorded too, so run_batch raises again after the next task
+    # should a library waiting inside its loop have swallowed it
+    interrupted = StopOnSignals((signal.SIGINT,), at_once=True)
     try:
         with interrupted:
             r = run_batch(points, output, spec=spec, scale=o["scale"], surface=surface,

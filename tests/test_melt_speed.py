@@ -63,7 +63,7 @@ def test_rigid_materials_that_soften_carry_the_p_wave_bound():
     E, nu, rho = 1e5, 0.3, 900.0
     want = np.sqrt(E * (1 - nu) / ((1 + nu) * (1 - 2 * nu)) / rho)
     sol = Solver(model, st, bx)
-    assert sol.scheme.wave_speed == np.float64(want) or abs(sol.scheme.wave_speed - want) < 1e-9 * want
+    assert abs(sol.scheme.wave_speed - want) < 1e-9 * want
     assert model.sound_speed >= want * (1 - 1e-12)
     # straight from rigid to liquid (t_solid = t_melt): never elastic, no wave bound
     model2, _, _ = build(load_scene(WAX_BALL, overrides=["materials.wax.solidification_point=330"]))

@@ -76,6 +76,16 @@ class Materials:
             out |= (self.solid_kind > 0) & np.isfinite(self.t_melt) & (self.t_solid < self.t_melt)
         return out
 
+    @property
+    def wave_speed(self):
+        """Largest elastic P-wave speed sqrt((lambda + 2 G) / rho0) over the materials that
+        can be elastic (m/s), 0 for none."""
+        elastic = self.can_be_elastic
+        if not elastic.any() or self.lame_lambda is None:
+            return 0.0
+        wave = np.sqrt((self.lame_lambda + 2.0 * self.shear_modulus) / self.rest_density)
+        return float(wave[elastic].max())
+
 
 @dataclasses.dataclass(frozen=True)
 class HeatSourceModel:
@@ -168,12 +178,7 @@ class Model:
         the elastic P-wave speed sqrt((lambda + 2 G) / rho0) of materials that can be
         elastic (Materials.can_be_elastic)."""
         m = self.materials
-        c = float(np.sqrt(m.gas_constant.max()))
-        elastic = m.can_be_elastic
-        if elastic.any() and m.lame_lambda is not None:
-            wave = np.sqrt((m.lame_lambda + 2.0 * m.shear_modulus) / m.rest_density)
-            c = max(c, float(wave[elastic].max()))
-        return c
+        return max(float(np.sqrt(m.gas_constant.max())), m.wave_speed)
 
     @property
     def wall_modulus(self):

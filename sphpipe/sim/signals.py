@@ -15,7 +15,15 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class StopOnSignals:
-    def __init__(self):
+    """``signals``: which to catch; ``at_once``: the first one raises KeyboardInterrupt too
+    (besides being recorded), for a caller that has no step to finish (a batch: its own
+    handler also stops it when it started with SIGINT ignored, as a background job of a
+    non-interactive shell does, and the record lets it raise again should a library
+    waiting inside its loop swallow the first)."""
+
+    def __init__(self, signals=SIGNALS, at_once=False):
+        self.signals = tuple(signals)
+        self.at_once = at_once
         self.signum = 0
         self._old = {}
 
@@ -23,13 +31,14 @@ class StopOnSignals:
         return self.signum
 
     def _handle(self, signum, frame):
-        if self.signum:
-            raise KeyboardInterrupt
+        first = not self.signum
         self.signum = signum
+        if not first or self.at_once:
+            raise KeyboardInterrupt
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
-            for s in SIGNALS:
+            for s in self.signals:
                 self._old[s] = signal.signal(s, self._handle)
         return self
 

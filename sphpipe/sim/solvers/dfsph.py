@@ -88,11 +88,7 @@ class DFSPH:
         if mats.elastic is not None:
             can_solid = can_solid | mats.elastic
         self.contact_speed = float(np.sqrt(mats.gas_constant[can_solid]).max(initial=0.0))
-        self.wave_speed = 0.0
-        elastic = mats.can_be_elastic  # elastic materials and rigid ones that soften
-        if elastic.any() and mats.lame_lambda is not None:
-            wave = np.sqrt((mats.lame_lambda + 2.0 * mats.shear_modulus) / mats.rest_density)
-            self.wave_speed = float(wave[elastic].max())
+        self.wave_speed = mats.wave_speed  # elastic materials and rigid ones that soften
         self.touching = False
         self.last = {"density_iterations": 0, "divergence_iterations": 0,
                      "viscosity_iterations": 0, "elastic_iterations": 0,
