@@ -8,7 +8,7 @@ import numpy as np
 from sphpipe.scene import load_scene
 from sphpipe.sim import bonds, elastic, phase
 from sphpipe.sim.model import PHASE_ELASTIC, PHASE_RIGID, build
-from sphpipe.sim.neighbours import Grid, SortedGrid
+from sphpipe.sim.neighbour_list import points_list
 from sphpipe.sim.solver import Solver
 
 SCENE = """\
@@ -99,20 +99,17 @@ def test_solid_pairs_counts_every_pair_beyond_the_arrays():
     centre = n // 2
     ph = np.full(n, PHASE_RIGID, dtype=np.int8)
     ph[centre] = 0
-    grid = Grid(x.min(axis=1) - h, x.max(axis=1) + h, h)
-    sg = SortedGrid(grid, n)
-    sg.sort(x)
-    xs = np.ascontiguousarray(x[:, sg.order])
+    nl, order = points_list(x, h, x.min(axis=1) - h, x.max(axis=1) + h)
+    xs = np.ascontiguousarray(x[:, order])
     d2 = ((x - x[:, [centre]]) ** 2).sum(axis=0)
     expected = int(np.count_nonzero((d2 < h * h) & (d2 > 0)))
     assert expected == 102
-    new = np.array([np.flatnonzero(sg.order == centre)[0]], dtype=np.int64)
-    pid = sg.order.astype(np.int64)
+    new = np.array([np.flatnonzero(order == centre)[0]], dtype=np.int64)
+    pid = order.astype(np.int64)
     cap = 64
     pi, pj = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
     dx = np.empty((3, cap))
-    k = phase.solid_pairs(xs, ph[sg.order], pid, sg.cells[sg.order], sg.cell_start,
-                          grid.dims, h, new, pi, pj, dx)
+    k = phase.solid_pairs(xs, ph[order], pid, nl.off, nl.end, nl.nbr, h, new, pi, pj, dx)
     assert k == expected
     assert np.all(pi == centre) and len(set(pj.tolist())) == cap
 

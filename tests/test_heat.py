@@ -65,13 +65,20 @@ def held_block(tmp_path, n, c=1e-3, cooling=0.0, extra="", size=None, lo=None, h
     return sol
 
 
+def heat_step(sol, dt, t, force=False):
+    """One heat pass as the solver's step takes it: over its pair list (dfsph, the
+    default) or walking the cells (wcsph)."""
+    pairs = sol.scheme.pair_list() if sol.scheme.HEAT_ON_PAIR_LIST else None
+    sol.heat.step(sol.state, sol.walls, sol.grid, sol.sorter.cell_start, dt, t, force, pairs)
+
+
 def run_heat(sol, t_end, t0=0.0):
     """Heat steps alone (the particles are held) at the heat bound; returns the time."""
     dt = 0.1 * S * S / sol.model.heat.diffusivity_max
     t = t0
     while t < t_end - 1e-12:
         step = min(dt, t_end - t)
-        sol.heat.step(sol.state, sol.walls, sol.grid, sol.sorter.cell_start, step, t + step)
+        heat_step(sol, step, t + step)
         t += step
     return t
 
@@ -86,7 +93,7 @@ def test_the_laplacian_of_a_quadratic_is_exact_inside():
     st = sol.state
     x, y, z = st.x
     st.temperature[:] = x**2 + 2 * y**2 - z**2
-    sol.heat.step(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0, force=True)
+    heat_step(sol, 0.0, 0.0, force=True)
     depth = np.min(np.minimum(st.x - 0.01, 0.11 - st.x), axis=0) / S
     inner = depth > 2.0
     lap = sol.heat.rate[inner]
@@ -179,7 +186,7 @@ def test_ambient_cooling_acts_on_the_surface_only(tmp_path):
     st = sol.state
     dt = 1e-3
     for k in range(100):
-        sol.heat.step(st, sol.walls, sol.grid, sol.sorter.cell_start, dt, (k + 1) * dt)
+        heat_step(sol, dt, (k + 1) * dt)
     depth = np.min(np.minimum(st.x - 0.01, 0.09 - st.x), axis=0) / S
     inner = depth > 2.0
     face = depth < 0.6
@@ -234,7 +241,7 @@ def test_a_flow_step_longer_than_the_heat_bound_is_split_within_it(tmp_path):
     t, passes = 0.0, 0
     while t < t_end - 1e-12:
         step = min(big, t_end - t)
-        heat.step(st, sol.walls, sol.grid, sol.sorter.cell_start, step, t + step)
+        heat_step(sol, step, t + step)
         passes += heat.ran
         t += step
     s2 = s0**2 + 2 * c * t
@@ -247,3 +254,36 @@ def test_a_flow_step_longer_than_the_heat_bound_is_split_within_it(tmp_path):
     assert err < 0.05
     assert drift < 1e-8
     assert base - 1e-9 <= st.temperature.min() and st.temperature.max() <= base + amp + 1e-9
+
+
+def test_the_pair_list_and_the_cell_walk_give_the_same_heat_rates(tmp_path):
+    """The incompressible step's heat pass walks its pair list, the weakly compressible
+    one the cells (bit for bit as before, sim/heat.py): over the same pairs, walls of an
+    active source included, both sums must agree to round-off (1e-12 of the largest rate;
+    only the order of the terms differs). A disordered block, so that pairs near h count,
+    on a floor at 400 K."""
+    extra = """
+[[heat_sources]]
+name = "hot_floor"
+min = [-1.0, -1.0, -1.0]
+max = [1.0, 1.0, 0.0]
+temperature = 400.0
+"""
+    sol = held_block(tmp_path, 6, c=1e-3, extra=extra, lo=[0.0, 0.0, 0.0])
+    st = sol.state
+    rng = np.random.default_rng(3)
+    st.x += rng.uniform(-0.3 * S, 0.3 * S, st.x.shape) * (st.x[2] > 0.6 * S)
+    st.temperature[:] = 300.0 + 50.0 * rng.random(st.n)
+    sol.scheme.neighbours()  # sort and list at the new positions (dfsph)
+    heat, m = sol.heat, sol.model
+    heat.apply_sources(st, 0.0)
+    rates = []
+    for pairs in (sol.scheme.pair_list(), None):
+        heat._euler(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0, pairs)
+        rates.append(heat.rate.copy())
+    scale = np.abs(rates[1]).max()
+    diff = np.abs(rates[0] - rates[1]).max() / scale
+    print(f"\nlargest rate {scale:.3g} K/s; list vs cells {diff:.1e} relative")
+    assert scale > 0.0 and np.count_nonzero(rates[1]) == st.n
+    assert diff < 1e-12
+    assert m.solver == "dfsph"

@@ -1,4 +1,6 @@
-"""Checks of the uniform-grid neighbour search in ``sphpipe.sim.neighbours``.
+"""Checks of the uniform-grid neighbour search (``sphpipe.sim.neighbours``) and of the
+pair list built on it (``sphpipe.sim.neighbour_list``), the one traversal the step's
+passes read.
 
 ``neighbour_pairs(x, h, lo, hi)`` must return exactly the pairs (i, j), i < j, with
 |x_i - x_j| < h (strict), rows sorted, whatever the grid does internally. The
@@ -12,7 +14,8 @@ import itertools
 import numpy as np
 import pytest
 
-from sphpipe.sim.neighbours import Grid, counting_sort, neighbour_pairs
+from sphpipe.sim.neighbour_list import neighbour_pairs
+from sphpipe.sim.neighbours import Grid, counting_sort
 
 
 def brute_pairs(x, h):

@@ -20,63 +20,34 @@ COINCIDENT = 1e-6
 
 
 @njit(cache=True)
-def _count_pairs(x, key, cell_of, cell_start, order, dims, h, counts):
-    n = x.shape[1]
+def _bond_pairs(x, key, order, off, end, nbr, h, fill, counts, offsets, bnbr, x0):
+    """The bonds of each point i (pid order): its pair-list neighbours j (rows of
+    neighbour_list.points_list: row k is point order[k]) of the same key, not
+    coincident. Counts them into ``counts``, or, with ``fill``, writes them from
+    offsets[i] on in the row's order (neighbour pid, x_ij)."""
     h2 = h * h
     eps2 = (COINCIDENT * h) ** 2
-    nx, ny, nz = dims[0], dims[1], dims[2]
-    for i in range(n):
+    for k in range(order.shape[0]):
+        i = order[k]
         if key[i] < 0:
             continue
-        c = cell_of[i]
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
-        for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    cc = xx + nx * (yy + ny * zz)
-                    for s in range(cell_start[cc], cell_start[cc + 1]):
-                        j = order[s]
-                        if j == i or key[j] != key[i]:
-                            continue
-                        d2 = ((x[0, i] - x[0, j]) ** 2 + (x[1, i] - x[1, j]) ** 2
-                              + (x[2, i] - x[2, j]) ** 2)
-                        if eps2 < d2 < h2:
-                            counts[i] += 1
-
-
-@njit(cache=True)
-def _fill_pairs(x, key, cell_of, cell_start, order, dims, h, offsets, nbr, x0):
-    n = x.shape[1]
-    h2 = h * h
-    eps2 = (COINCIDENT * h) ** 2
-    nx, ny, nz = dims[0], dims[1], dims[2]
-    for i in range(n):
-        if key[i] < 0:
-            continue
-        k = offsets[i]
-        c = cell_of[i]
-        cx = c % nx
-        cy = (c // nx) % ny
-        cz = c // (nx * ny)
-        for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    cc = xx + nx * (yy + ny * zz)
-                    for s in range(cell_start[cc], cell_start[cc + 1]):
-                        j = order[s]
-                        if j == i or key[j] != key[i]:
-                            continue
-                        d0 = x[0, i] - x[0, j]
-                        d1 = x[1, i] - x[1, j]
-                        d2 = x[2, i] - x[2, j]
-                        if eps2 < d0 * d0 + d1 * d1 + d2 * d2 < h2:
-                            nbr[k] = j
-                            x0[0, k] = d0
-                            x0[1, k] = d1
-                            x0[2, k] = d2
-                            k += 1
+        b = offsets[i]
+        for e in range(off[k], end[k]):
+            j = order[nbr[e]]
+            if key[j] != key[i]:
+                continue
+            d0 = x[0, i] - x[0, j]
+            d1 = x[1, i] - x[1, j]
+            d2 = x[2, i] - x[2, j]
+            if eps2 < d0 * d0 + d1 * d1 + d2 * d2 < h2:
+                if fill:
+                    bnbr[b] = j
+                    x0[0, b] = d0
+                    x0[1, b] = d1
+                    x0[2, b] = d2
+                    b += 1
+                else:
+                    counts[i] += 1
 
 
 @njit(cache=True)
@@ -134,7 +105,7 @@ def bond_table(x, key, h, capacity=None):
     capacity : (N,) int or None, slots per particle (at least its bonds; the rest are
         free for bonds added later); None: exactly its bonds.
     """
-    from .neighbours import Grid, SortedGrid
+    from .neighbour_list import points_list
 
     x = np.ascontiguousarray(x, dtype=np.float64)
     n = x.shape[1]
@@ -142,18 +113,19 @@ def bond_table(x, key, h, capacity=None):
     if n == 0 or (not np.any(key >= 0) and capacity is None):
         return Bonds(np.zeros(n + 1, dtype=np.int64), np.zeros(0, dtype=np.int64),
                      np.zeros((3, 0)))
-    g = Grid(x.min(axis=1) - h, x.max(axis=1) + h, h)
-    sg = SortedGrid(g, n)
-    sg.sort(x)
+    nl, order = points_list(x, h, x.min(axis=1) - h, x.max(axis=1) + h)
     counts = np.zeros(n, dtype=np.int64)
-    _count_pairs(x, key, sg.cells, sg.cell_start, sg.order, g.dims, h, counts)
-    slots = counts if capacity is None else np.maximum(counts, capacity)
     offsets = np.zeros(n + 1, dtype=np.int64)
+    none = np.zeros(0, dtype=np.int64)
+    _bond_pairs(x, key, order, nl.off, nl.end, nl.nbr, h, False, counts, offsets, none,
+                np.zeros((3, 0)))
+    slots = counts if capacity is None else np.maximum(counts, capacity)
     np.cumsum(slots, out=offsets[1:])
     nbr = np.full(offsets[-1], -1, dtype=np.int64)
     x0 = np.zeros((3, offsets[-1]))
-    _fill_pairs(x, key, sg.cells, sg.cell_start, sg.order, g.dims, h, offsets, nbr, x0)
+    _bond_pairs(x, key, order, nl.off, nl.end, nl.nbr, h, True, counts, offsets, nbr, x0)
     return Bonds(offsets, nbr, x0, nbr >= 0)
+
 
 @njit(cache=True)
 def _free_slot(offsets, active, p):

@@ -61,24 +61,80 @@ def laplacian_factor(s, h):
     return 3.0 / (lattice_volume(s, h) * total)
 
 
+@njit(cache=True, inline="always")
+def _exchange(ici, icj, mi, vi, mj, vj, q, tj, ti):
+    """One pair's heat exchange K_ij (T_j - T_i) / cw: the harmonic mean of the two c (0
+    if either is 0: series conductance) times (m_i V_j + m_j V_i) (1 - r/h)^3."""
+    return 2.0 / (ici + icj) * (mi * vj + mj * vi) * q * q * q * (tj - ti)
+
+
+@njit(cache=True, inline="always")
+def _source(bsource, mi, bv, q, tb, ti, ici):
+    """An active source wall's exchange with particle i, as a particle at its
+    temperature would (K_ib = 2 c_i m_i V_b F_ib), / cw."""
+    return bsource * 2.0 * mi * bv * q * q * q * (tb - ti) / ici
+
+
 @njit(cache=True, parallel=True)
-def heat_rates(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bcell_start,
-               bvol, btemp, bsource, wall_near, dims, h, kappa, rate):
-    """rate[i] = dT_i/dt (K/s) from diffusion among particles and from active wall sources.
+def heat_rates(x, off, end, nbr, boff, bend, bnbr, mass, vol, temperature, inv_c, bx,
+               bvol, btemp, bsource, h, kappa, rate):
+    """rate[i] = dT_i/dt (K/s) from diffusion among particles and from active wall sources,
+    over the step's pair list (sim/neighbour_list.py: the one traversal of the
+    incompressible step).
 
     Parameters
     ----------
-    x : (3, N) float64, m, sorted by cell; cells : (N,) int64.
+    x : (3, N) float64, m, sorted by cell.
+    off, end, nbr, boff, bend, bnbr : the pair list's rows (particles, walls).
     mass : (N,) kg; vol : (N,) 1/delta (m^3), from fluid.pressure.
     temperature : (N,) K; inv_c : (N,) 1 / c of the particle's material (s/m^2; 1e300
         for c = 0), so the harmonic mean 2 / (1/c_i + 1/c_j) needs no branch.
-    bx, bcell_start, bvol : wall particles (positions, cell ranges, 1/delta).
+    bx, bvol : wall particles (positions, 1/delta).
     kappa : float, :func:`laplacian_factor` of the lattice.
     btemp : (Nb,) K, temperature of each wall particle's source; bsource : (Nb,) float64,
         1 while the wall particle belongs to an active source, else 0.
     rate : (N,) output, K/s.
     """
     cw = kappa * 210.0 / (PI * h**5)   # Wendland C2: F = -(dW/dr)/r = cw (1 - r/h)^3
+    ih = 1.0 / h
+    px, py, pz = x[0], x[1], x[2]
+    bpx, bpy, bpz = bx[0], bx[1], bx[2]
+    for i in prange(px.shape[0]):
+        ici = inv_c[i]
+        if ici > 1e299:
+            rate[i] = 0.0
+            continue
+        xi, yi, zi = px[i], py[i], pz[i]
+        ti = temperature[i]
+        mi, vi = mass[i], vol[i]
+        s = 0.0
+        for k in range(off[i], end[i]):
+            j = nbr[k]
+            d0 = xi - px[j]
+            d1 = yi - py[j]
+            d2 = zi - pz[j]
+            q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
+            s += _exchange(ici, inv_c[j], mi, vi, mass[j], vol[j], q, temperature[j], ti)
+        for k in range(boff[i], bend[i]):
+            j = bnbr[k]
+            d0 = xi - bpx[j]
+            d1 = yi - bpy[j]
+            d2 = zi - bpz[j]
+            q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
+            s += _source(bsource[j], mi, bvol[j], q, btemp[j], ti, ici)
+        rate[i] = cw * s / mi
+
+
+@njit(cache=True, parallel=True)
+def heat_rates_cells(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bcell_start,
+                     bvol, btemp, bsource, wall_near, dims, h, kappa, rate):
+    """:func:`heat_rates` walking the cells instead of a pair list: the weakly compressible
+    step's own traversal, kept as it was before the pair list so that its frames stay bit
+    for bit (tests/test_wcsph_regression.py: the list keeps particle and wall neighbours
+    apart, the cell walk interleaves them row by row, and the sum's order is its
+    rounding). The pair terms are the same functions. ``cells``, ``cell_start``,
+    ``bcell_start``, ``wall_near``, ``dims``: the cell sort (sim/neighbours.py)."""
+    cw = kappa * 210.0 / (PI * h**5)
     ih = 1.0 / h
     px, py, pz = x[0], x[1], x[2]
     bpx, bpy, bpz = bx[0], bx[1], bx[2]
@@ -102,9 +158,8 @@ def heat_rates(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bcell_st
                     d1 = yi - py[j]
                     d2 = zi - pz[j]
                     q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
-                    # harmonic mean of the two c (0 if either is 0): series conductance
-                    s += 2.0 / (ici + inv_c[j]) * (mi * vol[j] + mass[j] * vi) * q * q * q * (
-                        temperature[j] - ti)
+                    s += _exchange(ici, inv_c[j], mi, vi, mass[j], vol[j], q,
+                                   temperature[j], ti)
                 if not near:
                     continue
                 a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
@@ -113,7 +168,7 @@ def heat_rates(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bcell_st
                     d1 = yi - bpy[j]
                     d2 = zi - bpz[j]
                     q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
-                    s += bsource[j] * 2.0 * mi * bvol[j] * q * q * q * (btemp[j] - ti) / ici
+                    s += _source(bsource[j], mi, bvol[j], q, btemp[j], ti, ici)
         rate[i] = cw * s / mi
 
 
@@ -205,12 +260,14 @@ class Heat:
                     idx = idx[~state.movable[idx] & (state.rigid_id[idx] < 0)]
                     state.temperature[idx] = src.temperature
 
-    def step(self, state, walls, grid, cell_start, dt, t, force=False):
+    def step(self, state, walls, grid, cell_start, dt, t, force=False, pairs=None):
         """Count dt; when the pending time reaches the heat interval (or ``force``), advance
         every temperature by it (explicit Euler at the current positions), in as many
         equal sub-steps as keep each within the interval (a flow step longer than the
         interval, as the incompressible solver takes, would otherwise be past the bound:
-        a diffusivity of 1 m^2/s at 1 cm spacing reached +-3e251 K in 300 steps)."""
+        a diffusivity of 1 m^2/s at 1 cm spacing reached +-3e251 K in 300 steps).
+        ``pairs``: the step's pair list (sim/neighbour_list.py) when the step has one at
+        these positions; None walks the cells (the weakly compressible step's way)."""
         self.ran = False
         if not self.enabled:
             return
@@ -220,19 +277,25 @@ class Heat:
         parts = max(1, math.ceil(self.pending / self.interval * (1.0 - 1e-12)))
         sub = self.pending / parts if parts > 1 else self.pending
         for _ in range(parts):
-            self._euler(state, walls, grid, cell_start, sub, t)
+            self._euler(state, walls, grid, cell_start, sub, t, pairs)
         self.pending = 0.0
         self.ran = True
 
-    def _euler(self, state, walls, grid, cell_start, dt, t):
+    def _euler(self, state, walls, grid, cell_start, dt, t, pairs):
         """One explicit Euler step of dt (within the interval) of every temperature."""
         m = self.model
         hs = m.heat
         self.apply_sources(state, t)
-        heat_rates(state.x, state.cells, state.mass, state.vol, state.temperature,
-                   state.inv_diffusivity, cell_start, walls.x, walls.cell_start, walls.vol,
-                   self.btemp, self.bsource, walls.near, grid.dims, m.h, self.kappa,
-                   self.rate)
+        if pairs is None:
+            heat_rates_cells(state.x, state.cells, state.mass, state.vol, state.temperature,
+                             state.inv_diffusivity, cell_start, walls.x, walls.cell_start,
+                             walls.vol, self.btemp, self.bsource, walls.near, grid.dims, m.h,
+                             self.kappa, self.rate)
+        else:
+            p = pairs
+            heat_rates(state.x, p.off, p.end, p.nbr, p.boff, p.bend, p.bnbr, state.mass,
+                       state.vol, state.temperature, state.inv_diffusivity, walls.x,
+                       walls.vol, self.btemp, self.bsource, m.h, self.kappa, self.rate)
         if hs.surface_cooling > 0.0 and self.on(hs.cooling_intervals, t):
             # particles waiting in an emitter (the first slots after a sort) keep their
             # temperature: they are not in the air

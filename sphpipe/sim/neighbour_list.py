@@ -1,6 +1,10 @@
-"""A neighbour list built once per step: every pair within h, with its kernel gradient,
-for the passes that walk pairs many times (the incompressible solver's iterations,
-viscosity and contact; solvers/dfsph.py).
+"""A neighbour list built once per step: every pair within h, with its kernel gradient.
+It is the one traversal of the incompressible step (solvers/dfsph.py): the number
+density, the solves' factors and iterations, viscosity, contact, surface tension, heat
+and the bonds of freezing particles all read it; the bond table at the start
+(bonds.bond_table) and the reference query :func:`neighbour_pairs` are built on it too.
+The weakly compressible step keeps its own cell walks, bit for bit as before
+(solvers/wcsph.py), and builds the list for surface tension and freezing bonds.
 
 Built from the cell walk of :mod:`sphpipe.sim.neighbours` (the cell-sorted particles, the
 9 contiguous x-rows of the 27 cells around a particle) in one parallel pass into rows of
@@ -150,3 +154,62 @@ class NeighbourList:
             self._alloc(max(self.stride, c + c // 2), max(self.bstride, cb + cb // 2))
         _bounds(self.stride, self.bstride, self.count, self.bcount, self.off, self.end,
                 self.boff, self.bend)
+
+
+class NoWalls:
+    """No wall particles, for the pair list of particles alone (:func:`points_list`)."""
+
+    def __init__(self, ncell):
+        self.x = np.zeros((3, 0))
+        self.cell_start = np.zeros(ncell + 1, dtype=np.int64)
+        self.near = np.zeros(ncell, dtype=np.bool_)
+
+
+def points_list(x, h, lo, hi):
+    """The pair list of points ``x`` (3, N) alone, on their own grid over [lo, hi]:
+    returns (list, order) where row k belongs to point order[k] and its entries are
+    sorted slots (point order[nbr[e]]), in the cell walk's order."""
+    from .neighbours import Grid, SortedGrid
+
+    n = x.shape[1]
+    g = Grid(lo, hi, h)
+    sg = SortedGrid(g, n)
+    sg.sort(x)
+    xs = np.ascontiguousarray(x[:, sg.order])
+    cells = np.empty(n, dtype=np.int64)
+    sg.sorted_cells(cells)
+    nl = NeighbourList(n)
+    nl.build(xs, cells, sg.cell_start, NoWalls(g.ncell), g.dims, h,
+             np.zeros(n, dtype=np.bool_), np.zeros(n))
+    return nl, sg.order
+
+
+@njit(cache=True)
+def _pair_rows(order, off, end, nbr, fill, out):
+    """Count the pairs (i < j by point index) of a points_list, or write them into out."""
+    k = 0
+    for a in range(order.shape[0]):
+        i = order[a]
+        for e in range(off[a], end[a]):
+            j = order[nbr[e]]
+            if i < j:
+                if fill:
+                    out[k, 0] = i
+                    out[k, 1] = j
+                k += 1
+    return k
+
+
+def neighbour_pairs(x, h, lo=None, hi=None):
+    """All unordered pairs (i, j), i < j, with |x_i - x_j| < h, from the pair list's
+    traversal (:func:`points_list`): what every pass of the step sees, for tests and
+    tools. ``x`` (N, 3); returns an (M, 2) int64 array of indices into ``x``, rows
+    sorted."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    lo = x.min(axis=0) if lo is None else np.asarray(lo, dtype=np.float64)
+    hi = x.max(axis=0) + 1e-12 if hi is None else np.asarray(hi, dtype=np.float64)
+    nl, order = points_list(np.ascontiguousarray(x.T), h, lo, hi)
+    m = _pair_rows(order, nl.off, nl.end, nl.nbr, False, np.empty((0, 2), dtype=np.int64))
+    out = np.empty((m, 2), dtype=np.int64)
+    _pair_rows(order, nl.off, nl.end, nl.nbr, True, out)
+    return out[np.lexsort((out[:, 1], out[:, 0]))]

@@ -3,8 +3,9 @@
 Particles are sorted by cell every step with a counting sort, so the particles of
 one cell are contiguous and, because cells are numbered x-fastest, so are the three
 cells of one x-row. A neighbour query therefore walks 9 contiguous index ranges
-instead of 27 cells and builds no neighbour list (measured faster than a CSR list,
-DESIGN.md "Solver speed facts").
+instead of 27 cells. The one walk of those rows is the pair list's build
+(sim/neighbour_list.py), which every pass of the incompressible step reads; the weakly
+compressible step's own passes still walk the rows themselves (bit for bit as before).
 
 Positions outside the grid are clamped into the border cells. Clamping is monotone,
 so two particles closer than h still land in the same or adjacent cells: queries stay
@@ -129,47 +130,3 @@ class SortedGrid:
 
     def sorted_cells(self, out):
         gather(self.cells, self.order, out)
-
-
-@njit(cache=True)
-def _pairs(x, cell_start, cells_sorted, dims, h, out, fill):
-    """Count the pairs i < j closer than h and, if ``fill``, write them into ``out``."""
-    h2 = h * h
-    k = 0
-    for i in range(x.shape[0]):
-        cx, cy, cz = cell_coords(cells_sorted[i], dims)
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(max(a, i + 1), b):
-                    d0 = x[i, 0] - x[j, 0]
-                    d1 = x[i, 1] - x[j, 1]
-                    d2 = x[i, 2] - x[j, 2]
-                    if d0 * d0 + d1 * d1 + d2 * d2 < h2:
-                        if fill:
-                            out[k, 0] = i
-                            out[k, 1] = j
-                        k += 1
-    return k
-
-
-def neighbour_pairs(x, h, lo=None, hi=None):
-    """All unordered pairs (i, j), i < j, with |x_i - x_j| < h, found through the grid.
-
-    A reference implementation of the query the solver passes use, for tests and
-    tools. Returns an (M, 2) int64 array of indices into ``x``, rows sorted.
-    """
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    lo = x.min(axis=0) if lo is None else np.asarray(lo, dtype=np.float64)
-    hi = x.max(axis=0) + 1e-12 if hi is None else np.asarray(hi, dtype=np.float64)
-    sg = SortedGrid(Grid(lo, hi, h), x.shape[0])
-    sg.sort(np.ascontiguousarray(x.T))
-    xs = x[sg.order]
-    cs = sg.cells[sg.order]
-    m = _pairs(xs, sg.cell_start, cs, sg.grid.dims, h, np.empty((0, 2), dtype=np.int64), False)
-    out = np.empty((m, 2), dtype=np.int64)
-    _pairs(xs, sg.cell_start, cs, sg.grid.dims, h, out, True)
-    pairs = sg.order[out]
-    pairs.sort(axis=1)
-    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
-

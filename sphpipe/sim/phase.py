@@ -36,8 +36,6 @@ from numba import njit, prange
 
 from ..phases import BOUNDARY, ELASTIC, LIQUID, RIGID, SOLID
 from .bonds import COINCIDENT, add_bonds, partners, remove_bonds_of
-from .neighbours import cell_coords
-
 
 
 @njit(cache=True, parallel=True)
@@ -70,34 +68,30 @@ def classify(temperature, material, t_melt, t_solid, solid_kind, body_pressure, 
 
 
 @njit(cache=True)
-def solid_pairs(x, phase, pid, cells, cell_start, dims, h, new, pi, pj, dx):
+def solid_pairs(x, phase, pid, off, end, nbr, h, new, pi, pj, dx):
     """Bonds to make for the newly solid particles (solver indices ``new``): every solid
-    particle within h (and not coincident: bonds.COINCIDENT). Fills pi, pj (pids) and
+    particle within h (and not coincident: bonds.COINCIDENT), from the step's pair list
+    (sim/neighbour_list.py: rows off[i]:end[i] of nbr). Fills pi, pj (pids) and
     dx = x_i - x_j as far as they reach; returns the count of every pair found, which
     may exceed their length (then call again with arrays that long). Both orders of a
     pair of new solids appear; add_bonds skips the second."""
     h2 = h * h
     eps2 = (COINCIDENT * h) ** 2
-    nx, ny, nz = dims[0], dims[1], dims[2]
     k = 0
     for a in range(new.shape[0]):
         i = new[a]
-        cx, cy, cz = cell_coords(cells[i], dims)
-        for zz in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    c = xx + nx * (yy + ny * zz)
-                    for j in range(cell_start[c], cell_start[c + 1]):
-                        if j == i or not (phase[j] == ELASTIC or phase[j] == RIGID):
-                            continue
-                        d0 = x[0, i] - x[0, j]
-                        d1 = x[1, i] - x[1, j]
-                        d2 = x[2, i] - x[2, j]
-                        if eps2 < d0 * d0 + d1 * d1 + d2 * d2 < h2:
-                            if k < pi.shape[0]:
-                                pi[k], pj[k] = pid[i], pid[j]
-                                dx[0, k], dx[1, k], dx[2, k] = d0, d1, d2
-                            k += 1
+        for e in range(off[i], end[i]):
+            j = nbr[e]
+            if not (phase[j] == ELASTIC or phase[j] == RIGID):
+                continue
+            d0 = x[0, i] - x[0, j]
+            d1 = x[1, i] - x[1, j]
+            d2 = x[2, i] - x[2, j]
+            if eps2 < d0 * d0 + d1 * d1 + d2 * d2 < h2:
+                if k < pi.shape[0]:
+                    pi[k], pj[k] = pid[i], pid[j]
+                    dx[0, k], dx[1, k], dx[2, k] = d0, d1, d2
+                k += 1
     return k
 
 
@@ -112,12 +106,14 @@ class PhaseChange:
         self.frozen = 0
         self.left_out = 0  # bonds that found no free slot (the table's capacity)
 
-    def step(self, state, bonds, grid, cell_start):
+    def step(self, state, bonds, pair_list):
         """Reclassify every particle (phase, stiffness); on any change edit the bond table
         ``bonds`` (bonds.Bonds): a melted particle loses its bonds, a frozen one bonds to
         every solid particle within h. Returns the pids around the edits (those whose
         bonds or phase changed: the solids' masks, the elastic geometry and the bodies
-        must follow, Solver.change_phase), or None when no phase changed."""
+        must follow, Solver.change_phase), or None when no phase changed.
+        ``pair_list()`` gives the step's pair list at the current positions (called only
+        when a particle freezes)."""
         if not self.enabled:
             return None
         mats = self.model.materials
@@ -139,12 +135,13 @@ class PhaseChange:
         freeze = changed[~was_solid & now_solid].astype(np.int64)
         if len(freeze):
             cap = 64 * len(freeze)
+            nl = pair_list()
             while True:
                 pi = np.empty(cap, dtype=np.int64)
                 pj = np.empty(cap, dtype=np.int64)
                 dx = np.empty((3, cap))
-                k = solid_pairs(state.x, state.phase, state.pid, state.cells, cell_start,
-                                grid.dims, self.model.h, freeze, pi, pj, dx)
+                k = solid_pairs(state.x, state.phase, state.pid, nl.off, nl.end, nl.nbr,
+                                self.model.h, freeze, pi, pj, dx)
                 if k <= cap:
                     break
                 cap = k  # more solid neighbours than guessed (a large smoothing_ratio)

@@ -81,6 +81,7 @@ class Solver:
                          for name in state.VEC + state.SCALAR}
         self.time = 0.0
         self.steps = 0
+        self.sorts = 0  # cell sorts so far: a pair list built at another count is stale
         self.fixed = 0  # splashes fixed on the ground outside an open tank
         self.broken_bonds = 0
         self.dt = 0.0
@@ -114,6 +115,7 @@ class Solver:
             setattr(st, name, dst)
             self._scratch[name] = src
         gather(self.sorter.cells, order, st.cells)
+        self.sorts += 1
 
     def find_contacts(self):
         """state.contact: which body particles touch anything but their own body."""
@@ -208,7 +210,9 @@ class Solver:
         its own stability interval (or when ``force``d); then phase change: phases from
         the new temperatures, bonds of melted and frozen particles, bodies recounted."""
         st = self.state
-        self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, t, force)
+        # the pair list where the step walks one (dfsph); wcsph walks the cells
+        pairs = self.scheme.pair_list() if self.scheme.HEAT_ON_PAIR_LIST else None
+        self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, t, force, pairs)
         if self.heat.ran:
             self.change_phase()
 
@@ -216,8 +220,7 @@ class Solver:
         """Phases from the temperatures; where any changed, the bond edits (phase.py),
         then the solids' masks, the elastic geometry around the edits and the bodies."""
         st = self.state
-        edited = self.phase_change.step(st, self.bodies.bonds, self.grid,
-                                        self.sorter.cell_start)
+        edited = self.phase_change.step(st, self.bodies.bonds, self.scheme.pair_list)
         if self.phase_change.enabled:
             self.elastic.update_moduli(st)  # E follows each particle's stiffness
         if edited is not None:

@@ -31,6 +31,7 @@ class DFSPH:
     """The divergence-free time step over a :class:`~sphpipe.sim.solver.Solver`."""
 
     name = "dfsph"
+    HEAT_ON_PAIR_LIST = True  # heat walks the step's pair list, as every pass here does
     MIN_DENSITY_ITERATIONS = 2     # SPlisHSPlasH's minimum for the constant-density solve
     MIN_DIVERGENCE_ITERATIONS = 1
     # share of last step's pressure each solve starts from (SPlisHSPlasH's 0.5): the
@@ -127,6 +128,12 @@ class DFSPH:
             nl.off, nl.end, nl.nbr, nl.boff, nl.bend, st.body_id,
             st.movable if sv.elastic_solve is None else self._no_one, st.rigid_id,
             self.solve, self.touch)
+
+    def pair_list(self):
+        """The pair list of this step (built by :meth:`neighbours` after the cell sort;
+        after the step's drift, at the frame's closing heat pass, its pairs are those at
+        the step's start and their distances are taken anew)."""
+        return self.list
 
     def apply(self, P, dt, total):
         """One pressure update P: the liquid's velocities, then the bodies' response to

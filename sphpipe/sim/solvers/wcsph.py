@@ -18,12 +18,35 @@ class WCSPH:
     state and effects."""
 
     name = "wcsph"
+    # density, forces and heat walk the cells as they did before the pair list, so that
+    # the frames stay bit for bit (a list keeps wall and particle neighbours apart, the
+    # cell walk interleaves them, and a sum's order is its rounding)
+    HEAT_ON_PAIR_LIST = False
 
     def __init__(self, solver):
         self.solver = solver
         # surface tension walks a pair list (sim/surface_tension.py); its build also
         # gives the number density, in place of fluid.density's cell walk
-        self.list = NeighbourList(solver.state.n) if solver.surface_tension.enabled else None
+        self.tension = solver.surface_tension.enabled
+        self.list = NeighbourList(solver.state.n) if self.tension else None
+        self._listed = -1   # the cell sort the list was built at
+        self._spare = None  # number density of a list built on demand (pair_list)
+
+    def pair_list(self):
+        """The pair list at the current cell sort, for the passes that walk one (surface
+        tension, the bonds of freezing particles): built on demand when the step has
+        none yet, its number density kept apart from the state's."""
+        sv = self.solver
+        if self._listed != sv.sorts:
+            st, w = sv.state, sv.walls
+            if self.list is None:
+                self.list = NeighbourList(st.n)
+            if self._spare is None:
+                self._spare = np.zeros(st.n)
+            self.list.build(st.x, st.cells, sv.sorter.cell_start, w, sv.grid.dims,
+                            sv.model.h, st.waiting, self._spare)
+            self._listed = sv.sorts
+        return self.list
 
     def compute_forces(self, dt=0.0):
         """Density, pressure and forces at the current positions (``dt``: the step being
@@ -34,11 +57,12 @@ class WCSPH:
         cs, dims = sv.sorter.cell_start, sv.grid.dims
         w = sv.walls
         # density: fluid and wall particles (Mueller 2005 number density)
-        if self.list is None:
+        if not self.tension:
             fluid.density(st.x, st.cells, st.mass, cs, w.x, w.cell_start, w.near, dims, m.h,
                           st.rho, st.delta)
         else:  # with the pair list surface tension walks
             self.list.build(st.x, st.cells, cs, w, dims, m.h, st.waiting, st.delta)
+            self._listed = sv.sorts
             np.multiply(st.mass, st.delta, out=st.rho)
         # which body particles touch anything but their own body (all fluid does)
         sv.find_contacts()
@@ -52,7 +76,7 @@ class WCSPH:
                      w.cell_start, w.vol, w.pd, w.near, dims, m.h, m.v0, m.wall_friction,
                      m.gravity, st.a)
         # forces: surface tension and adhesion (Akinci 2013), where a material sets them
-        if self.list is not None:
+        if self.tension:
             sv.surface_tension.add(st, self.list, w, m, st.a)
         # forces: elastic bodies (Solenthaler 2007 §Elastic Bodies)
         sv.elastic.forces(st, dt)
