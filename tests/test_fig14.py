@@ -1,6 +1,8 @@
 """Solenthaler 2007, Fig. 14: a cold kinematic chocolate bunny dipped into hot chocolate
 is coated after a short dip and melts in a long one (scenes/fig14_chocolate_bunny.toml
-at --scale 0.35: 148 bunny particles; issue: heat and phase change)."""
+on its default solver, dfsph: the short dip at --scale 0.5, 423 bunny particles, where
+a coating is a few dozen particles (at 0.35, 148 bunny particles, it is 3: too few to
+count on); the long one at --scale 0.35; issue: heat and phase change)."""
 
 from pathlib import Path
 
@@ -15,8 +17,8 @@ LONG = ("objects.bunny.path=[[0,0,0,0],[0.3,0,0,-0.09],[3.3,0,0,-0.09],[3.6,0,0,
         "simulation.duration=4.0")
 
 
-def dip(overrides=()):
-    loaded = load_scene(SCENE, scale=0.35, overrides=overrides)
+def dip(overrides=(), scale=0.35):
+    loaded = load_scene(SCENE, scale=scale, overrides=overrides)
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)
     bunny = np.isin(st.pid, st.pid[st.object_id == 0])
@@ -30,9 +32,10 @@ def dip(overrides=()):
 
 def test_a_short_dip_coats_the_bunny():
     """0.2 s in the chocolate: almost all of the bunny is still solid (90% at least) and
-    chocolate has frozen onto it and come out with it on the path (measured: 9 particles,
-    6% of the bunny's)."""
-    n, solid, coat = dip()
+    chocolate has frozen onto it and come out with it on the path, 3% of the bunny's at
+    least (measured at --scale 0.5: 414 of 423 solid, a coating of 26 particles, 6.1%;
+    wcsph 38, 9.0%)."""
+    n, solid, coat = dip(scale=0.5)
     print(f"\nshort dip: {solid}/{n} of the bunny solid, coating of {coat} particles")
     assert solid >= 0.9 * n
     assert coat >= 0.03 * n
@@ -40,7 +43,8 @@ def test_a_short_dip_coats_the_bunny():
 
 def test_a_long_dip_melts_the_bunny():
     """3 s in the chocolate: the bunny loses a good part of its solid (measured: 66% left,
-    the ears stay above the surface) and what comes out carries no coating."""
+    97 of 148, the ears stay above the surface) and what comes out carries no coating."""
     n, solid, coat = dip(LONG)
     print(f"\nlong dip: {solid}/{n} of the bunny solid, coating of {coat} particles")
     assert solid <= 0.8 * n
+    assert coat == 0
