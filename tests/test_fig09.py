@@ -5,6 +5,7 @@ and, once cooling is on, freeze into one object with rigid and elastic parts
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sphpipe.scene import load_scene
 from sphpipe.sim.model import PHASE_ELASTIC, PHASE_RIGID, build
@@ -13,15 +14,19 @@ from sphpipe.sim.solver import Solver
 from melt_front import MeltFront
 
 SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig09_melt_merge.toml"
+# the scene's solver (auto: wcsph, the scene has elastic materials) in make test; dfsph,
+# the incompressible solver, in make test-slow (issue 12: every outcome on both solvers)
+SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow)]
 
 
-def test_rigid_and_elastic_blocks_refreeze_as_one_mixed_object():
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_rigid_and_elastic_blocks_refreeze_as_one_mixed_object(solver):
     """Three bodies (rigid, elastic, rigid) at the start; at the end nothing is liquid and
     one body remains, holding rigid and elastic particles, with the rigid parts moving
     as rigid bodies inside it. The blocks melt at the foot (Fig. 9): at the end of heating
     (0.16 s) each block's top is above 0.75 of its height and no particle melted above half
     of it (measured: tops 0.84, 0.87, 0.84; fronts 0.23, 0.14, 0.23)."""
-    loaded = load_scene(SCENE, scale=0.25)
+    loaded = load_scene(SCENE, scale=0.25, overrides=[f'simulation.solver="{solver}"'])
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)
     start = len(set(st.body_id[st.body_id >= 0].tolist()))

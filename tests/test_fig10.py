@@ -5,6 +5,7 @@ at --scale 0.25; issue: heat and phase change)."""
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
@@ -13,15 +14,19 @@ from sphpipe.sim.solver import Solver
 from melt_front import MeltFront
 
 SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig10_moving_block.toml"
+# the scene's solver (auto: wcsph, the scene has elastic materials) in make test; dfsph,
+# the incompressible solver, in make test-slow (issue 12: every outcome on both solvers)
+SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow)]
 
 
-def test_only_the_heated_pair_merges():
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_only_the_heated_pair_merges(solver):
     """At the end nothing is liquid; the first two blocks are one body, the last two are
     two bodies, distinct from the first (counted from body_id). The heated pair melts at
     its foot (Fig. 10): at the end of heating (0.4 s) each of its blocks keeps its top
     above 0.75 of its height and no particle melted above half of it (measured: tops 0.86,
     0.84; fronts 0.28 to 0.40 from run to run); the unheated pair does not melt."""
-    loaded = load_scene(SCENE, scale=0.25)
+    loaded = load_scene(SCENE, scale=0.25, overrides=[f'simulation.solver="{solver}"'])
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)
     front = MeltFront(sol)

@@ -6,16 +6,21 @@ chocolate particles in 4,000 of cream)."""
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
+# the scene's solver (auto: wcsph, the scene has elastic materials) in make test; dfsph,
+# the incompressible solver, in make test-slow (issue 12: every outcome on both solvers)
+SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow)]
 
 
-def run_to_end(name):
-    loaded = load_scene(SCENES / f"{name}.toml", scale=0.5)
+def run_to_end(name, solver="auto"):
+    loaded = load_scene(SCENES / f"{name}.toml", scale=0.5,
+                        overrides=[f'simulation.solver="{solver}"'])
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)
     sol.advance_to(loaded.scene.simulation.duration)
@@ -41,14 +46,15 @@ def run_to_end(name):
     return model.spacing, x, solid, r, bodies, touch, covered
 
 
-def test_fig12_hot_liquid_ends_as_a_solid_shell_around_liquid():
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_fig12_hot_liquid_ends_as_a_solid_shell_around_liquid(solver):
     """The chocolate is partly solid and partly liquid at the end, in one solid body, and
     the liquid is inside: its mean distance from the lump's centre is less than 0.6 of
     the solid's (measured 0.50), and the solid encloses it (the paper's shell): at most
     a fifth of the liquid chocolate has a cream particle as a direct neighbour (measured:
     0.09) and every liquid particle has solid above it: the shell is closed (with chocolate
     at 1300 kg/m^3 it floated at the surface in a cup open to the air, 45% covered)."""
-    s, x, solid, r, bodies, touch, covered = run_to_end("fig12_shell")
+    s, x, solid, r, bodies, touch, covered = run_to_end("fig12_shell", solver)
     ratio = r[~solid].mean() / r[solid].mean()
     print(f"\nsolid share {solid.mean():.2f}; liquid at {r[~solid].mean() / s:.2f} S from the "
           f"centre, solid at {r[solid].mean() / s:.2f} S (ratio {ratio:.2f}); bodies {len(bodies)}; "
@@ -60,13 +66,14 @@ def test_fig12_hot_liquid_ends_as_a_solid_shell_around_liquid():
     assert len(bodies) == 1
 
 
-def test_fig13_floating_hot_liquid_freezes_to_a_partial_shell():
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_fig13_floating_hot_liquid_freezes_to_a_partial_shell(solver):
     """The chocolate floats on the cream; at the end its lower part (in the cream) is
     solid and its upper part (in the air) liquid: the liquid's mean height is above the
     solid's by more than a quarter spacing, and both are present. The solid is a cup (the
     paper's partial shell): the lowest fifth of the chocolate is all solid, and at most a
     tenth of the liquid has a cream particle as a direct neighbour (measured: none)."""
-    s, x, solid, r, bodies, touch, covered = run_to_end("fig13_partial_shell")
+    s, x, solid, r, bodies, touch, covered = run_to_end("fig13_partial_shell", solver)
     lift = x[2, ~solid].mean() - x[2, solid].mean()
     low = x[2] <= np.percentile(x[2], 20)
     print(f"\nsolid share {solid.mean():.2f}; the liquid is {lift / s:.2f} S above the solid; "
