@@ -32,12 +32,14 @@ def main():
     heat = sol.heat
     heat.apply_sources(st, 0.0)
     times = {}
-    for name, pairs in (("pair list", sol.scheme.pair_list()), ("cell walk", None)):
-        heat._euler(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0, pairs)  # compile
+    for name, on_list in (("pair list", True), ("cell walk", False)):
+        args = (st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0, sol.scheme.pair_list,
+                on_list)
+        heat._euler(*args)  # compile
         ts = []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
-            heat._euler(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0, pairs)
+            heat._euler(*args)
             ts.append(time.perf_counter() - t0)
         times[name] = statistics.median(ts)
     print(f"{st.n} particles, {bx.shape[0]} wall particles, scale {args.scale}")

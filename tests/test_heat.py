@@ -68,8 +68,8 @@ def held_block(tmp_path, n, c=1e-3, cooling=0.0, extra="", size=None, lo=None, h
 def heat_step(sol, dt, t, force=False):
     """One heat pass as the solver's step takes it: over its pair list (dfsph, the
     default) or walking the cells (wcsph)."""
-    pairs = sol.scheme.pair_list() if sol.scheme.HEAT_ON_PAIR_LIST else None
-    sol.heat.step(sol.state, sol.walls, sol.grid, sol.sorter.cell_start, dt, t, force, pairs)
+    sol.heat.step(sol.state, sol.walls, sol.grid, sol.sorter.cell_start, dt, t, force,
+                  sol.scheme.pair_list, sol.scheme.HEAT_ON_PAIR_LIST)
 
 
 def run_heat(sol, t_end, t0=0.0):
@@ -180,8 +180,8 @@ schedule = [[0.0, 0.1]]
 
 def test_ambient_cooling_acts_on_the_surface_only(tmp_path):
     """With no diffusion (c = 0) and surface cooling of 5 /s towards 280 K, a 300 K block's
-    inside keeps its temperature exactly while its faces cool (their number-density
-    deficit weights the rate); corners, with the largest deficit, cool the most."""
+    inside keeps its temperature exactly while its faces cool (the length of their
+    surface normal weights the rate: a whole surface on a lattice's face and corner)."""
     sol = held_block(tmp_path, 8, c=0.0, cooling=5.0)
     st = sol.state
     dt = 1e-3
@@ -278,8 +278,9 @@ temperature = 400.0
     heat, m = sol.heat, sol.model
     heat.apply_sources(st, 0.0)
     rates = []
-    for pairs in (sol.scheme.pair_list(), None):
-        heat._euler(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0, pairs)
+    for on_list in (True, False):
+        heat._euler(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0,
+                    sol.scheme.pair_list, on_list)
         rates.append(heat.rate.copy())
     scale = np.abs(rates[1]).max()
     diff = np.abs(rates[0] - rates[1]).max() / scale
@@ -287,3 +288,65 @@ temperature = 400.0
     assert scale > 0.0 and np.count_nonzero(rates[1]) == st.n
     assert diff < 1e-12
     assert m.solver == "dfsph"
+
+
+POOL = """\
+name = "pool_cooling"
+
+[simulation]
+duration = 0.5
+particle_spacing = 0.01
+solver = "{solver}"
+
+[container]
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.2]
+
+[heat]
+surface_cooling = 5.0
+ambient_temperature = 280.0
+cooling_schedule = [[0.3, 1.0]]
+
+[materials.water]
+rest_density = 1000.0
+gas_constant = 400.0
+viscosity = 1.0
+
+[[objects]]
+name = "pool"
+shape = "box"
+material = "water"
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.06]
+temperature = 300.0
+"""
+
+
+@pytest.mark.parametrize("solver", ["wcsph", "dfsph"])
+def test_the_air_cools_a_resting_pool_at_its_surface(tmp_path, solver):
+    """A 300 K pool settles for 0.3 s, then the air (280 K, 5 /s, no diffusion) cools it
+    for 0.2 s: the top layer cools towards exp(-1) of the way, 287.4 K for a whole
+    surface (asserted below 292 K; measured 285.0 K wcsph, 289.6 K dfsph), the pool two
+    spacings below its top keeps 300 K (within 0.1 K). The weight of before, the
+    number-density deficit, understates a resting surface, which packs towards the rest
+    density (pressure is clamped at 0): measured 0.23 (wcsph) and 0.25 (dfsph) on this top
+    layer (asserted below 0.5), which would leave it at 296 K; on fig12_shell's resting
+    chocolate at full scale it was 0.00-0.08 and the top never froze. The surface
+    normal's length does not depend on that packing."""
+    path = tmp_path / "pool.toml"
+    path.write_text(POOL.format(solver=solver), encoding="utf-8")
+    model, st, bx = build(load_scene(path))
+    sol = Solver(model, st, bx)
+    sol.advance_to(0.3)
+    z = st.x[2]
+    top = z > z.max() - 0.5 * S
+    deficit = np.clip(2.0 * (1.0 - st.delta * model.v0), 0.0, 1.0)
+    sol.advance_to(0.5)
+    z = st.x[2]
+    deep = z < z.max() - 2.0 * S
+    t_top = st.temperature[top].mean()
+    print(f"\n{solver}: number-density deficit weight on the top layer {deficit[top].mean():.3f}; "
+          f"top layer {t_top:.2f} K, two spacings down {st.temperature[deep].min():.3f} K")
+    assert t_top < 292.0
+    assert st.temperature[deep].min() > 299.9
+    assert deficit[top].mean() < 0.5

@@ -25,7 +25,13 @@ Heat sources: wall particles inside a heat source's box, while it is on, exchang
 with the particles near them as particles at the source temperature would (K_ib =
 2 c_i m_i V_b F_ib); other walls are adiabatic. Held (fixed) particles inside an active
 source box are set to its temperature. Ambient cooling relaxes the free surface towards
-the ambient temperature, weighted by each particle's number-density deficit.
+the ambient temperature, weighted by how much of a free surface a particle is: the
+length of its surface normal n_i = h sum_j V_j grad W_ij (over particles and walls, the
+normal of Akinci et al. 2013) against a flat lattice surface's (:func:`surface_weight`).
+Not the number-density deficit, which it was until measured failing: under WCSPH the
+pressure is clamped at zero, so a resting free surface packs until its number density
+is the rest density, and its deficit (the old weight) is 0 (the top of a liquid pool
+measured delta / delta0 = 0.97-1.00: it never cooled).
 
 Stability (explicit Euler): by Gershgorin the largest decay rate is at most
 2 max_i sum_j K_ij / m_i ~ 56 c / h^2 on a lattice (the integral of F over the support is
@@ -172,14 +178,63 @@ def heat_rates_cells(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bc
         rate[i] = cw * s / mi
 
 
+def flat_surface_normal(s, h):
+    """|n| = |h sum_j v0 grad W_ij| of a particle on the flat top face of a cubic lattice of
+    spacing s (the neighbours below and beside it): the normal's length that counts as a
+    whole free surface (:func:`surface_weight`)."""
+    from .kernels import wendland_gf
+    from .model import lattice_volume
+
+    m = int(math.ceil(h / s)) + 1
+    r = np.arange(-m, m + 1) * s
+    X, Y, Z = np.meshgrid(r, r, -np.arange(0, m + 1) * s, indexing="ij")
+    d = np.stack([X.ravel(), Y.ravel(), Z.ravel()])
+    q = np.sqrt((d ** 2).sum(axis=0))
+    keep = (q > 0) & (q < h)
+    g = np.array([wendland_gf(float(v), h) for v in q[keep]])
+    # grad_i W_ij = -gf(r) (x_i - x_j), x_i - x_j = -d
+    return abs(h * lattice_volume(s, h) * float(np.sum(g * d[2, keep])))
+
+
+# the normal's length (share of a flat surface's) below which a particle is inside (the
+# normals of a disordered liquid's inside scatter up to about this) and above which it
+# is all surface
+SURFACE_FROM, SURFACE_FULL = 0.25, 0.75
+
+
 @njit(cache=True, parallel=True)
-def ambient_cooling(delta, temperature, delta0, rate_coefficient, ambient, rate):
-    """rate += -lambda w_i (T_i - T_amb) with the surface weight w_i = clip(2 (1 -
-    delta_i / delta0), 0, 1): 0 inside the fluid, about 0.6-0.8 at a free surface.
-    rate_coefficient : lambda (1/s)."""
-    for i in prange(delta.shape[0]):
-        w = min(max(2.0 * (1.0 - delta[i] / delta0), 0.0), 1.0)
-        rate[i] -= rate_coefficient * w * (temperature[i] - ambient)
+def surface_weight(off, end, nbr, grad, boff, bend, bnbr, bgrad, vol, bvol, h, flat, out):
+    """out[i] in [0, 1]: how much of a free surface particle i is, from its surface normal
+    n_i = h sum_j V_j grad_i W_ij over the step's pair list (particles and walls: a
+    particle against a wall is not in the air): 0 where |n_i| / flat <= SURFACE_FROM, 1
+    from SURFACE_FULL on, linear between (``flat``: :func:`flat_surface_normal`). A
+    particle without neighbours (an emitter's waiting one: its row is empty) gets 0."""
+    span = SURFACE_FULL - SURFACE_FROM
+    for i in prange(off.shape[0]):
+        n0 = 0.0
+        n1 = 0.0
+        n2 = 0.0
+        for k in range(off[i], end[i]):
+            v = vol[nbr[k]]
+            n0 += v * grad[0, k]
+            n1 += v * grad[1, k]
+            n2 += v * grad[2, k]
+        for k in range(boff[i], bend[i]):
+            v = bvol[bnbr[k]]
+            n0 += v * bgrad[0, k]
+            n1 += v * bgrad[1, k]
+            n2 += v * bgrad[2, k]
+        q = h * math.sqrt(n0 * n0 + n1 * n1 + n2 * n2) / flat
+        w = min(max((q - SURFACE_FROM) / span, 0.0), 1.0)
+        out[i] = w if end[i] > off[i] else 0.0
+
+
+@njit(cache=True, parallel=True)
+def ambient_cooling(weight, temperature, rate_coefficient, ambient, rate):
+    """rate += -lambda w_i (T_i - T_amb) with the surface weight w_i (:func:`surface_weight`):
+    0 inside, 1 at a free surface. rate_coefficient : lambda (1/s)."""
+    for i in prange(weight.shape[0]):
+        rate[i] -= rate_coefficient * weight[i] * (temperature[i] - ambient)
 
 
 @njit(cache=True, parallel=True)
@@ -227,7 +282,9 @@ class Heat:
         self._held_in = [state.pid[held & _inside(state.x, src)] for src in self.sources]
         self._where = np.empty(n, dtype=np.int64)
         self.rate = np.zeros(n)
+        self.weight = np.zeros(n)  # surface weight of ambient cooling
         self.kappa = laplacian_factor(model.spacing, model.h)
+        self.flat = flat_surface_normal(model.spacing, model.h)
         self.interval = np.inf
         if self.enabled:
             if hs.diffusivity_max > 0:
@@ -260,14 +317,17 @@ class Heat:
                     idx = idx[~state.movable[idx] & (state.rigid_id[idx] < 0)]
                     state.temperature[idx] = src.temperature
 
-    def step(self, state, walls, grid, cell_start, dt, t, force=False, pairs=None):
+    def step(self, state, walls, grid, cell_start, dt, t, force=False, pair_list=None,
+             on_list=True):
         """Count dt; when the pending time reaches the heat interval (or ``force``), advance
         every temperature by it (explicit Euler at the current positions), in as many
         equal sub-steps as keep each within the interval (a flow step longer than the
         interval, as the incompressible solver takes, would otherwise be past the bound:
         a diffusivity of 1 m^2/s at 1 cm spacing reached +-3e251 K in 300 steps).
-        ``pairs``: the step's pair list (sim/neighbour_list.py) when the step has one at
-        these positions; None walks the cells (the weakly compressible step's way)."""
+        ``pair_list()`` gives the step's pair list (sim/neighbour_list.py) at these
+        positions; the rates walk it when ``on_list``, else the cells (the weakly
+        compressible step's way, bit for bit as before); ambient cooling's surface
+        weight always reads it."""
         self.ran = False
         if not self.enabled:
             return
@@ -277,29 +337,31 @@ class Heat:
         parts = max(1, math.ceil(self.pending / self.interval * (1.0 - 1e-12)))
         sub = self.pending / parts if parts > 1 else self.pending
         for _ in range(parts):
-            self._euler(state, walls, grid, cell_start, sub, t, pairs)
+            self._euler(state, walls, grid, cell_start, sub, t, pair_list, on_list)
         self.pending = 0.0
         self.ran = True
 
-    def _euler(self, state, walls, grid, cell_start, dt, t, pairs):
+    def _euler(self, state, walls, grid, cell_start, dt, t, pair_list, on_list):
         """One explicit Euler step of dt (within the interval) of every temperature."""
         m = self.model
         hs = m.heat
         self.apply_sources(state, t)
-        if pairs is None:
+        if not on_list:
             heat_rates_cells(state.x, state.cells, state.mass, state.vol, state.temperature,
                              state.inv_diffusivity, cell_start, walls.x, walls.cell_start,
                              walls.vol, self.btemp, self.bsource, walls.near, grid.dims, m.h,
                              self.kappa, self.rate)
         else:
-            p = pairs
+            p = pair_list()
             heat_rates(state.x, p.off, p.end, p.nbr, p.boff, p.bend, p.bnbr, state.mass,
                        state.vol, state.temperature, state.inv_diffusivity, walls.x,
                        walls.vol, self.btemp, self.bsource, m.h, self.kappa, self.rate)
         if hs.surface_cooling > 0.0 and self.on(hs.cooling_intervals, t):
-            # particles waiting in an emitter (the first slots after a sort) keep their
-            # temperature: they are not in the air
-            w = 0 if m.emitters is None else int(np.count_nonzero(state.waiting))
-            ambient_cooling(state.delta[w:], state.temperature[w:], 1.0 / m.v0,
-                            hs.surface_cooling, hs.ambient_temperature, self.rate[w:])
+            # the air cools the free surface; particles waiting in an emitter have no
+            # neighbours in the list and keep their temperature: they are not in the air
+            p = pair_list()
+            surface_weight(p.off, p.end, p.nbr, p.grad, p.boff, p.bend, p.bnbr, p.bgrad,
+                           state.vol, walls.vol, m.h, self.flat, self.weight)
+            ambient_cooling(self.weight, state.temperature, hs.surface_cooling,
+                            hs.ambient_temperature, self.rate)
         euler(state.temperature, self.rate, dt)

@@ -210,9 +210,9 @@ class Solver:
         its own stability interval (or when ``force``d); then phase change: phases from
         the new temperatures, bonds of melted and frozen particles, bodies recounted."""
         st = self.state
-        # the pair list where the step walks one (dfsph); wcsph walks the cells
-        pairs = self.scheme.pair_list() if self.scheme.HEAT_ON_PAIR_LIST else None
-        self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, t, force, pairs)
+        # the rates walk the step's pair list (dfsph) or the cells (wcsph, bit for bit)
+        self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, t, force,
+                       self.scheme.pair_list, self.scheme.HEAT_ON_PAIR_LIST)
         if self.heat.ran:
             self.change_phase()
 
