@@ -140,7 +140,8 @@ def test_a_spinning_body_keeps_L_and_energy_and_its_shape(tmp_path, shape):
 def test_buoyancy_floats_sinks_and_hovers(tmp_path):
     """A 6 S cube in water 10 S deep (issue, Archimedes): density 500 floats with 50% +-
     10% of its height below the surface at rest (mean over the last 0.3 s of 1 s), 2000
-    sinks to the floor, 1000 neither rises nor sinks (its centre moves less than 1.5 S).
+    sinks to the floor within it, 1000 neither rises nor sinks (its centre moves less than
+    1.5 S).
     The cube starts half under, in a hole in the water; k = 400 keeps the water within
     0.3% of its rest density (rho g H / k) and the step long."""
     results = {}
@@ -157,6 +158,8 @@ def test_buoyancy_floats_sinks_and_hovers(tmp_path):
         frac = []
         while sol.time < 1.0:
             sol.step(sol.choose_dt())
+            if density == 2000.0 and st.x[2, ~fluid].min() < 1.5 * S:
+                break  # on the floor within the second: what is asserted of it
             if sol.time > 0.7:
                 fluid = st.rigid_id < 0
                 xy = st.x[:2]

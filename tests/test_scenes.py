@@ -9,6 +9,7 @@ import pytest
 
 from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
+from sphpipe.sim.neighbour_list import neighbour_pairs
 from sphpipe.sim.solver import Solver
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,14 +31,15 @@ def test_every_shipped_scene_builds(path):
         assert np.sum(state.object_id == names.index(name)) == want, name
 
 
-def closest_between_objects(state):
-    ids = np.unique(state.object_id)
-    best = np.inf
-    for i in ids:
-        for j in ids[ids > i]:
-            a, b = state.x[:, state.object_id == i].T, state.x[:, state.object_id == j].T
-            best = min(best, np.sqrt(((a[:, None] - b[None]) ** 2).sum(-1)).min())
-    return best
+def closest_between_objects(state, reach):
+    """The least distance between particles of two different objects, if below ``reach``
+    (m), else inf (pairs from the pair list's query, not all N^2 distances)."""
+    x = state.x.T
+    pairs = neighbour_pairs(x, reach)
+    cross = pairs[state.object_id[pairs[:, 0]] != state.object_id[pairs[:, 1]]]
+    if len(cross) == 0:
+        return np.inf
+    return float(np.sqrt(((x[cross[:, 0]] - x[cross[:, 1]]) ** 2).sum(axis=1)).min())
 
 
 def test_elastic_elastic_scene_bodies_touch_but_stay_three():
@@ -58,7 +60,7 @@ def test_elastic_elastic_scene_bodies_touch_but_stay_three():
     while sol.time < 0.3:
         sol.step(sol.choose_dt())
         if sol.steps % 20 == 0:
-            closest = min(closest, closest_between_objects(st))
+            closest = min(closest, closest_between_objects(st, 2.0 * s))
     print(f"\nclosest particles of two objects: {closest / s:.2f} spacings")
     assert closest < 1.5 * s, "the ball must have landed"
     assert closest > 0.5 * s
