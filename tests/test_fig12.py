@@ -50,10 +50,14 @@ def run_to_end(name, solver="auto"):
 def test_fig12_hot_liquid_ends_as_a_solid_shell_around_liquid(solver):
     """The chocolate is partly solid and partly liquid at the end, in one solid body, and
     the liquid is inside: its mean distance from the lump's centre is less than 0.6 of
-    the solid's (measured 0.50), and the solid encloses it (the paper's shell): at most
+    the solid's (measured 0.40), and the solid encloses it (the paper's shell): at most
     a fifth of the liquid chocolate has a cream particle as a direct neighbour (measured:
-    0.09) and every liquid particle has solid above it: the shell is closed (with chocolate
-    at 1300 kg/m^3 it floated at the surface in a cup open to the air, 45% covered)."""
+    0.10) and every liquid particle has solid above it: the shell is closed (with chocolate
+    at 1300 kg/m^3 it floated at the surface in a cup open to the air, 45% covered).
+    Measured 92% solid. At full scale, by the same criteria in a hand run of this
+    function's measurement at scale 1 (429 s on one thread): 92% solid, ratio 0.39, no
+    liquid touching the cream, all of it covered above and below (without the scene's
+    cold air, 40% covered above: the jet's crater stayed open over it)."""
     s, x, solid, r, bodies, touch, covered = run_to_end("fig12_shell", solver)
     ratio = r[~solid].mean() / r[solid].mean()
     print(f"\nsolid share {solid.mean():.2f}; liquid at {r[~solid].mean() / s:.2f} S from the "
