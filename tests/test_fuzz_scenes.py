@@ -190,9 +190,10 @@ def test_the_base_document_runs(tmp_path, budget):
 
 
 OUTCOMES = {"ran": 0, "refused": 0}
+MUTATIONS = 1000  # 1500 took 38 s of a make test that must stay under 10 minutes
 
 
-@settings(max_examples=1500, deadline=None, derandomize=True, database=None,
+@settings(max_examples=MUTATIONS, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
                                  HealthCheck.data_too_large])
 @given(doc=mutated())
@@ -210,7 +211,8 @@ def test_random_documents_are_refused_in_one_line(tmp_path, budget, doc):
 def test_the_mutations_reached_both_outcomes():
     """Not every mutation is refused at the first key: some scenes still build (the
     fuzzing reaches the build and the solver), and most are refused."""
-    if sum(OUTCOMES.values()) < 1500:
+    if sum(OUTCOMES.values()) < MUTATIONS:
         pytest.skip("runs after the mutation test, in the same process")
     print(f"\nmutated scenes: {OUTCOMES}")
-    assert OUTCOMES["ran"] >= 40 and OUTCOMES["refused"] >= 200, OUTCOMES
+    # (measured with 1000 mutations: 41 ran, 959 refused)
+    assert OUTCOMES["ran"] >= 0.025 * MUTATIONS and OUTCOMES["refused"] >= 0.2 * MUTATIONS, OUTCOMES

@@ -49,6 +49,15 @@ temperature = 300.0
 {extra}"""
 
 
+HOT_FLOOR = """
+[[heat_sources]]
+name = "hot_floor"
+min = [-1.0, -1.0, -1.0]
+max = [1.0, 1.0, 0.0]
+temperature = 400.0
+"""
+
+
 def held_block(tmp_path, n, c=1e-3, cooling=0.0, extra="", size=None, lo=None, height=None):
     size = size if size is not None else n * S + 0.02
     lo = lo if lo is not None else [0.01, 0.01, 0.01]
@@ -133,13 +142,7 @@ def test_a_hot_floor_heats_a_column_as_erf_says(tmp_path):
     5% of the range (issue) at t = 1.6 s, when the heat has gone about 4 S in and the top
     is still at T0. d is the distance from the wall's first layer (z = -S/2), the nearest
     particles held at T_h: measured from z = 0 instead the error is 7%."""
-    extra = """
-[[heat_sources]]
-name = "hot_floor"
-min = [-1.0, -1.0, -1.0]
-max = [1.0, 1.0, 0.0]
-temperature = 400.0
-"""
+    extra = HOT_FLOOR
     text_n = 6
     sol = held_block(tmp_path, text_n, c=1e-3, extra=extra, lo=[0.0, 0.0, 0.0],
                      size=text_n * S, height=30 * S)
@@ -262,13 +265,7 @@ def test_the_pair_list_and_the_cell_walk_give_the_same_heat_rates(tmp_path):
     active source included, both sums must agree to round-off (1e-12 of the largest rate;
     only the order of the terms differs). A disordered block, so that pairs near h count,
     on a floor at 400 K."""
-    extra = """
-[[heat_sources]]
-name = "hot_floor"
-min = [-1.0, -1.0, -1.0]
-max = [1.0, 1.0, 0.0]
-temperature = 400.0
-"""
+    extra = HOT_FLOOR
     sol = held_block(tmp_path, 6, c=1e-3, extra=extra, lo=[0.0, 0.0, 0.0])
     st = sol.state
     rng = np.random.default_rng(3)

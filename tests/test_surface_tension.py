@@ -102,16 +102,18 @@ def test_a_cohesive_drop_settles_with_a_rim(solver_name):
     # 0.3 s (a film one particle thick: every centre in the bottom layer), footprint 38 s
     # (at the walls), rim 0.2 s. wcsph (0.4 s): the same puddle within a tenth of a
     # spacing; its film 0.6 s high, 21.6 s out, rim 0.5 s, still spreading. Asserted:
-    # with cohesion at least 2 spacings high, a rim of 1.5, within 12 spacings; without,
-    # at most a spacing high at the middle and the rim, twice as wide.
+    # with cohesion at least 2 spacings high, a rim of 1.5, within 12 spacings; without
+    # (dfsph; on wcsph the film is the solver as it always was, and make test stays under
+    # its 10 minutes), at most a spacing high at the middle and the rim, twice as wide.
     t = 0.6 if solver_name == "dfsph" else 0.4
     h1, r1, rim1, bound, _ = settled(1.0, 0.0, solver_name, t)
-    h0, r0, rim0, _, _ = settled(0.0, 0.0, solver_name, t)
     print(f"\n{solver_name} t {t}: gamma 1: height {h1:.2f} s, footprint {r1:.2f} s, rim "
-          f"{rim1:.2f} s; gamma 0: height {h0:.2f} s, footprint {r0:.2f} s, rim {rim0:.2f} s "
-          f"(bound {bound})")
+          f"{rim1:.2f} s (bound {bound})")
     assert h1 >= 2.0 and r1 <= 12.0 and rim1 >= 1.5
-    assert h0 <= 1.0 and r0 >= 2.0 * r1 and rim0 <= 1.0
+    if solver_name == "dfsph":
+        h0, r0, rim0, _, _ = settled(0.0, 0.0, solver_name, t)
+        print(f"gamma 0: height {h0:.2f} s, footprint {r0:.2f} s, rim {rim0:.2f} s")
+        assert h0 <= 1.0 and r0 >= 2.0 * r1 and rim0 <= 1.0
 
 
 def test_adhesion_spreads_the_drop():

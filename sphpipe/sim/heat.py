@@ -68,17 +68,26 @@ def laplacian_factor(s, h):
 
 
 @njit(cache=True, inline="always")
-def _exchange(ici, icj, mi, vi, mj, vj, q, tj, ti):
-    """One pair's heat exchange K_ij (T_j - T_i) / cw: the harmonic mean of the two c (0
-    if either is 0: series conductance) times (m_i V_j + m_j V_i) (1 - r/h)^3."""
-    return 2.0 / (ici + icj) * (mi * vj + mj * vi) * q * q * q * (tj - ti)
+def _falloff(d0, d1, d2, ih):
+    """(1 - r/h), 0 beyond h, of the offset (d0, d1, d2); ih = 1/h."""
+    return max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
 
 
 @njit(cache=True, inline="always")
-def _source(bsource, mi, bv, q, tb, ti, ici):
-    """An active source wall's exchange with particle i, as a particle at its
-    temperature would (K_ib = 2 c_i m_i V_b F_ib), / cw."""
-    return bsource * 2.0 * mi * bv * q * q * q * (tb - ti) / ici
+def _exchange(xi, yi, zi, ti, ici, mi, vi, j, px, py, pz, temperature, inv_c, mass, vol, ih):
+    """Particle j's heat exchange with i, K_ij (T_j - T_i) / cw: the harmonic mean of the
+    two c (0 if either is 0: series conductance) times (m_i V_j + m_j V_i) (1 - r/h)^3."""
+    q = _falloff(xi - px[j], yi - py[j], zi - pz[j], ih)
+    return 2.0 / (ici + inv_c[j]) * (mi * vol[j] + mass[j] * vi) * q * q * q * (
+        temperature[j] - ti)
+
+
+@njit(cache=True, inline="always")
+def _source(xi, yi, zi, ti, ici, mi, j, bpx, bpy, bpz, btemp, bsource, bvol, ih):
+    """Wall particle j's exchange with i while its source is on, as a particle at the
+    source temperature would (K_ib = 2 c_i m_i V_b F_ib), / cw."""
+    q = _falloff(xi - bpx[j], yi - bpy[j], zi - bpz[j], ih)
+    return bsource[j] * 2.0 * mi * bvol[j] * q * q * q * (btemp[j] - ti) / ici
 
 
 @njit(cache=True, parallel=True)
@@ -115,19 +124,11 @@ def heat_rates(x, off, end, nbr, boff, bend, bnbr, mass, vol, temperature, inv_c
         mi, vi = mass[i], vol[i]
         s = 0.0
         for k in range(off[i], end[i]):
-            j = nbr[k]
-            d0 = xi - px[j]
-            d1 = yi - py[j]
-            d2 = zi - pz[j]
-            q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
-            s += _exchange(ici, inv_c[j], mi, vi, mass[j], vol[j], q, temperature[j], ti)
+            s += _exchange(xi, yi, zi, ti, ici, mi, vi, nbr[k], px, py, pz, temperature,
+                           inv_c, mass, vol, ih)
         for k in range(boff[i], bend[i]):
-            j = bnbr[k]
-            d0 = xi - bpx[j]
-            d1 = yi - bpy[j]
-            d2 = zi - bpz[j]
-            q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
-            s += _source(bsource[j], mi, bvol[j], q, btemp[j], ti, ici)
+            s += _source(xi, yi, zi, ti, ici, mi, bnbr[k], bpx, bpy, bpz, btemp, bsource,
+                         bvol, ih)
         rate[i] = cw * s / mi
 
 
@@ -160,21 +161,14 @@ def heat_rates_cells(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bc
             for dy in range(-1, 2):
                 a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi - px[j]
-                    d1 = yi - py[j]
-                    d2 = zi - pz[j]
-                    q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
-                    s += _exchange(ici, inv_c[j], mi, vi, mass[j], vol[j], q,
-                                   temperature[j], ti)
+                    s += _exchange(xi, yi, zi, ti, ici, mi, vi, j, px, py, pz, temperature,
+                                   inv_c, mass, vol, ih)
                 if not near:
                     continue
                 a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
                 for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi - bpx[j]
-                    d1 = yi - bpy[j]
-                    d2 = zi - bpz[j]
-                    q = max(1.0 - math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 0.0)
-                    s += _source(bsource[j], mi, bvol[j], q, btemp[j], ti, ici)
+                    s += _source(xi, yi, zi, ti, ici, mi, j, bpx, bpy, bpz, btemp, bsource,
+                                 bvol, ih)
         rate[i] = cw * s / mi
 
 
