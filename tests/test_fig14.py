@@ -1,12 +1,14 @@
 """Solenthaler 2007, Fig. 14: a cold kinematic chocolate bunny dipped into hot chocolate
 is coated after a short dip and melts in a long one (scenes/fig14_chocolate_bunny.toml
-on its default solver, dfsph: the short dip at --scale 0.5, 423 bunny particles, where
-a coating is a few dozen particles (at 0.35, 148 bunny particles, it is 3: too few to
-count on); the long one at --scale 0.35; issue: heat and phase change)."""
+at --scale 0.35, 148 bunny particles, on `auto`'s solver for it, wcsph: its chocolate
+softens between 305 and 310 K; on dfsph, in make test-slow, the short dip at --scale
+0.5, 423 bunny particles, where its coating is a few dozen particles: at 0.35 it is 3,
+too few to count on; issue: heat and phase change)."""
 
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
@@ -30,12 +32,14 @@ def dip(overrides=(), scale=0.35):
     return len(own), int(np.sum(mine & (st.phase != 0))), int(np.sum(carried & ~mine))
 
 
-def test_a_short_dip_coats_the_bunny():
+@pytest.mark.parametrize("solver,scale", [
+    ("auto", 0.35), pytest.param("dfsph", 0.5, marks=pytest.mark.slow)])
+def test_a_short_dip_coats_the_bunny(solver, scale):
     """0.2 s in the chocolate: almost all of the bunny is still solid (90% at least) and
     chocolate has frozen onto it and come out with it on the path, 3% of the bunny's at
-    least (measured at --scale 0.5: 414 of 423 solid, a coating of 26 particles, 6.1%;
-    wcsph 38, 9.0%)."""
-    n, solid, coat = dip(scale=0.5)
+    least (measured: wcsph at --scale 0.35, 144 of 148 solid, a coating of 8, 5.4%; dfsph
+    at --scale 0.5, 414 of 423 solid, a coating of 26, 6.1%)."""
+    n, solid, coat = dip((f'simulation.solver="{solver}"',), scale)
     print(f"\nshort dip: {solid}/{n} of the bunny solid, coating of {coat} particles")
     assert solid >= 0.9 * n
     assert coat >= 0.03 * n

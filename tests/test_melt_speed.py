@@ -36,7 +36,9 @@ def test_a_melting_ball_throws_nothing_faster_than_a_free_fall_from_its_top():
     # melts; the fastest liquid 0.67 m/s while the melt slumps (the liquid's 99th
     # percentile then 0.65 m/s: the flow, not an outlier). Before the two fixes: liquid at
     # 1.03 m/s at the foot's melt and 2.8 m/s from the last softening particles.
-    model, st, bx = build(load_scene(WAX_BALL))
+    # on dfsph, where the foot's compression was thrown out (auto now picks wcsph for a
+    # solid that softens)
+    model, st, bx = build(load_scene(WAX_BALL, overrides=['simulation.solver="dfsph"']))
     sol = Solver(model, st, bx)
     bound = np.sqrt(2.0 * G * float(st.x[2].max()))
     fastest = [0.0, 0.0]
@@ -57,7 +59,7 @@ def test_rigid_materials_that_soften_carry_the_p_wave_bound():
     # between, so its P-wave speed sqrt((lambda + 2G) / rho0) (E = 1e5 Pa, nu = 0.3,
     # rho0 = 900: 12.2 m/s) bounds DFSPH's step while such a particle moves, and WCSPH's
     # sound speed includes it
-    model, st, bx = build(load_scene(WAX_BALL))
+    model, st, bx = build(load_scene(WAX_BALL, overrides=['simulation.solver="dfsph"']))
     mats = model.materials
     assert mats.can_be_elastic.tolist() == [True]
     E, nu, rho = 1e5, 0.3, 900.0

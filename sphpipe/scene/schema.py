@@ -54,7 +54,9 @@ class Simulation(_Strict):
                     "to `density_tolerance`, its step bound by the flow speed; `gas_constant` "
                     "then only sets the stiffness of body-body contact and of elastic "
                     "materials' step bound. `auto`: `dfsph`, unless a material can be elastic "
-                    "(`phase = \"elastic\"`) and `elasticity` is `explicit`: explicit elastic "
+                    "(`phase = \"elastic\"`, or a solid that softens between its "
+                    "`solidification_point` and `melting_point`) and `elasticity` is "
+                    "`explicit`: explicit elastic "
                     "bodies bound either solver's step by their P-wave speed, and there WCSPH's "
                     "cheaper step is faster (measured on fig01_merge: dfsph 1.33x WCSPH's "
                     "time, the same steps).")

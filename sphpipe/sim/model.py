@@ -317,14 +317,16 @@ def object_motion(x, velocity, angular_velocity):
 
 def resolve_solver(name, materials, elasticity="explicit"):
     """The pressure solver a scene's ``simulation.solver`` names: ``auto`` is ``dfsph``
-    unless a material can be elastic and the elasticity is explicit (schema: explicit
+    unless a material can be elastic (Materials.can_be_elastic: also a solid while it
+    softens) and the elasticity is explicit (schema: explicit
     elastic bodies bound the step by their P-wave speed under either solver, and WCSPH's
     step is the cheaper one); implicit elasticity is a part of ``dfsph``'s step."""
     if name != "auto":
         return name
     if elasticity == "implicit":
         return "dfsph"
-    return "wcsph" if bool(np.any(materials.elastic)) else "dfsph"
+    # can_be_elastic: elastic materials, and solids that soften (elastic while they do)
+    return "wcsph" if bool(np.any(materials.can_be_elastic)) else "dfsph"
 
 
 def lattice_distances(s, h):
