@@ -46,8 +46,9 @@ def test_a_short_dip_coats_the_bunny(solver, scale):
 
 
 def test_a_long_dip_melts_the_bunny():
-    """3 s in the chocolate: the bunny loses a good part of its solid (measured: 66% left,
-    97 of 148, the ears stay above the surface) and what comes out carries no coating."""
+    """3 s in the chocolate: the bunny loses a good part of its solid (measured: 65% left,
+    96 of 148 on wcsph, auto's solver for the scene; 97 on dfsph; the ears stay above
+    the surface) and what comes out carries no coating."""
     n, solid, coat = dip(LONG)
     print(f"\nlong dip: {solid}/{n} of the bunny solid, coating of {coat} particles")
     assert solid <= 0.8 * n

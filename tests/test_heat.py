@@ -78,7 +78,7 @@ def heat_step(sol, dt, t, force=False):
     """One heat pass as the solver's step takes it: over its pair list (dfsph, the
     default) or walking the cells (wcsph)."""
     sol.heat.step(sol.state, sol.walls, sol.grid, sol.sorter.cell_start, dt, t, force,
-                  sol.scheme.pair_list, sol.scheme.HEAT_ON_PAIR_LIST)
+                  pair_list=sol.scheme.pair_list, on_list=sol.scheme.HEAT_ON_PAIR_LIST)
 
 
 def run_heat(sol, t_end, t0=0.0):
@@ -161,14 +161,7 @@ def test_a_hot_floor_heats_a_column_as_erf_says(tmp_path):
 def test_a_source_heats_only_while_it_is_on(tmp_path):
     """A source on [0, 0.1 s] adds heat to the block; from 0.1 s on it is off and the
     total heat stays constant to 1e-8 (the walls are adiabatic again)."""
-    extra = """
-[[heat_sources]]
-name = "hot_floor"
-min = [-1.0, -1.0, -1.0]
-max = [1.0, 1.0, 0.0]
-temperature = 400.0
-schedule = [[0.0, 0.1]]
-"""
+    extra = HOT_FLOOR + "schedule = [[0.0, 0.1]]\n"
     sol = held_block(tmp_path, 8, c=1e-3, extra=extra, lo=[0.01, 0.01, 0.0])
     st = sol.state
     q0 = np.sum(st.mass * st.temperature)

@@ -311,8 +311,8 @@ class Heat:
                     idx = idx[~state.movable[idx] & (state.rigid_id[idx] < 0)]
                     state.temperature[idx] = src.temperature
 
-    def step(self, state, walls, grid, cell_start, dt, t, force=False, pair_list=None,
-             on_list=True):
+    def step(self, state, walls, grid, cell_start, dt, t, force=False, *, pair_list,
+             on_list):
         """Count dt; when the pending time reaches the heat interval (or ``force``), advance
         every temperature by it (explicit Euler at the current positions), in as many
         equal sub-steps as keep each within the interval (a flow step longer than the

@@ -212,7 +212,8 @@ class Solver:
         st = self.state
         # the rates walk the step's pair list (dfsph) or the cells (wcsph, bit for bit)
         self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, t, force,
-                       self.scheme.pair_list, self.scheme.HEAT_ON_PAIR_LIST)
+                       pair_list=self.scheme.pair_list,
+                       on_list=self.scheme.HEAT_ON_PAIR_LIST)
         if self.heat.ran:
             self.change_phase()
 

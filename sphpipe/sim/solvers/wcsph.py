@@ -35,8 +35,8 @@ class WCSPH:
     def pair_list(self):
         """The pair list at the current cell sort, for the passes that walk one (surface
         tension, the bonds of freezing particles, ambient cooling's surface weight):
-        built on demand when the step has
-        none yet, its number density kept apart from the state's."""
+        built on demand when the step has none yet, its number density kept apart from
+        the state's."""
         sv = self.solver
         if self._listed != sv.sorts:
             st, w = sv.state, sv.walls
