@@ -284,6 +284,58 @@ velocity = [-1.0, 0.0, 0.0]
     assert sol.time / sol.steps > 2.5 * explicit_dt
 
 
+def test_a_kinematic_block_pushes_a_cube_without_bounding_the_step(tmp_path):
+    """A kinematic steel block (a `path`, 0.2 m/s) slides on the floor into a 6^3 cube
+    (E = 1e5 Pa) and pushes it 7 cm. A kinematic body follows its path whatever pushes
+    it, so its contact with the floor and with the cube bounds no step: the cube's side
+    of that contact is in the implicit solve, the block has none (before, fig10's grey
+    block held the implicit path at the contact bound cfl s / sqrt(k), 0.078 ms at full
+    scale). Asserted: neither contact nor the P-wave speed bounds a step, the mean step
+    is at least 2x the contact bound (here 0.4 ms; measured: dt_max, 1 ms, every step),
+    the cube is pushed ahead of the block (its centre at least 6 cm on: the block
+    advances 7 cm once it meets the cube, less a spacing of contact distance; measured
+    8.1 cm), never closer to it than 0.3 spacings (as the colliding cubes; measured
+    0.96), and no particle of it moves faster than 3x the block (measured 1.7x)."""
+    extra = """
+[materials.steel]
+rest_density = 7800.0
+gas_constant = 100.0
+phase = "rigid"
+
+[[objects]]
+name = "pusher"
+shape = "box"
+material = "steel"
+min = [0.02, 0.12, 0.0]
+max = [0.08, 0.18, 0.06]
+path = [[0.0, 0.0, 0.0, 0.0], [0.55, 0.11, 0.0, 0.0]]
+"""
+    sol = implicit_solver(tmp_path, young=1e5, gravity="[0.0, 0.0, -9.81]", extra=extra,
+                          cubes=(("cube", [0.12, 0.12, 0.0], [0.18, 0.18, 0.06]),))
+    st = sol.state
+    x0 = st.x[0, st.object_id == 0].mean()
+    sol.prime()
+    gap, vmax, bounds = np.inf, 0.0, set()
+    while sol.time < 0.55:
+        sol.step(sol.choose_dt())
+        bounds.add(sol.scheme.bound)
+        x, cube = sol.state.x, sol.state.object_id == 0   # reordered by the cell sort
+        gap = min(gap, x[0, cube].min() - x[0, ~cube].max())
+        vmax = max(vmax, float(np.sqrt((sol.state.v[:, cube] ** 2).sum(axis=0)).max()))
+    m = sol.model
+    contact_dt = m.cfl * m.spacing / np.sqrt(100.0)
+    mean_dt = sol.time / sol.steps
+    moved = st.x[0, st.object_id == 0].mean() - x0
+    print(f"\nsteps {sol.steps}, mean dt {mean_dt * 1e3:.2f} ms (x{mean_dt / contact_dt:.1f} the "
+          f"contact bound), bounds {sorted(bounds)}, cube moved {moved * 100:.1f} cm, "
+          f"closest {gap / m.spacing:.2f} S, fastest {vmax:.2f} m/s")
+    assert "contact" not in bounds and "elastic" not in bounds
+    assert mean_dt > 2.0 * contact_dt
+    assert moved > 0.06
+    assert gap > 0.3 * m.spacing
+    assert vmax < 3.0 * 0.2
+
+
 def test_a_checkpointed_implicit_run_goes_on_bit_for_bit(tmp_path):
     """The implicit solve's state (last step's velocity change, the CG's warm start, the
     zero-energy residuals' plastic part, the contact list) travels in the checkpoint's

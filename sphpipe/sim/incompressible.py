@@ -288,14 +288,17 @@ def free_elastic(body, movable, waiting):
 
 
 @njit(cache=True, parallel=True)
-def body_contacts(off, end, nbr, boff, bend, body, movable, rigid_id, solve, touch):
+def body_contacts(off, end, nbr, boff, bend, body, movable, rigid_id, driven, solve, touch):
     """Whether a body that can move meets a wall or another body (not liquid): then the
-    contact pressure of the equation of state acts and bounds the step. touch (N,) is
-    scratch; returns any(touch)."""
+    contact pressure of the equation of state acts and bounds the step. A kinematic body
+    (``driven``, per rigid body) does not count: it follows its path whatever pushes it,
+    and a body that can move which it touches counts on its own (the pairs are
+    symmetric). touch (N,) is scratch; returns any(touch)."""
     for i in prange(body.shape[0]):
         t = False
         bi = body[i]
-        if bi >= 0 and (movable[i] or rigid_id[i] >= 0):
+        r = rigid_id[i]
+        if bi >= 0 and (movable[i] or (r >= 0 and not driven[r])):
             t = bend[i] > boff[i]
             for k in range(np.uint64(off[i]), np.uint64(end[i])):
                 j = nbr[k]

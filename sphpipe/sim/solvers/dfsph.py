@@ -127,7 +127,7 @@ class DFSPH:
         self.touching = self.bodies and inc.body_contacts(
             nl.off, nl.end, nl.nbr, nl.boff, nl.bend, st.body_id,
             st.movable if sv.elastic_solve is None else self._no_one, st.rigid_id,
-            self.solve, self.touch)
+            rb.driven, self.solve, self.touch)
 
     def pair_list(self):
         """The pair list of this step (built by :meth:`neighbours` after the cell sort;
