@@ -63,10 +63,17 @@ def fig09_melt_merge(a, b):
 
 def fig10_moving_block(a, b):
     ids = {o: bodies(b, b["object_id"] == o) for o in range(1, 5)}
+    grey = bodies(b, b["object_id"] == 0)
     solid = bool(np.all(b["phase"][b["object_id"] > 0] != 0))
+    # each block's centre (x, y) within 3 cm of where it stood: not carried or shoved
+    moved = max(float(np.abs(b["position"][b["object_id"] == o, :2].mean(axis=0)
+                             - a["position"][a["object_id"] == o, :2].mean(axis=0)).max())
+                for o in range(1, 5))
     ok = (solid and all(len(v) == 1 for v in ids.values()) and ids[1] == ids[2]
-          and len(ids[1] | ids[3] | ids[4]) == 3)
-    return f"body ids of blocks 1-4: {[sorted(v) for v in ids.values()]}", ok
+          and len(ids[1] | ids[3] | ids[4]) == 3 and not grey & (ids[1] | ids[3] | ids[4])
+          and moved < 0.03)
+    return (f"body ids of blocks 1-4: {[sorted(v) for v in ids.values()]}, grey "
+            f"{sorted(grey)}; centres moved {moved * 100:.1f} cm at most"), ok
 
 
 def fig11_bunny_melt(a, b):

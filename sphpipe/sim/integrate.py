@@ -7,7 +7,6 @@ velocities available at whole steps for output and viscosity.
 
 import math
 
-import numpy as np
 from numba import njit, prange
 
 

@@ -166,7 +166,6 @@ def block_mesh(phi, blocks, level=0.0, block=BLOCK):
     """
     surf = np.flatnonzero(sign_change(phi))
     verts_all, keys_all, faces_all, nv = [], [], [], 0
-    n = block + 1
     for start in range(0, len(surf), TILE ** 3):
         part = surf[start:start + TILE ** 3]
         v, k, f = _mesh_tiles(phi, blocks, part, level, block)
