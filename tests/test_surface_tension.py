@@ -226,3 +226,59 @@ def test_the_step_keeps_the_bound_of_strong_cohesion(tmp_path):
           f"{noisy * 1e3:.2f} mJ")
     assert bound == "tension"
     assert quiet <= 0.5 * noisy
+
+
+WAX_BLOCK = """
+[materials.wax]
+rest_density = 1000.0
+gas_constant = 1000.0
+phase = "rigid"
+melting_point = 310.0
+solidification_point = 305.0
+diffusivity = 1e-4
+surface_tension = 100.0
+[[objects]]
+name = "block"
+shape = "box"
+material = "wax"
+min = [0.45, 0.45, 0.15]
+max = [0.51, 0.51, 0.21]
+temperature = {t}
+"""
+
+
+@pytest.mark.parametrize("solver_name", ["dfsph", "wcsph"])
+def test_the_bound_of_cohesion_holds_only_while_a_cohesive_liquid_exists(tmp_path, solver_name):
+    # A wax block in mid-air with the strongest cohesion the schema allows (gamma 100:
+    # SurfaceTension.dt_bound 0.085 ms, below WCSPH's sound bound of 0.13 ms) beside a drop of liquid without it. Every force of the model has a liquid particle of a
+    # cohesive (or adhesive) material at one end, so while the wax is solid nothing bounds
+    # the step by its stiffness (before, the bound held every step of fig10's first 0.1 s
+    # at full scale, with nothing melted); started above its melting point, the block
+    # melts in the first step and the bound holds from then on. Asserted: every step at
+    # least 1.3x the bound while the wax is solid (measured: 4.3-5.0 ms on dfsph, 0.13 ms on
+    # wcsph, its sound bound, against 0.085 ms); every step after the
+    # first no longer than the bound once it is liquid.
+    def run(temperature):
+        sol = solver(tmp_path / str(temperature), 0.0, 0.0, solver=solver_name,
+                     extra=WAX_BLOCK.format(t=temperature))
+        sol.prime()
+        dts = []
+        for _ in range(20):
+            dt = sol.choose_dt()
+            dts.append(dt)
+            sol.step(dt)
+        return sol, np.array(dts)
+
+    (tmp_path / "290.0").mkdir()
+    (tmp_path / "330.0").mkdir()
+    cold, dt_cold = run(290.0)
+    bound = cold.surface_tension.dt_bound
+    hot, dt_hot = run(330.0)
+    liquid = np.count_nonzero(hot.state.phase[hot.state.object_id == 1] == 0)
+    print(f"\n{solver_name}: tension bound {bound * 1e3:.2f} ms; solid wax: steps "
+          f"{dt_cold.min() * 1e3:.2f}-{dt_cold.max() * 1e3:.2f} ms; melted wax ({liquid} liquid): steps after the "
+          f"first {dt_hot[1:].min() * 1e3:.2f}-{dt_hot[1:].max() * 1e3:.2f} ms")
+    assert np.all(cold.state.phase[cold.state.object_id == 1] != 0)
+    assert dt_cold.min() > 1.3 * bound
+    assert liquid > 0
+    assert dt_hot[1:].max() <= bound * (1 + 1e-12)

@@ -20,7 +20,7 @@ of the adhesion they exert (rigid bodies through their particles' forces), walls
 
 The forces act on the liquid phase: a melting material pulls together once its particles
 are liquid. They are added to the non-pressure accelerations, so the time step's force bound
-sees them; ``SurfaceTension.dt_bound`` adds the bound of their stiffness.
+sees them; ``SurfaceTension.bound`` adds the bound of their stiffness while they act.
 """
 
 import math
@@ -103,6 +103,16 @@ def forces(x, off, end, nbr, boff, bend, bnbr, bx, mass, rho, rest_rho, phase, m
         acc[2, i] += f2 * im
 
 
+@njit(cache=True)
+def any_acting(phase, material, acting):
+    """Whether a liquid particle of a material with cohesion or adhesion exists: every
+    force of :func:`forces` has one at its end (a solid only takes the reaction)."""
+    for i in range(phase.shape[0]):
+        if phase[i] == LIQUID and acting[material[i]]:
+            return True
+    return False
+
+
 class SurfaceTension:
     """The effect over a run: the materials' gamma and beta, a normal buffer, and the
     step bound of the forces' stiffness. ``enabled`` is False when no material sets either
@@ -119,9 +129,19 @@ class SurfaceTension:
                      else np.asarray(mats.adhesion, dtype=np.float64))
         self.enabled = bool(self.gamma.max(initial=0.0) > 0.0 or self.beta.max(initial=0.0) > 0.0)
         self.nrm = np.zeros((3, n if self.enabled else 0))
+        self.acting = (self.gamma > 0.0) | (self.beta > 0.0)
         self.dt_bound = math.inf
         if self.enabled:
             self.dt_bound = self.OMEGA_DT / math.sqrt(self.stiffness(model))
+
+    def bound(self, state):
+        """The step bound of this step (s): ``dt_bound`` while a liquid particle of a
+        material with cohesion or adhesion exists, else none (inf): a wax block with
+        surface tension bounds no step until it melts (on fig10 at full scale the bound,
+        0.23 ms, held every step of the first 0.1 s, before anything melted)."""
+        if self.enabled and any_acting(state.phase, state.material, self.acting):
+            return self.dt_bound
+        return math.inf
 
     def stiffness(self, model):
         """The largest stiffness per unit mass (1/s^2) the forces give a particle on the

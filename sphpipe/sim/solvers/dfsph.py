@@ -251,7 +251,7 @@ class DFSPH:
                          and viscous < others)
         if not self.implicit:
             bounds["viscosity"] = viscous
-        tension = sv.surface_tension.dt_bound
+        tension = sv.surface_tension.bound(st)
         if math.isfinite(tension):
             bounds["tension"] = tension
         self.bound = min(bounds, key=bounds.get)

@@ -94,7 +94,8 @@ class WCSPH:
         surface tension's (sim/surface_tension.py)."""
         m = self.solver.model
         return min(integrate.stable_dt(vmax, amax, m.sound_speed, m.nu_max, m.spacing, m.cfl,
-                                       m.dt_min, m.dt_max), self.solver.surface_tension.dt_bound)
+                                       m.dt_min, m.dt_max),
+                   self.solver.surface_tension.bound(self.solver.state))
 
     def step(self, dt):
         """Advance by ``dt`` seconds with kick-drift-kick Leap-Frog."""
