@@ -250,14 +250,15 @@ temperature = {t}
 @pytest.mark.parametrize("solver_name", ["dfsph", "wcsph"])
 def test_the_bound_of_cohesion_holds_only_while_a_cohesive_liquid_exists(tmp_path, solver_name):
     # A wax block in mid-air with the strongest cohesion the schema allows (gamma 100:
-    # SurfaceTension.dt_bound 0.085 ms, below WCSPH's sound bound of 0.13 ms) beside a drop of liquid without it. Every force of the model has a liquid particle of a
-    # cohesive (or adhesive) material at one end, so while the wax is solid nothing bounds
-    # the step by its stiffness (before, the bound held every step of fig10's first 0.1 s
-    # at full scale, with nothing melted); started above its melting point, the block
-    # melts in the first step and the bound holds from then on. Asserted: every step at
-    # least 1.3x the bound while the wax is solid (measured: 4.3-5.0 ms on dfsph, 0.13 ms on
-    # wcsph, its sound bound, against 0.085 ms); every step after the
-    # first no longer than the bound once it is liquid.
+    # SurfaceTension.dt_bound 0.085 ms, below WCSPH's sound bound of 0.13 ms) beside a
+    # drop of liquid without it. Every force of the model has a liquid particle of a
+    # cohesive (or adhesive) material at one end, so while the wax is solid nothing
+    # bounds the step by its stiffness (before, the bound held every step of fig10's
+    # first 0.1 s at full scale, with nothing melted); started above its melting point,
+    # the block melts in the first step and the bound holds from then on. Asserted:
+    # every step at least 1.3x the bound while the wax is solid (measured: 4.3-5.0 ms on
+    # dfsph, 0.13 ms on wcsph, its sound bound); every step after the first no longer
+    # than the bound once it is liquid.
     def run(temperature):
         sol = solver(tmp_path / str(temperature), 0.0, 0.0, solver=solver_name,
                      extra=WAX_BLOCK.format(t=temperature))
