@@ -15,8 +15,11 @@ from melt_front import MeltFront
 
 SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig10_moving_block.toml"
 # the scene's solver (auto: wcsph, the scene has elastic materials) in make test; dfsph,
-# the incompressible solver, in make test-slow (issue 12: every outcome on both solvers)
-SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow)]
+# the incompressible solver, in make test-slow (issue 12: every outcome on both solvers),
+# and dfsph with implicit elasticity (issue 13: each scene's outcome on the implicit path)
+SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow),
+           pytest.param("implicit", marks=pytest.mark.slow)]
+OVERRIDES = {"implicit": ['simulation.solver="dfsph"', 'simulation.elasticity="implicit"']}
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -33,7 +36,7 @@ def test_only_the_heated_pair_merges(solver):
     whose kernel, twice the 1.1 cm spacing here, reaches across the 1.5 cm gap; carried,
     the pair moved 36 cm at --scale 0.5, and the unheated pair was shoved 27 cm here when
     it stood against a side wall)."""
-    loaded = load_scene(SCENE, scale=0.25, overrides=[f'simulation.solver="{solver}"'])
+    loaded = load_scene(SCENE, scale=0.25, overrides=OVERRIDES.get(solver, [f'simulation.solver="{solver}"']))
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)
     front = MeltFront(sol)
