@@ -12,6 +12,7 @@ from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
 
 from melt_front import MeltFront
+from solver_paths import solver_overrides
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
@@ -37,14 +38,6 @@ def run(name, t_end, overrides=(), heat_end=None):
     return start, bodies(), float(np.mean(st.phase == 0)), sol, front, top
 
 
-IMPLICIT = ('simulation.solver="dfsph"', 'simulation.elasticity="implicit"')
-
-
-def _solver(name):
-    """--set overrides for a solver name; "implicit": dfsph with implicit elasticity."""
-    return IMPLICIT if name == "implicit" else (f'simulation.solver="{name}"',)
-
-
 @pytest.mark.parametrize("heated,solver", [
     (True, "auto"), (False, "auto"), (True, "dfsph"),
     # 10-40 s: kept for `make test-slow` (make test stays under 10 minutes from cold)
@@ -60,7 +53,7 @@ def test_fig01_merge(heated, solver):
     WCSPH; the heated case also runs on DFSPH (melt, flow and refreeze through its
     solve, elastic particles responding inside it), and on DFSPH with implicit
     elasticity (issue 13: the outcome as on the explicit path, at 1 ms steps)."""
-    over = _solver(solver)
+    over = solver_overrides(solver)
     if not heated:
         over += ("heat_sources.hot_plate_under_left.temperature=290.0",)
     start, end, liquid, sol, front, top = run("fig01_merge", 2.5, over, heat_end=0.25)
@@ -81,7 +74,7 @@ def test_fig01_split(solver):
     """A block hanging from a heated clamp drops when the wax in the clamp melts; after
     cooling, the clamp's wax and the fallen block are two bodies (also with implicit
     elasticity, issue 13)."""
-    start, end, liquid, sol, _, _ = run("fig01_split", 2.5, _solver(solver))
+    start, end, liquid, sol, _, _ = run("fig01_split", 2.5, solver_overrides(solver))
     st = sol.state
     print(f"\n{start} body -> {end}, liquid at the end {liquid:.2f}; lowest particle "
           f"{st.x[2].min():.3f} m")

@@ -12,6 +12,7 @@ from sphpipe.sim.model import PHASE_ELASTIC, PHASE_RIGID, build
 from sphpipe.sim.solver import Solver
 
 from melt_front import MeltFront
+from solver_paths import solver_overrides
 
 SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig09_melt_merge.toml"
 # the scene's solver (auto: wcsph, the scene has elastic materials) in make test; dfsph,
@@ -19,7 +20,6 @@ SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig09_melt_merge.toml"
 # and dfsph with implicit elasticity (issue 13: each scene's outcome on the implicit path)
 SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow),
            pytest.param("implicit", marks=pytest.mark.slow)]
-OVERRIDES = {"implicit": ['simulation.solver="dfsph"', 'simulation.elasticity="implicit"']}
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -29,7 +29,7 @@ def test_rigid_and_elastic_blocks_refreeze_as_one_mixed_object(solver):
     as rigid bodies inside it. The blocks melt at the foot (Fig. 9): at the end of heating
     (0.16 s) each block's top is above 0.75 of its height and no particle melted above half
     of it (measured: tops 0.84, 0.87, 0.84; fronts 0.23, 0.14, 0.23)."""
-    loaded = load_scene(SCENE, scale=0.25, overrides=OVERRIDES.get(solver, [f'simulation.solver="{solver}"']))
+    loaded = load_scene(SCENE, scale=0.25, overrides=solver_overrides(solver))
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)
     start = len(set(st.body_id[st.body_id >= 0].tolist()))

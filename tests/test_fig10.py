@@ -12,6 +12,7 @@ from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
 
 from melt_front import MeltFront
+from solver_paths import solver_overrides
 
 SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig10_moving_block.toml"
 # the scene's solver (auto: wcsph, the scene has elastic materials) in make test; dfsph,
@@ -19,7 +20,6 @@ SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig10_moving_block.tom
 # and dfsph with implicit elasticity (issue 13: each scene's outcome on the implicit path)
 SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow),
            pytest.param("implicit", marks=pytest.mark.slow)]
-OVERRIDES = {"implicit": ['simulation.solver="dfsph"', 'simulation.elasticity="implicit"']}
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -36,7 +36,7 @@ def test_only_the_heated_pair_merges(solver):
     whose kernel, twice the 1.1 cm spacing here, reaches across the 1.5 cm gap; carried,
     the pair moved 36 cm at --scale 0.5, and the unheated pair was shoved 27 cm here when
     it stood against a side wall)."""
-    loaded = load_scene(SCENE, scale=0.25, overrides=OVERRIDES.get(solver, [f'simulation.solver="{solver}"']))
+    loaded = load_scene(SCENE, scale=0.25, overrides=solver_overrides(solver))
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)
     front = MeltFront(sol)

@@ -12,17 +12,18 @@ from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
 
+from solver_paths import solver_overrides
+
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 # the scene's solver (auto: wcsph, the scene has elastic materials) in make test; dfsph,
 # the incompressible solver, in make test-slow (issue 12: every outcome on both solvers)
 SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow),
            pytest.param("implicit", marks=pytest.mark.slow)]   # issue 13: implicit elasticity
-OVERRIDES = {"implicit": ['simulation.solver="dfsph"', 'simulation.elasticity="implicit"']}
 
 
 def run_to_end(name, solver="auto"):
     loaded = load_scene(SCENES / f"{name}.toml", scale=0.5,
-                        overrides=OVERRIDES.get(solver, [f'simulation.solver="{solver}"']))
+                        overrides=solver_overrides(solver))
     model, st, bx = build(loaded)
     sol = Solver(model, st, bx)
     sol.advance_to(loaded.scene.simulation.duration)
