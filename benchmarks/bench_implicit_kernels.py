@@ -61,7 +61,7 @@ def main():
             el.pids, imp.F, imp.dF, el.lam, el.shear, el.damping, dt * dt, dt, imp.dP)),
         ("pair pass", lambda: ie.pair_forces(
             w, ident, el.force_pids, b.offsets, b.nbr, b.rev, b.x0, b.active, b.vd,
-            b.vd_rev, imp.dP, imp.dF, b.vol, imp.wgt, imp.coef, dt * dt, False, imp.rot,
+            b.vd_rev, imp.dP, imp.dF, b.vol, imp.wgt, imp.ak, imp.coef, dt * dt, False, imp.rot,
             imp.ep, out)),
     ]
     if imp.contact is not None:

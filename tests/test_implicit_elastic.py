@@ -32,7 +32,7 @@ def zero_energy_forces(sol, x):
     out = np.zeros((3, st.n))
     pair_forces(st.x, el.solids.where, el.force_pids, b.offsets, b.nbr, b.rev, b.x0,
                 b.active, b.vd, b.vd_rev, np.zeros_like(el.piola), imp.F, b.vol, imp.wgt,
-                imp.coef, 1.0, False, imp.rot, imp.ep, out)
+                imp.ak, imp.coef, 1.0, False, imp.rot, imp.ep, out)
     return out
 
 

@@ -103,8 +103,24 @@ def stress_increment(pids, F, dF, lam, shear, damping, a, b, dP):
 
 
 @njit(cache=True, parallel=True)
+def fit_sums(offsets, nbr, x0, active, vol, wgt, out):
+    """out (3, N by pid) = sum_j v_j w_kj x0_kj: what k's own zero-energy term needs of
+    the bond geometry (:func:`pair_forces`), 0 for a full symmetric neighbourhood."""
+    n = offsets.shape[0] - 1
+    for k in prange(n):
+        a0 = a1 = a2 = 0.0
+        for b in range(offsets[k], offsets[k + 1]):
+            if active[b]:
+                s = vol[nbr[b]] * wgt[b]
+                a0 += s * x0[0, b]
+                a1 += s * x0[1, b]
+                a2 += s * x0[2, b]
+        out[0, k], out[1, k], out[2, k] = a0, a1, a2
+
+
+@njit(cache=True, parallel=True)
 def pair_forces(y, where, recv, offsets, nbr, rev, x0, active, vd, vd_rev, P, F, vol, wgt,
-                coef, scale, plastic, rot, ep, out):
+                ak, coef, scale, plastic, rot, ep, out):
     """out (3, N by pid) = the stress forces of P (sim/elastic.elastic_forces: sum_j
     v_k P_k d_kj - v_j P_j d_jk) plus ``scale`` times the zero-energy-mode forces of the
     field y (positions by solver index through ``where``, or a velocity field) with the
@@ -112,18 +128,19 @@ def pair_forces(y, where, recv, offsets, nbr, rev, x0, active, vd, vd_rev, P, F,
     e_kj = F_k x0_kj - (y_k - y_j) and c = ``coef`` (0 where not fitted). With
     ``plastic``, the residuals are taken less their plastic part R ep (``rot`` (N, 9) the
     rotations of the fits, ``ep`` (3, B) per bond slot in the rest frame: residual_flow).
-    Gathered per receiver, no atomics."""
+    k's own term is summed as c_k (F_k a_k - sum_j v_j w_kj (y_k - y_j + R_k ep_kj)) with
+    ``ak`` = :func:`fit_sums` (w_kj = v_j wgt: F_k leaves the bond loop). Gathered per
+    receiver, no atomics."""
     for e in prange(recv.shape[0]):
         k = recv[e]
         i = where[k]
         yk0, yk1, yk2 = y[0, i], y[1, i], y[2, i]
         s0 = s1 = s2 = 0.0
         f0 = f1 = f2 = 0.0
-        z0 = z1 = z2 = 0.0
+        z0 = z1 = z2 = 0.0   # the partners' terms
+        q0 = q1 = q2 = 0.0   # sum_j v_j w_kj (y_k - y_j), for k's own term
+        p0 = p1 = p2 = 0.0   # sum_j v_j w_kj ep_kj (plastic), for k's own term
         ck = coef[k]
-        k00, k01, k02, k10, k11, k12, k20, k21, k22 = (F[k, 0], F[k, 1], F[k, 2], F[k, 3],
-                                                       F[k, 4], F[k, 5], F[k, 6], F[k, 7],
-                                                       F[k, 8])
         for b in range(offsets[k], offsets[k + 1]):
             if not active[b]:
                 continue
@@ -142,34 +159,40 @@ def pair_forces(y, where, recv, offsets, nbr, rev, x0, active, vd, vd_rev, P, F,
             r0 = yk0 - y[0, jj]
             r1 = yk1 - y[1, jj]
             r2 = yk2 - y[2, jj]
-            x00, x01, x02 = x0[0, b], x0[1, b], x0[2, b]
-            if ck != 0.0:  # k's own fit: e_kj = F_k x0_kj - r_kj, force +c_k w_kj e_kj
-                wk = ck * vol[j] * wgt[b]
-                e0 = k00 * x00 + k01 * x01 + k02 * x02 - r0
-                e1 = k10 * x00 + k11 * x01 + k12 * x02 - r1
-                e2 = k20 * x00 + k21 * x01 + k22 * x02 - r2
+            wb = wgt[b]
+            if ck != 0.0:
+                sk = vol[j] * wb
+                q0 += sk * r0
+                q1 += sk * r1
+                q2 += sk * r2
                 if plastic:
-                    p0, p1, p2 = ep[0, b], ep[1, b], ep[2, b]
-                    e0 -= rot[k, 0] * p0 + rot[k, 1] * p1 + rot[k, 2] * p2
-                    e1 -= rot[k, 3] * p0 + rot[k, 4] * p1 + rot[k, 5] * p2
-                    e2 -= rot[k, 6] * p0 + rot[k, 7] * p1 + rot[k, 8] * p2
-                z0 += wk * e0
-                z1 += wk * e1
-                z2 += wk * e2
+                    p0 += sk * ep[0, b]
+                    p1 += sk * ep[1, b]
+                    p2 += sk * ep[2, b]
             if cj != 0.0:  # j's fit: e_jk = F_j x0_jk - r_jk = -(F_j x0_kj - r_kj), -c_j w_jk e_jk
-                wj = cj * vol[k] * wgt[b]
+                x00, x01, x02 = x0[0, b], x0[1, b], x0[2, b]
+                wj = cj * vol[k] * wb
                 e0 = F[j, 0] * x00 + F[j, 1] * x01 + F[j, 2] * x02 - r0
                 e1 = F[j, 3] * x00 + F[j, 4] * x01 + F[j, 5] * x02 - r1
                 e2 = F[j, 6] * x00 + F[j, 7] * x01 + F[j, 8] * x02 - r2
                 if plastic:
                     c = rev[b]
-                    p0, p1, p2 = ep[0, c], ep[1, c], ep[2, c]
-                    e0 += rot[j, 0] * p0 + rot[j, 1] * p1 + rot[j, 2] * p2
-                    e1 += rot[j, 3] * p0 + rot[j, 4] * p1 + rot[j, 5] * p2
-                    e2 += rot[j, 6] * p0 + rot[j, 7] * p1 + rot[j, 8] * p2
+                    g0, g1, g2 = ep[0, c], ep[1, c], ep[2, c]
+                    e0 += rot[j, 0] * g0 + rot[j, 1] * g1 + rot[j, 2] * g2
+                    e1 += rot[j, 3] * g0 + rot[j, 4] * g1 + rot[j, 5] * g2
+                    e2 += rot[j, 6] * g0 + rot[j, 7] * g1 + rot[j, 8] * g2
                 z0 += wj * e0
                 z1 += wj * e1
                 z2 += wj * e2
+        if ck != 0.0:  # k's own fit: sum_j c_k w_kj e_kj, e_kj = F_k x0_kj - r_kj (- R_k ep_kj)
+            a0, a1, a2 = ak[0, k], ak[1, k], ak[2, k]
+            if plastic:
+                q0 += rot[k, 0] * p0 + rot[k, 1] * p1 + rot[k, 2] * p2
+                q1 += rot[k, 3] * p0 + rot[k, 4] * p1 + rot[k, 5] * p2
+                q2 += rot[k, 6] * p0 + rot[k, 7] * p1 + rot[k, 8] * p2
+            z0 += ck * (F[k, 0] * a0 + F[k, 1] * a1 + F[k, 2] * a2 - q0)
+            z1 += ck * (F[k, 3] * a0 + F[k, 4] * a1 + F[k, 5] * a2 - q1)
+            z2 += ck * (F[k, 6] * a0 + F[k, 7] * a1 + F[k, 8] * a2 - q2)
         out[0, k] = (P[k, 0] * s0 + P[k, 1] * s1 + P[k, 2] * s2 - f0) + scale * z0
         out[1, k] = (P[k, 3] * s0 + P[k, 4] * s1 + P[k, 5] * s2 - f1) + scale * z1
         out[2, k] = (P[k, 6] * s0 + P[k, 7] * s1 + P[k, 8] * s2 - f2) + scale * z2
@@ -352,6 +375,7 @@ class ImplicitElasticity:
         self.free = np.zeros(n, dtype=np.bool_)
         self.fitted = np.zeros(n, dtype=np.bool_)
         self.wgt = np.zeros(nb)
+        self.ak = np.zeros((3, n))   # fit_sums of the bond table
         self.zero_x0 = np.zeros((3, nb))
         self.rot = np.zeros((n, 9))
         self.ep = np.zeros((3, nb))  # plastic residual per bond slot, rest frame
@@ -369,6 +393,7 @@ class ImplicitElasticity:
         el, b = self.el, self.el.bonds
         self.version = el.version
         bond_weights(b.offsets, b.nbr, b.x0, b.active, float(el.h), self.wgt)
+        fit_sums(b.offsets, b.nbr, b.x0, b.active, b.vol, self.wgt, self.ak)
         geometry_sums(b.offsets, b.nbr, b.rev, b.active, b.d, b.vol, self.wgt, self.gd,
                       self.gw)
         eye = np.eye(3)[:, :, None]
@@ -388,8 +413,8 @@ class ImplicitElasticity:
         stress_increment(el.pids, self.F, self.dF, el.lam, el.shear, el.damping, dt * dt, dt,
                          self.dP)
         pair_forces(w, self.ident, el.force_pids, b.offsets, b.nbr, b.rev, b.x0, b.active,
-                    b.vd, b.vd_rev, self.dP, self.dF, b.vol, self.wgt, self.coef, dt * dt,
-                    False, self.rot, self.ep, out)
+                    b.vd, b.vd_rev, self.dP, self.dF, b.vol, self.wgt, self.ak, self.coef,
+                    dt * dt, False, self.rot, self.ep, out)
         if self.contact is not None:
             self.contact.increment(w, dt * dt, out)
 
@@ -453,8 +478,8 @@ class ImplicitElasticity:
                           el.creep, dt, self.rot, self.ep)
         # f(x): stress and zero-energy forces at the start of the step
         pair_forces(state.x, where, recv, b.offsets, b.nbr, b.rev, b.x0, b.active, b.vd,
-                    b.vd_rev, el.piola, self.F, b.vol, self.wgt, self.coef, 1.0, plastic,
-                    self.rot, self.ep, self.f)
+                    b.vd_rev, el.piola, self.F, b.vol, self.wgt, self.ak, self.coef, 1.0,
+                    plastic, self.rot, self.ep, self.f)
 
     def _solve(self, dt):
         """CG on (M + dt D + dt^2 H) dv = r from self.r (the guess's residual); kv follows
