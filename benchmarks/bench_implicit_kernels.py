@@ -52,8 +52,7 @@ def main():
     dt = 1e-3
     w = np.random.default_rng(0).normal(size=imp.vel.shape)
     out = np.zeros_like(w)
-    ident = np.arange(sol.state.n, dtype=np.int64)
-    zero = np.zeros_like(b.x0)
+    ident, zero = imp.ident, imp.zero_x0   # the operator's own identity map and zero x0
     rows = [
         ("deformation pass", lambda: ie.deformation(
             w, ident, el.pids, b.offsets, b.nbr, zero, b.d, b.active, False, imp.dF)),

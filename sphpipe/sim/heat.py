@@ -44,6 +44,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .kernels import wendland_gf
+from .model import lattice_volume
 from .neighbours import cell_coords, row_range
 
 PI = math.pi
@@ -176,9 +178,6 @@ def flat_surface_normal(s, h):
     """|n| = |h sum_j v0 grad W_ij| of a particle on the flat top face of a cubic lattice of
     spacing s (the neighbours below and beside it): the normal's length that counts as a
     whole free surface (:func:`surface_weight`)."""
-    from .kernels import wendland_gf
-    from .model import lattice_volume
-
     m = int(math.ceil(h / s)) + 1
     r = np.arange(-m, m + 1) * s
     X, Y, Z = np.meshgrid(r, r, -np.arange(0, m + 1) * s, indexing="ij")
