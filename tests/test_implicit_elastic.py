@@ -338,16 +338,24 @@ path = [[0.0, 0.0, 0.0, 0.0], [0.55, 0.11, 0.0, 0.0]]
 
 def test_a_checkpointed_implicit_run_goes_on_bit_for_bit(tmp_path):
     """The implicit solve's state (last step's velocity change, the CG's warm start, the
-    zero-energy residuals' plastic part, the contact list) travels in the checkpoint's
-    pickle of the solver: a copy made mid-run and stepped on gives the same positions to
-    the last bit as the original."""
-    import pickle
+    zero-energy residuals' plastic part, the contact list) travels in the checkpoint
+    (sim/checkpoint.py, plain HDF5): a solver read back from one written mid-run and
+    stepped on gives the same positions to the last bit as the original."""
+    from sphpipe.sim import checkpoint
+    from sphpipe.sim.frame_stats import FrameStats
 
     sol = implicit_solver(tmp_path, young=1e6, gravity="[0.0, 0.0, -9.81]",
                           cubes=(("block", [0.12, 0.12, 0.02], [0.18, 0.18, 0.08]),))
     sol.elastic.yield_strain[:] = 0.001  # plastic flow of strain and residuals too
     run(sol, 0.1)
-    copy = pickle.loads(pickle.dumps(sol))
+    from sphpipe.scene.load import load_scene
+
+    (scene,) = tmp_path.glob("*.toml")
+    path = tmp_path / "run.h5.ckpt"
+    checkpoint.save(path, sol, FrameStats(sol), load_scene(scene), 1)
+    copy = checkpoint.load(path)[0]
+    # the yield strain set by hand above is not the scene's: it travels as data too
+    assert np.array_equal(copy.elastic.yield_strain, sol.elastic.yield_strain)
     for s in (sol, copy):
         for _ in range(20):
             s.step(s.choose_dt())

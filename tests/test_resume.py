@@ -286,27 +286,3 @@ def test_resume_refuses_another_scene_and_a_missing_checkpoint(work, ref_wcsph):
     r = _cli(["simulate", "mixed.toml", "--resume", out, "--set", "simulation.fps=20"], work)
     assert r.returncode == 2 and len(r.stderr.splitlines()) == 1, r.stderr
     assert "another scene text, scale or --set" in r.stderr
-
-
-def test_a_foreign_pickle_in_a_checkpoint_is_refused_not_run(tmp_path):
-    """The checkpoint's solver blob is unpickled with an allow-list: a pickle naming
-    os.system (what a tampered file would do) is refused before anything runs."""
-    import pickle
-
-    from sphpipe.sim import checkpoint
-
-    marker = tmp_path / "ran"
-
-    class Evil:
-        def __reduce__(self):
-            return (os.system, (f"touch {marker}",))
-
-    path = tmp_path / "x.h5.ckpt"
-    with h5py.File(path, "w") as f:
-        f.attrs.update({"format": checkpoint.FORMAT, "format_version": checkpoint.FORMAT_VERSION,
-                        "sphpipe_version": __import__("sphpipe").__version__, "frame": 1,
-                        "mid_frame": False})
-        f.create_dataset("solver", data=np.frombuffer(pickle.dumps(Evil()), dtype=np.uint8))
-    with pytest.raises(checkpoint.CheckpointError, match="damaged checkpoint.*not allowed"):
-        checkpoint.load(path)
-    assert not marker.exists()

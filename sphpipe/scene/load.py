@@ -310,6 +310,13 @@ def load_scene(path, scale=1.0, overrides=()):
         raise SceneError(f"{path}: cannot read scene file ({e.strerror})") from None
     except UnicodeDecodeError as e:
         raise SceneError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    return load_scene_text(text, path, scale, overrides)
+
+
+def load_scene_text(text, path, scale=1.0, overrides=()):
+    """:func:`load_scene` of a scene's ``text`` (as stored in a frame file or checkpoint);
+    ``path`` is where it came from, for messages and the files it names."""
+    path = Path(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

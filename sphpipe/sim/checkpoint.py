@@ -2,39 +2,51 @@
 was instead of starting again from t = 0, and gives the frames an uninterrupted run would
 have given, bit for bit.
 
-A checkpoint sits next to its frame file, ``OUT.h5`` -> ``OUT.h5.ckpt``, and is an HDF5
-file (format ``sphpipe-checkpoint``):
+A checkpoint sits next to its frame file, ``OUT.h5`` -> ``OUT.h5.ckpt``, and is a plain
+HDF5 file (format ``sphpipe-checkpoint``, version 2): nothing in it is pickled, and
+reading it executes nothing it names.
 
 root attributes
-    format, format_version, sphpipe_version, scene (the scene text), scale, overrides,
-    frame (the next frame to compute; frames before it are in the frame file), mid_frame
-    (True when written by a signal between two frames), time (s), step, dt (s).
+    format, format_version, sphpipe_version (of the writer), scene (the scene text),
+    scene_path, scale, overrides, frame (the next frame to compute; frames before it are
+    in the frame file), mid_frame (True when written by a signal between two frames),
+    time (s), step, dt (s).
 /state
     position, velocity (N, 3) and temperature (N) in float64, in output order: the state
-    readable by anyone (h5py, ParaView's HDF5 reader), not needed to resume.
-/solver
-    the Solver, the frame statistics and the loaded scene, pickled (uint8 bytes): every
-    array of every effect as it was (float64, bonds with their reference vectors, plastic
-    strain, rigid-body frames, emitter, release and heat bookkeeping, the solvers' warm
-    starts), so that nothing can be left out. Unpickled with an allow-list: sphpipe's own
-    classes, numpy arrays and paths, nothing else (a foreign pickle is refused, not run).
+    at a glance, not needed to resume.
+/solver, /stats
+    the solver and the frame statistics as object trees (sphpipe/io/tree.py): every array
+    of every effect as a dataset named by the effect and the attribute, e.g.
+    ``/solver/state/x`` (the registered particle arrays, solver order),
+    ``/solver/bodies/bonds/x0`` (the bonds' reference vectors), ``/solver/rigid/quat``,
+    ``/solver/heat/pending``, ``/solver/scheme/...`` (the pressure solver's warm starts).
+
+Resuming builds the solver afresh from the stored scene (the frozen model is never
+stored) and reads every stored value into it by name. A checkpoint that lacks a name the
+solver has (written by a version without it), holds an array of another dtype, or names a
+class that is not part of a sphpipe solver, is refused with one line. A checkpoint of
+another sphpipe version resumes when it holds the same names.
 
 The file is written under a temporary name, flushed to disk and renamed over the last
 one, so a kill at any moment leaves the previous checkpoint or the new one, whole.
 """
 
-import io
 import os
-import pickle
 
 import h5py
-import numpy as np
 
 from .. import __version__
+from ..io import tree
+from ..io.atomic import atomic_path, partial_path
 from ..io.frames import os_error_text
+from ..scene.load import SceneError, load_scene_text
+from .frame_stats import FrameStats
+from .model import build
+from .neighbour_list import NeighbourList
+from .solver import Solver
 
 FORMAT = "sphpipe-checkpoint"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 class CheckpointError(ValueError):
@@ -46,40 +58,17 @@ def checkpoint_path(frames_path):
     return f"{frames_path}.ckpt"
 
 
-# what a checkpoint may name: sphpipe's classes, and what numpy arrays and paths need
-_NUMPY = {("numpy", "dtype"), ("numpy", "ndarray"),
-          ("numpy._core.multiarray", "scalar"), ("numpy.core.multiarray", "scalar"),
-          ("numpy._core.multiarray", "_reconstruct"), ("numpy.core.multiarray", "_reconstruct"),
-          ("numpy._core.numeric", "_frombuffer"), ("numpy.core.numeric", "_frombuffer")}
-_OTHER = {("pathlib", "PosixPath"), ("pathlib", "WindowsPath"), ("pathlib", "PurePosixPath"),
-          ("builtins", "set"), ("builtins", "frozenset"), ("builtins", "complex"),
-          ("builtins", "slice"), ("collections", "OrderedDict")}
-
-
-class _Unpickler(pickle.Unpickler):
-    def find_class(self, module, name):
-        if (module, name) in _NUMPY or (module, name) in _OTHER:
-            return super().find_class(module, name)
-        if module == "sphpipe" or module.startswith("sphpipe."):
-            obj = super().find_class(module, name)
-            if isinstance(obj, type):
-                return obj
-        raise pickle.UnpicklingError(f"{module}.{name} is not allowed in a checkpoint")
-
-
 def save(path, solver, stats, loaded, frame, mid_frame=False):
     """Write the checkpoint ``path`` atomically (temporary file, fsync, rename)."""
     st = solver.state
-    blob = pickle.dumps({"solver": solver, "stats": stats, "loaded": loaded},
-                        protocol=pickle.HIGHEST_PROTOCOL)
-    tmp = f"{path}.tmp"
-    try:
+    with atomic_path(path, fsync=True) as tmp:
         with h5py.File(tmp, "w") as f:
             a = f.attrs
             a["format"] = FORMAT
             a["format_version"] = FORMAT_VERSION
             a["sphpipe_version"] = __version__
             a["scene"] = loaded.text
+            a["scene_path"] = str(loaded.path)
             a["scale"] = float(loaded.scale)
             a["overrides"] = "\n".join(loaded.overrides)
             a["frame"] = int(frame)
@@ -91,14 +80,8 @@ def save(path, solver, stats, loaded, frame, mid_frame=False):
             g.create_dataset("position", data=st.in_output_order("x"))
             g.create_dataset("velocity", data=st.in_output_order("v"))
             g.create_dataset("temperature", data=st.in_output_order("temperature"))
-            f.create_dataset("solver", data=np.frombuffer(blob, dtype=np.uint8))
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+            tree.write(f, "solver", solver)
+            tree.write(f, "stats", stats)
 
 
 def read_attrs(path):
@@ -115,13 +98,13 @@ def read_attrs(path):
     if a.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a sphpipe checkpoint (root attribute format != "
                               f"'{FORMAT}')")
-    if int(a.get("format_version", -1)) != FORMAT_VERSION:
-        raise CheckpointError(f"{path}: checkpoint format_version {a.get('format_version')}, "
-                              f"this sphpipe reads {FORMAT_VERSION}")
-    if str(a.get("sphpipe_version")) != __version__:
-        raise CheckpointError(f"{path}: written by sphpipe {a.get('sphpipe_version')}, this is "
-                              f"{__version__}; a resumed run must use the same version "
-                              "(simulate again without --resume)")
+    version = int(a.get("format_version", -1))
+    if version != FORMAT_VERSION:
+        older = " (a pickle of the solver, which this version does not read)" \
+            if version == 1 else ""
+        raise CheckpointError(f"{path}: checkpoint format_version {a.get('format_version')}"
+                              f"{older}, this sphpipe reads {FORMAT_VERSION}; simulate again "
+                              "without --resume")
     return a
 
 
@@ -134,15 +117,33 @@ def matches(attrs, loaded):
 
 
 def load(path):
-    """(solver, stats, loaded, frame, mid_frame) from checkpoint ``path``."""
+    """(solver, stats, loaded, frame, mid_frame) from checkpoint ``path``: the solver is
+    built afresh from the stored scene, then every stored array and number is read into
+    it by name."""
     a = read_attrs(path)
     try:
+        text, where = str(a["scene"]), str(a.get("scene_path", "scene.toml"))
+        overrides = tuple(o for o in str(a["overrides"]).split("\n") if o)
+        scale = float(a["scale"])
+    except (KeyError, ValueError) as e:
+        raise CheckpointError(f"{path}: damaged checkpoint (root attribute {e})") from None
+    try:
+        loaded = load_scene_text(text, where, scale, overrides)
+        model, state, bx = build(loaded)
+    except SceneError as e:
+        raise CheckpointError(f"{path}: its scene no longer builds: {e}") from None
+    fresh = Solver(model, state, bx)
+    fresh_stats = FrameStats(fresh)
+    allowed = tree.classes_in([fresh, fresh_stats])
+    # built on demand by a step (a time step's pair list)
+    allowed[tree.class_name(NeighbourList)] = NeighbourList
+    try:
         with h5py.File(path, "r") as f:
-            blob = f["solver"][()].tobytes()
-        d = _Unpickler(io.BytesIO(blob)).load()
-        solver, stats, loaded = d["solver"], d["stats"], d["loaded"]
-    except (OSError, KeyError, TypeError, EOFError, pickle.UnpicklingError,
-            AttributeError, ImportError) as e:
+            solver = tree.read_into(f, "solver", fresh, allowed)
+            stats = tree.read_into(f, "stats", fresh_stats, allowed)
+    except tree.TreeError as e:
+        raise CheckpointError(f"{path}: cannot resume from this checkpoint: {e}") from None
+    except (OSError, KeyError, TypeError, ValueError) as e:
         why = " ".join(str(e).split())[:120]
         raise CheckpointError(f"{path}: damaged checkpoint ({why})") from None
     return solver, stats, loaded, int(a["frame"]), bool(a["mid_frame"])
@@ -150,6 +151,6 @@ def load(path):
 
 def remove(path):
     """Delete checkpoint ``path`` (and a leftover temporary) if present."""
-    for p in (path, f"{path}.tmp"):
+    for p in (path, partial_path(path)):
         if os.path.exists(p):
             os.remove(p)
