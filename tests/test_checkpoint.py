@@ -72,7 +72,7 @@ def test_a_checkpoint_naming_a_foreign_class_is_refused_and_nothing_runs(tmp_pat
     for cls in ("os.system", "subprocess.Popen", "sphpipe.cli.main"):
         checkpoint.save(path, sol, stats, loaded, 1)
         with h5py.File(path, "r+") as f:
-            f["solver/heat"].attrs["class"] = cls
+            f["solver/heat"].attrs["__class__"] = cls
         with pytest.raises(checkpoint.CheckpointError) as e:
             checkpoint.load(path)
         assert f"/solver/heat names class '{cls}', which is not part of a sphpipe solver" \

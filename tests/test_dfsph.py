@@ -155,7 +155,7 @@ def test_a_liquid_only_step_is_bound_by_the_flow(tmp_path):
               "dt_max": m.dt_max}
     wcsph = m.cfl * m.spacing / (np.sqrt(1000.0) + vmax)
     print(f"\ndt {dt:.3e} s, WCSPH's {wcsph:.3e} s, bounds {bounds}")
-    assert sol.scheme.bound == min(bounds, key=bounds.get)
+    assert sol.bound == min(bounds, key=bounds.get)
     assert dt == pytest.approx(min(bounds.values()), rel=1e-12)
     assert dt > 3.0 * wcsph
     assert dt > 0.125 * m.spacing**2 / m.nu_max

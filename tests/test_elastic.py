@@ -252,17 +252,17 @@ def test_a_bar_stretched_past_the_fracture_limit_breaks_in_two():
                      plastic_limit=arr(np.inf), creep=arr(1.0), fracture_limit=arr(1.2),
                      correction=arr(True, bool))
     model = SimpleNamespace(materials=mats, h=H, spacing=S, object_group=None, object_paths=None)
-    solids = SolidBodies(model, st)
-    forces = ElasticForces(model, st, solids)
     rigid = RigidBodies(st.n, S)
-    solids.recount(st, rigid)
+    solids = SolidBodies(model, st, rigid)
+    forces = ElasticForces(model, st, solids)
+    solids.recount(st)
     assert len(set(st.body_id.tolist())) == 1
 
     def fracture():
         k = forces.break_stretched(st)
         if k:
             forces.refresh()
-            solids.recount(st, rigid)
+            solids.recount(st)
         return k
 
     right = idx[0] >= 6

@@ -323,5 +323,5 @@ max = [0.3, 0.3, 0.06]
                  st.contact,
                  sol.sorter.cell_start, w.x, w.cell_start, w.vol, w.pd, w.near, sol.grid.dims,
                  m.h, m.v0, m.wall_friction, m.gravity, st.a)
-    sol.elastic.forces(st, 0.0)
+    sol.elastic.add_forces(st, 0.0)
     assert np.array_equal(st.a, acc)

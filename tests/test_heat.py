@@ -78,7 +78,7 @@ def heat_step(sol, dt, t, force=False):
     """One heat pass as the solver's step takes it: over its pair list (dfsph, the
     default) or walking the cells (wcsph)."""
     sol.heat.step(sol.state, sol.walls, sol.grid, sol.sorter.cell_start, dt, t, force,
-                  pair_list=sol.scheme.pair_list, on_list=sol.scheme.HEAT_ON_PAIR_LIST)
+                  pair_list=sol.scheme.pair_list, on_list=sol.ctx.heat_on_list)
 
 
 def run_heat(sol, t_end, t0=0.0):

@@ -220,7 +220,7 @@ def test_a_stiff_block_rests_on_the_floor_at_the_flow_step(tmp_path):
     sol.prime()
     while sol.time < 0.5:
         sol.step(sol.choose_dt())
-        bounds.add(sol.scheme.bound)
+        bounds.add(sol.bound)
     m = sol.model
     lam, g = elastic.lame(1e7, 0.3)
     explicit_dt = m.cfl * m.spacing / np.sqrt((lam + 2 * g) / 1000.0)
@@ -265,7 +265,7 @@ velocity = [-1.0, 0.0, 0.0]
     gap, bounds = np.inf, set()
     while sol.time < 0.1:
         sol.step(sol.choose_dt())
-        bounds.add(sol.scheme.bound)
+        bounds.add(sol.bound)
         x, obj = sol.state.x, sol.state.object_id
         gap = min(gap, x[0, obj == 1].min() - x[0, obj == 0].max())
     st = sol.state
@@ -318,7 +318,7 @@ path = [[0.0, 0.0, 0.0, 0.0], [0.55, 0.11, 0.0, 0.0]]
     gap, vmax, bounds = np.inf, 0.0, set()
     while sol.time < 0.55:
         sol.step(sol.choose_dt())
-        bounds.add(sol.scheme.bound)
+        bounds.add(sol.bound)
         x, cube = sol.state.x, sol.state.object_id == 0   # reordered by the cell sort
         gap = min(gap, x[0, cube].min() - x[0, ~cube].max())
         vmax = max(vmax, float(np.sqrt((sol.state.v[:, cube] ** 2).sum(axis=0)).max()))

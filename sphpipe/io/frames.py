@@ -37,8 +37,16 @@ from ..phases import Phase
 
 FORMAT = "sphpipe-frames"
 FORMAT_VERSION = 2  # 2: phase 4 (waiting in an emitter)
-FRAME_FIELDS = ("position", "velocity", "density", "pressure", "temperature", "phase",
-                "object_id", "body_id", "strain")
+# the per-particle datasets of a frame, in output (pid) order, and where each comes from
+# in the solver: (owner, attribute), the owner "state" (State.FIELDS, solver order) or an
+# effect by name (Solver.effects, an array it keeps in pid order); sim/run.frame_data
+# reads this table, docs/frames.md documents every entry (tests/test_frames.py)
+FRAME_SOURCES = {"position": ("state", "x"), "velocity": ("state", "v"),
+                 "density": ("state", "rho"), "pressure": ("state", "p"),
+                 "temperature": ("state", "temperature"), "phase": ("state", "phase"),
+                 "object_id": ("state", "object_id"), "body_id": ("state", "body_id"),
+                 "strain": ("elastic", "strain")}
+FRAME_FIELDS = tuple(FRAME_SOURCES)
 # phase code of particles still waiting in an emitter (sim/emitter.py); readers skip them
 PHASE_WAITING = Phase.WAITING
 # per rigid body, in /frames/NNNNNN/bodies/ (only in frames that have rigid bodies)

@@ -18,21 +18,27 @@ Encoding of a group's members
 - ``None`` -> attribute ``none:<name>``.
 - a value already written elsewhere in the tree (an array or object two effects share)
   -> attribute ``ref:<name>`` holding the path of its first place.
-- ``list``, ``tuple`` -> a group with attributes ``kind`` = list/tuple and ``length``;
-  items named ``0``, ``1``, ...
-- ``dict`` (str keys) -> a group with ``kind`` = dict and ``keys`` (JSON, in order).
-- an object of a ``sphpipe`` class -> a group with ``kind`` = object and ``class``
+- ``list``, ``tuple`` -> a group with attributes ``__kind__`` = list/tuple and
+  ``__length__``; items named ``0``, ``1``, ...
+- ``dict`` (str keys) -> a group with ``__kind__`` = dict and ``__keys__`` (JSON, in order).
+- an object of a ``sphpipe`` class -> a group with ``__kind__`` = object and ``__class__``
   (module.qualname), one member per attribute (``__dict__`` and ``__slots__``).
+- a method bound to an object of the tree (a callable one effect hands another) ->
+  attribute ``method:<name>`` holding the path of that object; read back, the fresh
+  tree's method is bound to the object read there (no name from the file is looked up).
 - a frozen dataclass (the frozen model: materials, constants, scene) -> attribute
   ``model:<name>`` only: it is rebuilt from the scene, and the fresh tree's is kept.
 """
 
 import dataclasses
 import json
+import types
 
 import numpy as np
 
-KIND, CLASS, LENGTH, KEYS = "kind", "class", "length", "keys"
+# a group's own attributes (the members' names never begin with two underscores and end
+# with two: no attribute of the tree's objects is named so)
+KIND, CLASS, LENGTH, KEYS = "__kind__", "__class__", "__length__", "__keys__"
 
 
 class TreeError(ValueError):
@@ -88,6 +94,7 @@ class _Writer:
     def __init__(self):
         self.seen = {}  # id(value) -> path of its first place
         self.keep = []  # the values seen (so that no id is reused while writing)
+        self.methods = []  # (group, name, owner): bound methods, written once all are placed
 
     def member(self, g, name, value):
         path = f"{g.name.rstrip('/')}/{name}"
@@ -101,6 +108,9 @@ class _Writer:
             g.attrs[name] = value
             g.attrs[f"type:{name}"] = (f"numpy:{value.dtype.str}" if isinstance(value, np.generic)
                                        else type(value).__name__)
+            return
+        if isinstance(value, types.MethodType) and _is_tree_object(value.__self__):
+            self.methods.append((g, name, value.__self__))
             return
         if id(value) in self.seen:
             g.attrs[f"ref:{name}"] = self.seen[id(value)]
@@ -116,8 +126,6 @@ class _Writer:
             sub.attrs[KIND] = type(value).__name__
             sub.attrs[LENGTH] = len(value)
             for i, item in enumerate(value):
-                if isinstance(value, tuple) and id(item) in self.seen:
-                    raise TypeError(f"{path}/{i}: a shared value inside a tuple")
                 self.member(sub, str(i), item)
         elif isinstance(value, dict):
             if not all(isinstance(k, str) and k and "/" not in k and ":" not in k
@@ -140,7 +148,12 @@ class _Writer:
 
 def write(group, name, value):
     """Write ``value`` (an object tree) as member ``name`` of the h5py ``group``."""
-    _Writer().member(group, name, value)
+    w = _Writer()
+    w.member(group, name, value)
+    for g, key, owner in w.methods:
+        if id(owner) not in w.seen:
+            raise TypeError(f"{g.name}/{key}: a method of an object outside the tree")
+        g.attrs[f"method:{key}"] = w.seen[id(owner)]
 
 
 def _scalar(value, kind):
@@ -162,6 +175,7 @@ class _Reader:
         self.allowed = allowed  # {module.qualname: class}
         self.placed = {}        # path -> the value read there
         self.links = []         # (container, key, path): references to fill in last
+        self.pending = []       # (container, key, _Pending): tuples holding references
 
     def names(self, g):
         """Members of group ``g`` by name: ('data', dataset/group) or ('attr', kind)."""
@@ -196,6 +210,10 @@ class _Reader:
             return fresh
         if how.startswith("ref:"):
             return _Link(str(g.attrs[how]))
+        if how.startswith("method:"):
+            if not isinstance(fresh, types.MethodType):
+                raise TreeError(f"{g.name.rstrip('/')}/{name}: this version has no such method")
+            return _Link(str(g.attrs[how]), fresh.__func__)
         return _scalar(g.attrs[how], str(g.attrs.get(f"type:{name}", "float")))
 
     def group(self, node, fresh):
@@ -235,7 +253,7 @@ class _Reader:
                 items.append(self.value(node, str(i), stored[str(i)], f))
             if kind == "tuple":
                 if any(isinstance(v, _Link) for v in items):
-                    raise TreeError(f"{path}: a reference inside a tuple")
+                    return _Pending(path, items)  # made once the references are placed
                 out = tuple(items)
             else:
                 seq[:] = []
@@ -261,28 +279,60 @@ class _Reader:
         raise TreeError(f"{path} is a group of unknown kind {kind!r}")
 
     def _set(self, target, key, value, setter=None):
-        if isinstance(value, _Link):
-            self.links.append((target, key, value.path, setter))
+        if isinstance(value, _Pending):
+            self.pending.append((target, key, value, setter))
+        elif isinstance(value, _Link):
+            self.links.append((target, key, value, setter))
         elif setter is not None:
             setter(target, key, value)
         else:
             target[key] = value
 
     def link(self):
-        for target, key, path, setter in self.links:
-            if path not in self.placed:
-                raise TreeError(f"a reference to {path}, which the file does not hold")
+        for target, key, tup, setter in self.pending:
+            items = []
+            for v in tup.items:
+                items.append(v.resolve(self.placed) if isinstance(v, _Link) else v)
+            self.placed[tup.path] = value = tuple(items)
             if setter is not None:
-                setter(target, key, self.placed[path])
+                setter(target, key, value)
             else:
-                target[key] = self.placed[path]
+                target[key] = value
+        for target, key, link, setter in self.links:
+            value = link.resolve(self.placed)
+            if setter is not None:
+                setter(target, key, value)
+            else:
+                target[key] = value
+
+
+class _Pending:
+    """A tuple whose items include references, made in :meth:`_Reader.link`."""
+
+    __slots__ = ("path", "items")
+
+    def __init__(self, path, items):
+        self.path, self.items = path, items
 
 
 class _Link:
-    __slots__ = ("path",)
+    """A reference to the value read at ``path`` (or, with ``func``, that function bound
+    to it)."""
 
-    def __init__(self, path):
-        self.path = path
+    __slots__ = ("path", "func")
+
+    def __init__(self, path, func=None):
+        self.path, self.func = path, func
+
+    def resolve(self, placed):
+        if self.path not in placed:
+            raise TreeError(f"a reference to {self.path}, which the file does not hold")
+        v = placed[self.path]
+        if self.func is not None:
+            if not _is_tree_object(v):
+                raise TreeError(f"a method bound to {self.path}, which is no object")
+            return types.MethodType(self.func, v)
+        return v
 
 
 def read_into(group, name, fresh, allowed):
@@ -295,5 +345,7 @@ def read_into(group, name, fresh, allowed):
         raise TreeError(f"no {group.name.rstrip('/')}/{name}")
     r = _Reader(allowed)
     out = r.group(group[name], fresh)
+    if isinstance(out, _Pending):
+        raise TreeError(f"{group[name].name}: a tuple of references at the root")
     r.link()
     return out

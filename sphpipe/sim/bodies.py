@@ -16,9 +16,10 @@ import numpy as np
 
 from ..phases import Phase
 from . import elastic
+from .effect import Effect
 
 
-class SolidBodies:
+class SolidBodies(Effect):
     """The bond table, solid masks and bodies of one run.
 
     Attributes (N particles, B bond slots)
@@ -29,14 +30,20 @@ class SolidBodies:
         put and out of rigid bodies.
     body : (N,) int32 body id per pid (-1 for liquid particles).
     where : (N,) int64, the solver index of each pid (refreshed by :meth:`locate`).
+
+    As an effect (sim/effect.py): after any bond edit or release, the masks and the
+    bodies follow (:meth:`on_bonds_changed`, :meth:`on_membership_changed`).
     """
+
+    name = "bodies"
 
     # bond slots per particle when phase change can add bonds: a particle has 26 bond
     # neighbours on the lattice, about 34 in a disordered liquid at rest density
     CAPACITY = 44
 
-    def __init__(self, model, state):
+    def __init__(self, model, state, rigid):
         mats = model.materials
+        self.rigid = rigid  # the rigid bodies whose membership recount sets
         n = state.n
         mat = state.in_output_order("material")
         self.material = np.ascontiguousarray(mat, dtype=np.int64)
@@ -63,16 +70,25 @@ class SolidBodies:
         self.is_solid = self.is_elastic | self.is_rigid
         self.has_solids = bool(self.is_solid.any()) or self.changes_phase
 
+    def on_bonds_changed(self, ctx, edited):
+        """Masks from the phases, then the bodies from the edited bonds."""
+        self.set_masks(ctx.state.in_output_order("phase"))
+        self.recount(ctx.state)
+
+    def on_membership_changed(self, ctx):
+        """Particles no longer held (a release) join their rigid bodies."""
+        self.recount(ctx.state)
+
     def locate(self, state):
         """``where`` from the current sort."""
         self.where[state.pid] = np.arange(state.n)
 
-    def recount(self, state, rigid):
+    def recount(self, state):
         """Bodies from the current bonds (after a bond change) into ``state.body_id``; the
         rigid bodies ``rigid`` (sim/rigid.py) are rebuilt where their membership changed
         (mass, inertia and momenta from their particles' current state: a merge or split
         conserves P and L), else they go on as integrated."""
-        b = self.bonds
+        b, rigid = self.bonds, self.rigid
         self.body = elastic.components(b, self.is_solid)
         state.body_id[:] = self.body[state.pid]
         was_rigid = state.rigid_id >= 0

@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..phases import BOUNDARY
+from .effect import Effect
 from .kernels import PI
 from .neighbours import SortedGrid, cell_coords, row_range
 
@@ -121,6 +122,22 @@ def retire_escaped(x, v, a, movable, phase, escaped, lo, hi, margin, spacing, op
             phase[i] = BOUNDARY
             fixed += 1
     return fixed
+
+
+class Splashes(Effect):
+    """Splashes over the walls of an open tank settle on the ground outside it, at the
+    end of every step (:func:`retire_escaped`); ``fixed`` counts them."""
+
+    name = "splashes"
+
+    def __init__(self, model):
+        self.fixed = 0
+
+    def after_step(self, ctx):
+        m, st = ctx.model, ctx.state
+        self.fixed += retire_escaped(st.x, st.v, st.a, st.movable, st.phase, st.escaped,
+                                     m.lo, m.hi, m.h, m.spacing, m.open_top)
+        return None
 
 
 class Walls:

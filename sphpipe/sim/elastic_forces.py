@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import elastic
+from .effect import Effect
 
 
 @njit(cache=True, parallel=True)
@@ -39,8 +40,12 @@ def force_receivers(offsets, nbr, active, is_rigid, is_elastic):
     return np.flatnonzero(take).astype(np.int64)
 
 
-class ElasticForces:
+class ElasticForces(Effect):
     """Elastic strain, stress and forces of one run.
+
+    As an effect (sim/effect.py): its forces in the force stage (unless a strategy
+    integrates them implicitly: ``solved``), its moduli after the heat pass, fracture at
+    the end of a step, the geometry after any bond edit.
 
     Attributes (N particles, E of them elastic)
     -------------------------------------------
@@ -51,7 +56,12 @@ class ElasticForces:
     eps_p : (6, N) plastic strain; piola : (N, 9) P = F sigma (Pa), row-major per particle;
     strain : (N,) von Mises equivalent strain (-); energy : (N,) strain energy density
     (J/m^3; times bonds.vol gives J).
+    solved : bool, a strategy integrates these forces itself (implicit elasticity,
+        sim/implicit_elastic.py): the force stage leaves them out once a step is under way.
+    broken_total : bonds broken by fracture so far.
     """
+
+    name = "elastic"
 
     def __init__(self, model, state, solids):
         mats = model.materials
@@ -88,6 +98,9 @@ class ElasticForces:
         self.broken = np.zeros(len(self.bonds.nbr), dtype=np.bool_)
         self.kmat = None  # correction matrices, made by the first (full) refresh
         self.version = 0  # counts refreshes (implicit_elastic.py follows the geometry)
+        self.solved = False
+        self.broken_total = 0
+        self.changes_phase = bool(mats.changes_phase)
         self.update_moduli(state)
         self.refresh()
 
@@ -129,10 +142,35 @@ class ElasticForces:
                                           sv.is_elastic)
         self.version += 1
 
-    def forces(self, state, dt):
-        """Strain, plastic flow and stress, then acc += elastic force / m (in place)."""
+    # -- the effect's hooks (sim/effect.py) -------------------------------------------
+    def forces(self, ctx, acc):
+        """acc += the elastic forces / m (explicit), unless a strategy solves them."""
+        if self.solved and ctx.dt > 0.0:
+            return
+        self.add_forces(ctx.state, ctx.dt, acc)
+
+    def update(self, ctx):
+        """E (through lambda and G) follows each particle's stiffness after a heat pass."""
+        if self.changes_phase and ctx.heated:
+            self.update_moduli(ctx.state)
+
+    def after_step(self, ctx):
+        """Fracture: over-stretched bonds break (the bodies and geometry then follow)."""
+        k = self.break_stretched(ctx.state)
+        if k:
+            self.broken_total += k
+            return True
+        return None
+
+    def on_bonds_changed(self, ctx, edited):
+        self.refresh(edited)
+
+    # -- the numerics' arrangement ----------------------------------------------------
+    def add_forces(self, state, dt, acc=None):
+        """Strain, plastic flow and stress, then acc (state.a) += elastic force / m."""
         if not self.n:
             return
+        acc = state.a if acc is None else acc
         self.solids.locate(state)
         b, where = self.bonds, self.solids.where
         elastic.strain_stress(state.x, where, self.pids, b.offsets, b.nbr, b.x0, b.d,
@@ -140,7 +178,7 @@ class ElasticForces:
                               self.plastic_limit, self.creep, self.damping, dt, self.eps_p,
                               self.eps_prev, self.piola, self.strain, self.energy)
         elastic.elastic_forces(where, self.force_pids, b.offsets, b.nbr, b.vd, b.vd_rev,
-                               b.active, self.piola, self.mass, state.a)
+                               b.active, self.piola, self.mass, acc)
 
     def break_stretched(self, state):
         """Remove the bonds stretched past the fracture limit (both slots); returns the

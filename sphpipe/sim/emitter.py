@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from ..phases import Phase
+from .effect import Effect
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,12 +106,19 @@ def parking_layers(n, dims):
     return 0 if n == 0 else -(-n // per_layer) + 1
 
 
-class Emitters:
-    """Run-time side of the emitters: parks the waiting particles and lets them go.
+class Emitters(Effect):
+    """Run-time side of the emitters: parks the waiting particles and lets them go
+    (as an effect, sim/effect.py: at the start of every step, the layers due leave).
 
     ``waiting`` (the state's array) says which particles still wait; ``count`` is how
     many do, and after every sort they are the slots ``0 .. count - 1``.
     """
+
+    name = "emitters"
+
+    def before_step(self, ctx):
+        """Layers due by the start of this step leave their outlets."""
+        self.emit(ctx.state, ctx.t)
 
     def __init__(self, em_model, state, grid, held, gravity):
         self.model = em_model

@@ -1,9 +1,21 @@
 """What the solver did between two frames: the frame attributes and the progress line."""
 
+# frame attribute <- the strategy's per-step counter (solvers' ``stats()``), as a mean
+# over the frame's steps or as its largest value; a strategy without a counter gives 0
+MEANS = {"density_iterations": "density_iterations",
+         "divergence_iterations": "divergence_iterations",
+         "viscosity_iterations": "viscosity_iterations",
+         "elastic_iterations": "elastic_iterations",
+         "density_error_mean": "compression_mean"}
+MAXIMA = {"density_iterations_max": "density_iterations",
+          "density_error_max": "compression_max"}
+INTEGER = {"density_iterations_max"}
+
 
 class FrameStats:
-    """The solver's figures between two frames: steps, mean dt, what bounded the step,
-    and with DFSPH the iterations and the density error (frame attributes, progress)."""
+    """The solver's figures between two frames: steps, mean dt, what bounded the step
+    (the entry of the bounds table most steps took, Solver.bound), and the strategy's
+    counters (iterations and density error with DFSPH): frame attributes and progress."""
 
     def __init__(self, solver):
         self.name = solver.scheme.name
@@ -12,41 +24,36 @@ class FrameStats:
 
     def reset(self):
         self.steps, self.time = 0, 0.0
-        self.it = self.itv = self.itw = self.ite = 0.0
-        self.it_max = 0
-        self.err_sum, self.err_max = 0.0, 0.0
+        self.sums = dict.fromkeys(MEANS, 0.0)
+        self.maxima = {k: (0 if k in INTEGER else 0.0) for k in MAXIMA}
         self.bounds = {}
 
     def add(self, solver):
         s = solver.scheme.stats()
         self.steps += 1
         self.time += solver.dt
-        bound = s.get("bound", "sound")
-        self.bounds[bound] = self.bounds.get(bound, 0) + 1
-        if s:
-            self.it += s.get("density_iterations", 0)
-            self.itv += s.get("divergence_iterations", 0)
-            self.itw += s.get("viscosity_iterations", 0)
-            self.ite += s.get("elastic_iterations", 0)
-            self.it_max = max(self.it_max, int(s.get("density_iterations", 0)))
-            self.err_sum += s.get("compression_mean", 0.0)
-            self.err_max = max(self.err_max, s.get("compression_max", 0.0))
+        self.bounds[solver.bound] = self.bounds.get(solver.bound, 0) + 1
+        for attr, key in MEANS.items():
+            self.sums[attr] += s.get(key, 0)
+        for attr, key in MAXIMA.items():
+            v = s.get(key, 0)
+            self.maxima[attr] = max(self.maxima[attr], int(v) if attr in INTEGER else v)
 
     def attrs(self):
         n = max(self.steps, 1)
-        return {"solver": self.name, "steps_in_frame": self.steps, "dt_mean": self.time / n,
-                "step_bound": max(self.bounds, key=self.bounds.get) if self.bounds else "",
-                "density_iterations": self.it / n, "divergence_iterations": self.itv / n,
-                "viscosity_iterations": self.itw / n, "elastic_iterations": self.ite / n,
-                "density_iterations_max": self.it_max, "density_error_mean": self.err_sum / n,
-                "density_error_max": self.err_max}
+        out = {"solver": self.name, "steps_in_frame": self.steps, "dt_mean": self.time / n,
+               "step_bound": max(self.bounds, key=self.bounds.get) if self.bounds else ""}
+        out.update({k: v / n for k, v in self.sums.items()})
+        out.update(self.maxima)
+        return out
 
     def summary(self):
         """One short line for the progress bar."""
         a = self.attrs()
+        line = f"dt {a['dt_mean']:.1e}s ({a['step_bound']})"
         if self.name != "dfsph":
-            return f"dt {a['dt_mean']:.1e}s"
+            return line
         elastic = f" el {a['elastic_iterations']:.1f}" if self.implicit else ""
-        return (f"dt {a['dt_mean']:.1e}s ({a['step_bound']}) it {a['density_iterations']:.1f}/"
+        return (f"{line} it {a['density_iterations']:.1f}/"
                 f"{a['divergence_iterations']:.1f}/{a['viscosity_iterations']:.1f}{elastic} "
                 f"err {100 * a['density_error_mean']:.3f}%")

@@ -44,6 +44,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .effect import Effect
 from .kernels import wendland_gf
 from .model import lattice_volume
 from .neighbours import cell_coords, row_range
@@ -242,8 +243,11 @@ def _inside(x, src):
     return np.all((x >= src.lo[:, None]) & (x <= src.hi[:, None]), axis=0)
 
 
-class Heat:
+class Heat(Effect):
     """Heat diffusion, sources and ambient cooling of one run (allocates at start only).
+
+    As an effect (sim/effect.py): the update stage's heat pass, which integrates the
+    temperatures over this effect's diffusion and every effect's ``heating``.
 
     Sub-cycled: temperature changes slowly next to the flow, so the heat pass runs once
     the steps since its last run add up to its own stability interval (dt_heat = 0.1 s^2
@@ -259,6 +263,8 @@ class Heat:
     interval : float, dt_heat (s).
     ran : bool, whether the last :meth:`step` changed temperatures.
     """
+
+    name = "heat"
 
     def __init__(self, model, walls, state):
         n = state.n
@@ -286,6 +292,18 @@ class Heat:
                 self.interval = min(self.interval, 0.5 / hs.surface_cooling)
         self.pending = 0.0
         self.ran = False
+
+    def heats(self):
+        return self.enabled
+
+    def update(self, ctx):
+        """The heat pass of this step (at its end, t + dt), sub-cycled; ``ctx.heated``
+        says whether it ran."""
+        self.step(ctx.state, ctx.walls, ctx.grid, ctx.sorter.cell_start, ctx.dt,
+                  ctx.t + ctx.dt, ctx.flush, pair_list=ctx.pair_list,
+                  on_list=ctx.heat_on_list)
+        ctx.heated = self.ran
+        return None
 
     @staticmethod
     def on(intervals, t):

@@ -36,6 +36,7 @@ from numba import njit, prange
 
 from ..phases import BOUNDARY, ELASTIC, LIQUID, RIGID, SOLID
 from .bonds import COINCIDENT, add_bonds, partners, remove_bonds_of
+from .effect import Effect
 
 
 @njit(cache=True, parallel=True)
@@ -95,16 +96,27 @@ def solid_pairs(x, phase, pid, off, end, nbr, h, new, pi, pj, dx):
     return k
 
 
-class PhaseChange:
-    """Phase change of one run: the per-step classification and the bond edits."""
+class PhaseChange(Effect):
+    """Phase change of one run: the per-step classification and the bond edits; as an
+    effect (sim/effect.py), the update stage after each heat pass."""
 
-    def __init__(self, model, state):
+    name = "phase_change"
+
+    def __init__(self, model, state, bonds):
         self.model = model
+        self.bonds = bonds  # the solids' bond table (bonds.Bonds), edited here
         self.enabled = model.materials.changes_phase
         self.old = state.phase.copy()
         self.melted = 0
         self.frozen = 0
         self.left_out = 0  # bonds that found no free slot (the table's capacity)
+
+    def update(self, ctx):
+        """Phases from the temperatures of this step's heat pass; the pids around the
+        bond edits (the solids follow), or None."""
+        if not ctx.heated:
+            return None
+        return self.step(ctx.state, self.bonds, ctx.pair_list)
 
     def step(self, state, bonds, pair_list):
         """Reclassify every particle (phase, stiffness); on any change edit the bond table

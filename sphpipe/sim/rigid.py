@@ -30,6 +30,8 @@ on them are ignored: they push fluid and bodies and are not pushed.
 import numpy as np
 from numba import njit
 
+from .effect import Effect
+
 
 # ---------------------------------------------------------------------------- numerics
 
@@ -193,7 +195,7 @@ def path_displacement(keys, t):
 
 # ------------------------------------------------------------------------------ bodies
 
-class RigidBodies:
+class RigidBodies(Effect):
     """Every rigid body of a run (B bodies; arrays by body index unless noted).
 
     Attributes
@@ -212,6 +214,8 @@ class RigidBodies:
     r_body : (3, N) by pid, each particle's position in its body's frame (m).
     body_of_pid : (N,) int32 by pid, the body index (-1 for other particles).
     """
+
+    name = "rigid"  # integrated by the strategies themselves (drift, kick, impulse, move)
 
     def __init__(self, n, spacing):
         self.spacing = spacing

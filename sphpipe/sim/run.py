@@ -4,7 +4,7 @@ import dataclasses
 import os
 import time as _time
 
-from ..io.frames import FormatError, FrameWriter, os_error_text
+from ..io.frames import FRAME_SOURCES, FormatError, FrameWriter, os_error_text
 from . import checkpoint
 from ..io.xdmf import write_xdmf
 from .frame_stats import FrameStats
@@ -30,20 +30,16 @@ class RunResult:
 
 
 def frame_data(solver):
-    """The per-frame datasets of the contract, in output (pid) order."""
-    st = solver.state
-    return solver.emitters.patch_output({
-        "position": st.in_output_order("x"),
-        "velocity": st.in_output_order("v"),
-        "density": st.in_output_order("rho"),
-        "pressure": st.in_output_order("p"),
-        "temperature": st.in_output_order("temperature"),
-        "phase": st.in_output_order("phase"),
-        "object_id": st.in_output_order("object_id"),
-        "body_id": st.in_output_order("body_id"),
-        "strain": solver.elastic.strain.copy(),
-        "bodies": solver.rigid.frame_data(solver.bodies.body),
-    })
+    """The per-frame datasets of the contract (io/frames.FRAME_SOURCES), in output (pid)
+    order, and the rigid bodies' group."""
+    data = {}
+    for name, (owner, attr) in FRAME_SOURCES.items():
+        if owner == "state":
+            data[name] = solver.state.in_output_order(attr)
+        else:
+            data[name] = getattr(getattr(solver.effects, owner), attr).copy()
+    data["bodies"] = solver.rigid.frame_data(solver.bodies.body)
+    return solver.emitters.patch_output(data)
 
 
 class _Stopped(Exception):

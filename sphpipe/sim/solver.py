@@ -1,26 +1,28 @@
 """The solver: the particle state, the effects that act on it, and the time step.
 
-The effects are peers owned here (walls, elastic bodies and their bonds, rigid bodies,
-heat, phase change, surface tension and adhesion, emitters); the time step itself is a strategy behind one seam
-(:mod:`sphpipe.sim.solvers`: ``wcsph`` or ``dfsph``, the scene's
-``simulation.solver``). What every strategy shares lives here: the cell sort, releases
-and emitters, heat and phase change, the blow-up checks and landing on frame times.
+The effects are peers owned here, each behind the protocol of :mod:`sphpipe.sim.effect`
+(releases, emitters, surface tension and adhesion, heat, phase change, the solid bodies,
+the elastic forces, the rigid bodies, splashes over an open top); the time step itself is
+a strategy behind one seam (:mod:`sphpipe.sim.solvers`: ``wcsph`` or ``dfsph``, the
+scene's ``simulation.solver``), handed a :class:`~sphpipe.sim.effect.StepContext`. What
+every strategy shares lives here: the cell sort, the step as the least entry of one table
+of bounds, the blow-up checks and landing on frame times.
 """
 
 import math
 
 import numpy as np
 
-from . import fluid, integrate
-from .boundary import Walls, wall_layers
+from . import integrate
 from .bodies import SolidBodies
+from .boundary import Splashes, Walls, wall_layers
+from .effect import Effects, StepContext
 from .elastic_forces import ElasticForces
 from .emitter import Emitters, parking_layers
 from .heat import Heat
-from .implicit_elastic import ImplicitElasticity
-from .model import object_motion
-from .neighbours import Grid, SortedGrid, gather, gather_vec
+from .neighbours import Grid, ParticleSort
 from .phase import PhaseChange
+from .release import Releases
 from .rigid import RigidBodies
 from .surface_tension import SurfaceTension
 from .solvers import time_step
@@ -51,43 +53,39 @@ class Solver:
             lo = lo.copy()
             lo[2] -= parking_layers(n_wait, Grid(lo, hi, h).dims) * h * (1.0 + 1e-9)
         self.grid = Grid(lo, hi, h)
-        self.sorter = SortedGrid(self.grid, state.n)
-        # effects, peers of one another
+        self.sort = ParticleSort(self.grid, state)
+        self.sorter = self.sort.sorter
         self.walls = Walls(boundary_x, self.grid, model)
         # the solids: bonds from the initial (pid-ordered) state, their elastic forces,
-        # the rigid bodies; recount_bodies sets state.body_id and the rigid bodies
-        self.bodies = SolidBodies(model, state)
+        # the rigid bodies (recount sets state.body_id and the rigid bodies)
         self.rigid = RigidBodies(state.n, model.spacing)
+        self.bodies = SolidBodies(model, state, self.rigid)
         self.elastic = ElasticForces(model, state, self.bodies)
-        # with implicit elasticity, the backward-Euler solve of those forces (dfsph's step)
-        self.elastic_solve = None
-        if model.elasticity == "implicit":
-            mats = model.materials
-            gamma = (np.zeros(state.n) if mats.zero_energy is None
-                     else mats.zero_energy[self.bodies.material])
-            self.elastic_solve = ImplicitElasticity(self.elastic, gamma,
-                                                    model.elastic_tolerance,
-                                                    model.elastic_iterations)
-        self.recount_bodies()
+        self.bodies.recount(state)
         self.emitters = Emitters(model.emitters, state, self.grid, self.bodies.held,
                                  model.gravity)
-        self._cell_body = np.empty(len(self.sorter.cell_start) - 1, dtype=np.int32)
         self.heat = Heat(model, self.walls, state)
-        self.phase_change = PhaseChange(model, state)
+        self.phase_change = PhaseChange(model, state, self.bodies.bonds)
         self.surface_tension = SurfaceTension(model, state.n)
-        rel = model.object_release or ()
-        self._releases = sorted((t, oid) for oid, t in enumerate(rel) if t > 0)
-        self._scratch = {name: np.empty_like(getattr(state, name))
-                         for name in state.VEC + state.SCALAR}
+        self.releases = Releases(model, self.bodies.held)
+        self.splashes = Splashes(model)
+        # the effects in the order their hooks run (sim/effect.py): releases before the
+        # emitters; heat, then phase change from its temperatures, then the solids follow
+        # the bond edits (masks and bodies, then the elastic geometry); fracture before
+        # the splashes at the end of a step
+        self.effects = Effects([self.releases, self.emitters, self.surface_tension,
+                                self.heat, self.phase_change, self.bodies, self.elastic,
+                                self.rigid, self.splashes])
+        self.ctx = StepContext(model, state, self.walls, self.grid, self.sort,
+                               self.effects)
         self.time = 0.0
         self.steps = 0
-        self.sorts = 0  # cell sorts so far: a pair list built at another count is stale
-        self.fixed = 0  # splashes fixed on the ground outside an open tank
-        self.broken_bonds = 0
         self.dt = 0.0
+        self.bound = ""  # what bounded the last step (an entry of the bounds table)
         self._primed = False
         # the pressure solver
-        self.scheme = time_step(model.solver, self)
+        self.scheme = time_step(model.solver, self.ctx)
+        self.ctx.pair_list = self.scheme.pair_list
         # the field checks (check_fields): temperatures within the range of every
         # temperature the scene sets, +-1% of it (explicit diffusion within its bound is a
         # convex average of neighbours: it cannot leave that range)
@@ -101,35 +99,30 @@ class Solver:
         self._ones = np.ones(state.n)
         self._none = np.zeros(state.n, dtype=np.bool_)
 
+    @property
+    def elastic_solve(self):
+        """The implicit elastic solve of the step (dfsph with implicit elasticity), or None."""
+        return getattr(self.scheme, "elastic_solve", None)
+
+    @property
+    def fixed(self):
+        """Splashes fixed on the ground outside an open tank so far."""
+        return self.splashes.fixed
+
+    @property
+    def broken_bonds(self):
+        """Bonds broken by fracture so far."""
+        return self.elastic.broken_total
+
+    @property
+    def sorts(self):
+        """Cell sorts so far."""
+        return self.sort.count
+
     # -- pieces every time step shares ------------------------------------------------
     def sort_particles(self):
-        """Neighbours: bin particles into grid cells and reorder the carried arrays by cell
-        (State.DERIVED ones are recomputed by the force pass, which always follows)."""
-        st = self.state
-        self.sorter.sort(st.x)
-        order = self.sorter.order
-        for name in st.VEC + st.SCALAR:
-            src = getattr(st, name)
-            dst = self._scratch[name]
-            (gather_vec if src.ndim == 2 else gather)(src, order, dst)
-            setattr(st, name, dst)
-            self._scratch[name] = src
-        gather(self.sorter.cells, order, st.cells)
-        self.sorts += 1
-
-    def find_contacts(self):
-        """state.contact: which body particles touch anything but their own body."""
-        st = self.state
-        if self.bodies.has_solids:
-            fluid.contacts(st.cells, st.body_id, st.shield, self.sorter.cell_start,
-                           self.grid.dims, self._cell_body, st.contact)
-
-    def release_and_emit(self):
-        """Objects whose release time has come are let go; emitters' layers due by now
-        leave their outlets."""
-        while self._releases and self._releases[0][0] <= self.time + 1e-12:
-            self.release(self._releases.pop(0)[1])
-        self.emitters.emit(self.state, self.time)
+        """Neighbours: the cell sort of every carried array (neighbours.ParticleSort)."""
+        self.sort()
 
     def prime(self):
         """Forces of the initial state, needed by the first step."""
@@ -137,7 +130,8 @@ class Solver:
         self._primed = True
 
     def choose_dt(self):
-        """Adaptive dt from the current velocities and accelerations; checks for blow-up."""
+        """The step: the least entry of the bounds table (the strategy's own bounds and
+        every effect's, sim/effect.py), which ``self.bound`` names; checks for blow-up."""
         m, st = self.model, self.state
         vmax2, amax2, bad, idx = integrate.motion_extremes(
             st.x, st.v, st.a, m.lo, m.hi, m.h, m.open_top, st.escaped, st.waiting)
@@ -149,7 +143,11 @@ class Solver:
         self.check_fields()
         # particles about to leave an emitter enter at the jet speed
         vmax2 = max(vmax2, self.emitters.speed(self.time, m.dt_max) ** 2)
-        dt = self.scheme.choose_dt(math.sqrt(vmax2), math.sqrt(amax2))
+        self.ctx.t = self.time
+        table = self.scheme.bounds(math.sqrt(vmax2), math.sqrt(amax2))
+        table.update(self.effects.bounds(self.ctx))
+        self.bound = min(table, key=table.get)
+        dt = table[self.bound]
         if dt < m.dt_min:
             raise BlowUp(f"time step {dt:.6g} s fell below dt_min = {m.dt_min:.6g} s "
                          f"(max |v| = {math.sqrt(vmax2):.3g} m/s, max |a| = {math.sqrt(amax2):.3g} m/s^2)")
@@ -189,59 +187,29 @@ class Solver:
         """Advance by ``dt`` seconds with the scene's pressure solver."""
         if not self._primed:
             self.prime()
+        self.ctx.t, self.ctx.dt = self.time, dt
         self.scheme.step(dt)
         self.time += dt
         self.steps += 1
         self.dt = dt
 
-    def release(self, oid):
-        """Let object ``oid`` go: its particles move from now on with the object's velocity
-        and angular velocity (about their centre of mass); solid ones join their bodies."""
-        st = self.state
-        sel = st.object_id == oid
-        vel = self.model.object_velocity[oid]
-        st.v[:, sel] = object_motion(st.x[:, sel], vel[:3], vel[3:])
-        st.movable[sel] = True
-        self.bodies.held[st.pid[sel]] = False
-        self.recount_bodies()
-
-    def heat_and_phase(self, dt, t, force=False):
-        """Heat: diffusion, sources and ambient cooling, run once its pending time fills
-        its own stability interval (or when ``force``d); then phase change: phases from
-        the new temperatures, bonds of melted and frozen particles, bodies recounted."""
-        st = self.state
-        # the rates walk the step's pair list (dfsph) or the cells (wcsph, bit for bit)
-        self.heat.step(st, self.walls, self.grid, self.sorter.cell_start, dt, t, force,
-                       pair_list=self.scheme.pair_list,
-                       on_list=self.scheme.HEAT_ON_PAIR_LIST)
-        if self.heat.ran:
-            self.change_phase()
+    def heat_and_phase(self, force=False):
+        """The update stage (sim/effect.py): the heat pass (sub-cycled: it runs once its
+        pending time fills its own stability interval, or when ``force``d), then phase
+        change from the new temperatures and the solids following its bond edits."""
+        self.ctx.flush = force
+        self.effects.update(self.ctx)
+        self.ctx.flush = False
 
     def change_phase(self):
-        """Phases from the temperatures; where any changed, the bond edits (phase.py),
-        then the solids' masks, the elastic geometry around the edits and the bodies."""
-        st = self.state
-        edited = self.phase_change.step(st, self.bodies.bonds, self.scheme.pair_list)
-        if self.phase_change.enabled:
-            self.elastic.update_moduli(st)  # E follows each particle's stiffness
-        if edited is not None:
-            self.bodies.set_masks(st.in_output_order("phase"))
-            self.elastic.refresh(edited)
-            self.recount_bodies()
-        return edited is not None
+        """Phases from the current temperatures (the update stage after a heat pass,
+        without one), the solids following the bond edits; whether any phase changed."""
+        self.ctx.heated = True
+        return self.effects.update(self.ctx, skip=("heat",))
 
     def recount_bodies(self):
-        """Bodies and rigid bodies from the current bonds (after any bond change)."""
-        self.bodies.recount(self.state, self.rigid)
-
-    def fracture(self):
-        """Break over-stretched bonds; on any break the elastic geometry and the bodies
-        follow. Returns the number of bonds broken."""
-        k = self.elastic.break_stretched(self.state)
-        if k:
-            self.elastic.refresh()
-            self.recount_bodies()
-        return k
+        """Bodies and rigid bodies from the current bonds (after a bond change by hand)."""
+        self.bodies.recount(self.state)
 
     def advance_to(self, t_end, on_step=None):
         """Step until ``self.time`` reaches ``t_end`` exactly (the last step is shortened)."""
@@ -257,4 +225,5 @@ class Solver:
                 on_step(self)
         # temperatures and phases catch up with the frame time
         if self.heat.pending > 0.0:
-            self.heat_and_phase(0.0, self.time, force=True)
+            self.ctx.t, self.ctx.dt = self.time, 0.0
+            self.heat_and_phase(force=True)

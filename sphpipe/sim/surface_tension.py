@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..phases import ELASTIC, LIQUID, RIGID
+from .effect import Effect
 from .kernels import adhesion, cohesion, wendland_dr
 from .model import lattice_distances
 
@@ -113,10 +114,12 @@ def any_acting(phase, material, acting):
     return False
 
 
-class SurfaceTension:
+class SurfaceTension(Effect):
     """The effect over a run: the materials' gamma and beta, a normal buffer, and the
     step bound of the forces' stiffness. ``enabled`` is False when no material sets either
     key: then nothing is allocated and the solvers skip the pass."""
+
+    name = "surface_tension"
 
     # symplectic Euler is stable for omega dt < 2 on a spring; the bound keeps omega dt <= 0.5
     OMEGA_DT = 0.5
@@ -133,6 +136,16 @@ class SurfaceTension:
         self.dt_bound = math.inf
         if self.enabled:
             self.dt_bound = self.OMEGA_DT / math.sqrt(self.stiffness(model))
+
+    def bounds(self, ctx):
+        """``tension``: the forces' stiffness bound while a cohesive liquid exists."""
+        b = self.bound(ctx.state)
+        return {"tension": b} if math.isfinite(b) else {}
+
+    def forces(self, ctx, acc):
+        """acc += cohesion, curvature and adhesion over the step's pair list."""
+        if self.enabled:
+            self.add(ctx.state, ctx.pair_list(), ctx.walls, ctx.model, acc)
 
     def bound(self, state):
         """The step bound of this step (s): ``dt_bound`` while a liquid particle of a

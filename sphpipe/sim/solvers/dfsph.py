@@ -12,26 +12,28 @@ pressure (rigid ones as a force and torque on the body).
 Bodies still meet bodies and walls through the equation of state's contact pressure (k
 of their material) and carry their explicit elastic forces: while an elastic body can
 move, or a moving body touches a wall or another body, the step also keeps the bound of
-those (the P-wave or contact speed, as WCSPH's).
+those (the P-wave or contact speed, as WCSPH's). With implicit elasticity this step owns
+the backward-Euler elastic solve (sim/implicit_elastic.py). The effects' hooks
+(sim/effect.py) run at their stages of the step.
 """
 
 import math
 
 import numpy as np
 
-from .. import boundary, fluid, incompressible as inc, integrate
+from .. import fluid, incompressible as inc, integrate
 from ..model import lattice_distances
 from ..implicit_contact import ImplicitContact
+from ..implicit_elastic import ImplicitElasticity
 from ..neighbour_list import NeighbourList
 from ...phases import Phase
 from ..viscosity import ImplicitViscosity
 
 
 class DFSPH:
-    """The divergence-free time step over a :class:`~sphpipe.sim.solver.Solver`."""
+    """The divergence-free time step over a :class:`~sphpipe.sim.effect.StepContext`."""
 
     name = "dfsph"
-    HEAT_ON_PAIR_LIST = True  # heat walks the step's pair list, as every pass here does
     MIN_DENSITY_ITERATIONS = 2     # SPlisHSPlasH's minimum for the constant-density solve
     MIN_DIVERGENCE_ITERATIONS = 1
     # share of last step's pressure each solve starts from (SPlisHSPlasH's 0.5): the
@@ -58,9 +60,21 @@ class DFSPH:
     # and dt_max are both 1 ms)
     IMPLICIT_VISCOSITY = True
 
-    def __init__(self, solver):
-        self.solver = solver
-        m, n = solver.model, solver.state.n
+    def __init__(self, ctx):
+        self.ctx = ctx
+        m, n = ctx.model, ctx.state.n
+        fx = ctx.effects
+        self.rigid, self.elastic = fx.rigid, fx.elastic
+        # implicit elasticity: the backward-Euler solve of the elastic forces, this step's
+        self.elastic_solve = None
+        if m.elasticity == "implicit":
+            mats = m.materials
+            gamma = (np.zeros(n) if mats.zero_energy is None
+                     else mats.zero_energy[self.elastic.solids.material])
+            self.elastic_solve = ImplicitElasticity(self.elastic, gamma,
+                                                    m.elastic_tolerance,
+                                                    m.elastic_iterations)
+            self.elastic.solved = True
         self.list = NeighbourList(n)
         self.viscosity = ImplicitViscosity(n)
         self.solve = np.zeros(n, dtype=np.bool_)
@@ -70,11 +84,10 @@ class DFSPH:
         self.bodies = False   # bodies that move take part in the solve this step
         self.touch = np.zeros(n, dtype=np.bool_)
         self._share = np.zeros(0)  # per rigid body: liquid neighbours / mass (1/kg)
-        self.bound = "flow"   # what bounds the step (choose_dt)
-        self.implicit = False  # this step's liquid viscosity is implicit (choose_dt)
+        self.implicit = False  # this step's liquid viscosity is implicit (bounds)
         self.err = np.zeros(n)
         # implicit elasticity: the contact stiffness of elastic particles
-        self.contact = ImplicitContact(n) if solver.elastic_solve is not None else None
+        self.contact = ImplicitContact(n) if self.elastic_solve is not None else None
         self._no_one = np.zeros(n, dtype=np.bool_)
         self.P = np.zeros(n)
         self.react = np.zeros((3, n))
@@ -99,10 +112,10 @@ class DFSPH:
     # -- pieces ------------------------------------------------------------------------
     def neighbours(self):
         """Sort by cell, build the pair list, number density, roles, EOS, factors."""
-        sv = self.solver
-        m, st = sv.model, sv.state
-        sv.sort_particles()
-        self.list.build(st.x, st.cells, sv.sorter.cell_start, sv.walls, sv.grid.dims, m.h,
+        ctx = self.ctx
+        m, st = ctx.model, ctx.state
+        ctx.sort()
+        self.list.build(st.x, st.cells, ctx.sorter.cell_start, ctx.walls, ctx.grid.dims, m.h,
                         st.waiting, st.delta)
         np.multiply(st.mass, st.delta, out=st.rho)
         inc.roles(st.body_id, st.movable, st.waiting, self.solve)
@@ -110,7 +123,7 @@ class DFSPH:
         fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, m.materials.gas_constant,
                        st.p, st.pd, st.vol)
         nl = self.list
-        rb = sv.rigid
+        rb = self.rigid
         if len(self._share) != rb.count:
             self._share = np.zeros(rb.count)
             self._seen = np.zeros(rb.count, dtype=np.int64)
@@ -126,7 +139,7 @@ class DFSPH:
         # stiffness joins the elastic solve): only rigid bodies' contact bounds the step
         self.touching = self.bodies and inc.body_contacts(
             nl.off, nl.end, nl.nbr, nl.boff, nl.bend, st.body_id,
-            st.movable if sv.elastic_solve is None else self._no_one, st.rigid_id,
+            st.movable if self.elastic_solve is None else self._no_one, st.rigid_id,
             rb.driven, self.solve, self.touch)
 
     def pair_list(self):
@@ -139,19 +152,17 @@ class DFSPH:
         """One pressure update P: the liquid's velocities, then the bodies' response to
         it (elastic particles each, rigid bodies through their force and torque, seen by
         the liquid as mass M/n in the factors); total += P."""
-        sv = self.solver
-        st, nl = sv.state, self.list
+        st, nl = self.ctx.state, self.list
         inc.kick(nl.off, nl.end, nl.nbr, nl.grad, self.solve, self.bsum, st.mass, P, dt, st.v, total)
         if self.bodies:
             inc.reaction(nl.off, nl.end, nl.nbr, nl.grad, self.solve, st.mass, P, self.react)
             integrate.kick(st.v, self.react, 2.0 * dt, st.movable)  # v += dt a (kick: dt/2)
-            sv.rigid.impulse(st, self.react, dt)
+            self.rigid.impulse(st, self.react, dt)
 
     def pressure_solve(self, dt, divergence, warm):
         """One of the two solves on the velocities (liquid and bodies). Returns
         (iterations, mean error reached)."""
-        sv = self.solver
-        m, st = sv.model, sv.state
+        m, st = self.ctx.model, self.ctx.state
         nl = self.list
         total = warm  # kappa or kappa_v: last step's P dt^2 (P dt), the warm start
         share = self.WARM_START_V if divergence else self.WARM_START
@@ -183,63 +194,63 @@ class DFSPH:
         force and torque). Returns the iterations."""
         if not self.implicit:
             return 0
-        sv = self.solver
-        m, st = sv.model, sv.state
-        it = self.viscosity.solve(st, self.list, sv.walls, self.solve, m.h, m.v0,
+        m, st = self.ctx.model, self.ctx.state
+        it = self.viscosity.solve(st, self.list, self.ctx.walls, self.solve, m.h, m.v0,
                                   m.wall_friction, dt, self.react)
         if self.bodies:
             integrate.kick(st.v, self.react, 2.0 * dt, st.movable)  # v += dt a (kick: dt/2)
-            sv.rigid.impulse(st, self.react, dt)
+            self.rigid.impulse(st, self.react, dt)
         return it
 
     def non_pressure_forces(self, dt):
-        """Gravity, viscosity, contact between bodies, surface tension and adhesion,
-        elastic forces -> state.a."""
-        sv = self.solver
-        m, st = sv.model, sv.state
-        nl, w = self.list, sv.walls
+        """Gravity, viscosity, contact between bodies, then the effects' forces (surface
+        tension and adhesion, explicit elastic forces) -> state.a; with implicit
+        elasticity the backward-Euler elastic solve last."""
+        ctx = self.ctx
+        m, st = ctx.model, ctx.state
+        nl, w = self.list, ctx.walls
         inc.non_pressure(st.x, st.v, nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bnbr, nl.bgrad,
                          w.x, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
                          self.solve, m.h, m.v0, m.wall_friction, m.gravity, self.implicit, st.a)
-        # surface tension and adhesion (Akinci 2013), where a material sets them
-        sv.surface_tension.add(st, nl, w, m, st.a)
-        if sv.elastic_solve is not None and dt > 0.0:
+        # the effects: surface tension and adhesion (Akinci 2013) where a material sets
+        # them, the explicit elastic forces (left out while the solve below has them)
+        ctx.effects.forces(ctx, st.a)
+        if self.elastic_solve is not None and dt > 0.0:
             # elastic forces backward in time, the other forces as their load, with the
             # stiffness of the contact forces on elastic particles (implicit_contact.py)
             self.contact.build(st, nl, self.solve, m.materials.gas_constant,
                                int(Phase.ELASTIC))
-            sv.elastic_solve.step(st, dt, self.contact)
-            self.last["elastic_iterations"] = sv.elastic_solve.iterations
-        else:
-            sv.elastic.forces(st, dt)
+            self.elastic_solve.step(st, dt, self.contact)
+            self.last["elastic_iterations"] = self.elastic_solve.iterations
 
     # -- the strategy ------------------------------------------------------------------
     def prime(self):
         """Neighbours and non-pressure forces of the initial state (the first dt)."""
-        sv = self.solver
+        self.ctx.dt = 0.0
         self.neighbours()
         self.non_pressure_forces(0.0)
-        sv.rigid.prime(sv.state)
+        self.rigid.prime(self.ctx.state)
 
-    def choose_dt(self, vmax, amax):
-        """dt <= cfl s / |v|max (Bender & Koschier's CFL), the force and viscous bounds,
-        and WCSPH's bound on a signal speed c where one acts: the P-wave speed while an
-        elastic body moves, sqrt(k) of the solids while a moving body touches a wall or
-        another body. The force bound takes the particles that move on their own and each
-        rigid body as a whole (the pair forces inside a body cancel). What bounded the
-        step: ``self.bound`` (flow, elastic, contact, force, viscosity, tension or dt_max)."""
-        sv = self.solver
-        m, st = sv.model, sv.state
+    def bounds(self, vmax, amax):
+        """This solver's bounds on the step (s): ``flow``, cfl s / |v|max (Bender &
+        Koschier's CFL), or WCSPH's bound on a signal speed c where one acts: ``elastic``,
+        the P-wave speed while an elastic body moves (explicit elasticity), ``contact``,
+        sqrt(k) of the solids while a moving body touches a wall or another body;
+        ``force``, 0.25 sqrt(s / |a|max) over the particles that move on their own and
+        each rigid body as a whole (the pair forces inside a body cancel);
+        ``viscosity``, 0.125 s^2 / nu unless the liquid's viscosity goes implicit this
+        step (it does where that bound would be the least); ``dt_max``."""
+        m, st = self.ctx.model, self.ctx.state
         c = 0.0
         signal = "flow"
-        if (self.wave_speed > 0.0 and sv.elastic_solve is None
+        if (self.wave_speed > 0.0 and self.elastic_solve is None
                 and inc.free_elastic(st.body_id, st.movable, st.waiting)):
             c, signal = max(self.wave_speed, self.contact_speed), "elastic"
         elif self.touching:
             c, signal = self.contact_speed, "contact"
         if c == 0.0 and vmax == 0.0:
             vmax = 1e-300
-        amax = max(inc.free_acceleration(st.a, st.rigid_id), sv.rigid.max_acceleration(st))
+        amax = max(inc.free_acceleration(st.a, st.rigid_id), self.rigid.max_acceleration(st))
         bounds = {signal: m.cfl * m.spacing / (c + vmax), "dt_max": m.dt_max}
         if amax > 0.0:
             bounds["force"] = 0.25 * math.sqrt(m.spacing / amax)
@@ -249,49 +260,40 @@ class DFSPH:
         others = min(bounds.values())
         self.implicit = (self.IMPLICIT_VISCOSITY and signal != "elastic"
                          and viscous < others)
-        if not self.implicit:
+        if not self.implicit and m.nu_max > 0.0:
             bounds["viscosity"] = viscous
-        tension = sv.surface_tension.bound(st)
-        if math.isfinite(tension):
-            bounds["tension"] = tension
-        self.bound = min(bounds, key=bounds.get)
-        return min(integrate.stable_dt(vmax, amax, c, 0.0 if self.implicit else m.nu_max,
-                                       m.spacing, m.cfl, m.dt_min, m.dt_max), tension)
+        return bounds
 
     def step(self, dt):
-        sv = self.solver
-        m, st = sv.model, sv.state
-        # objects due are released, emitters' layers due leave their outlets
-        sv.release_and_emit()
+        ctx = self.ctx
+        m, st, fx = ctx.model, ctx.state, ctx.effects
+        # effects at the start: objects due are released, emitters' layers leave
+        fx.before_step(ctx)
         # neighbours: cell sort, pair list, number density, the solves' factors
         self.neighbours()
         self.last["compression_mean"], self.last["compression_max"] = inc.compression(
             self.solve, st.delta, m.v0)
         # divergence-free solve: D rho / Dt = 0 for the velocities at the new positions
         iv, ev = self.pressure_solve(dt, True, st.kappa_v)
-        # non-pressure forces: gravity, viscosity, body contact, elastic
+        # non-pressure forces: gravity, viscosity, body contact, the effects', elastic
         self.non_pressure_forces(dt)
         # predicted velocities: v* = v + dt a (particles and rigid bodies)
         integrate.kick(st.v, st.a, 2.0 * dt, st.movable)
-        sv.rigid.impulse(st, st.a, dt)
+        self.rigid.impulse(st, st.a, dt)
         # viscosity of the liquid, backward Euler; bodies take the reaction
         iw = self.viscous_solve(dt)
         # constant-density solve on v*
         idn, ed = self.pressure_solve(dt, False, st.kappa)
-        # heat (sub-cycled, Eq. 21) -> phase change
-        sv.heat_and_phase(dt, sv.time + dt)
+        # update: heat (sub-cycled, Eq. 21) -> phase change
+        fx.update(ctx)
         # integrate positions: x += v dt; rigid bodies move with their momenta
         integrate.drift(st.x, st.v, dt, st.movable)
-        sv.rigid.move(st, dt, sv.time + dt)
-        # fracture: over-stretched bonds break, bodies are recounted
-        sv.broken_bonds += sv.fracture()
-        # boundaries: splashes over the walls of an open tank settle outside it
-        sv.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,
-                                            st.escaped, m.lo, m.hi, m.h, m.spacing,
-                                            m.open_top)
+        self.rigid.move(st, dt, ctx.t + dt)
+        # effects at the end: fracture (bodies recounted), splashes over an open top
+        fx.after_step(ctx)
         self.last.update(density_iterations=idn, divergence_iterations=iv, viscosity_iterations=iw,
                          density_error=ed, divergence_error=ev)
 
     def stats(self):
         """Iterations and errors of the last step (progress line, frame attributes)."""
-        return dict(self.last, bound=self.bound)
+        return self.last

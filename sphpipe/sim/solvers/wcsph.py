@@ -3,70 +3,74 @@ equation of the density, so the step is bound by the speed of sound sqrt(k).
 
 Leap-frog kick-drift-kick for particles and rigid bodies alike: both drift before the
 force pass (rigid bodies with their last force and torque) and take the closing half
-kick after it. The solver's frames are those of sphpipe before the pressure-solver seam,
-bit for bit (tests/test_wcsph_regression.py).
+kick after it. The effects' hooks (sim/effect.py) run at their stages of the step.
 """
+
+import math
 
 import numpy as np
 
-from .. import boundary, fluid, integrate
+from .. import fluid, integrate
 from ..neighbour_list import NeighbourList
 
 
 class WCSPH:
-    """The weakly compressible time step over a :class:`~sphpipe.sim.solver.Solver`'s
-    state and effects."""
+    """The weakly compressible time step over a :class:`~sphpipe.sim.effect.StepContext`."""
 
     name = "wcsph"
-    # density, forces and heat walk the cells as they did before the pair list, so that
-    # the frames stay bit for bit (a list keeps wall and particle neighbours apart, the
-    # cell walk interleaves them, and a sum's order is its rounding)
-    HEAT_ON_PAIR_LIST = False
 
-    def __init__(self, solver):
-        self.solver = solver
+    def __init__(self, ctx):
+        self.ctx = ctx
+        fx = ctx.effects
+        self.rigid, self.bodies = fx.rigid, fx.bodies
+        # density, forces and heat walk the cells (a list keeps wall and particle
+        # neighbours apart, the cell walk interleaves them, and a sum's order is its
+        # rounding)
+        ctx.heat_on_list = False
         # surface tension walks a pair list (sim/surface_tension.py); its build also
         # gives the number density, in place of fluid.density's cell walk
-        self.tension = solver.surface_tension.enabled
-        self.list = NeighbourList(solver.state.n) if self.tension else None
+        self.tension = fx.surface_tension.enabled
+        n = ctx.state.n
+        self.list = NeighbourList(n) if self.tension else None
         self._listed = -1   # the cell sort the list was built at
         self._spare = None  # number density of a list built on demand (pair_list)
+        self._cell_body = np.empty(ctx.grid.ncell, dtype=np.int32)
 
     def pair_list(self):
         """The pair list at the current cell sort, for the passes that walk one (surface
         tension, the bonds of freezing particles, ambient cooling's surface weight):
         built on demand when the step has none yet, its number density kept apart from
         the state's."""
-        sv = self.solver
-        if self._listed != sv.sorts:
-            st, w = sv.state, sv.walls
+        ctx = self.ctx
+        if self._listed != ctx.sort.count:
+            st, w = ctx.state, ctx.walls
             if self.list is None:
                 self.list = NeighbourList(st.n)
             if self._spare is None:
                 self._spare = np.zeros(st.n)
-            self.list.build(st.x, st.cells, sv.sorter.cell_start, w, sv.grid.dims,
-                            sv.model.h, st.waiting, self._spare)
-            self._listed = sv.sorts
+            self.list.build(st.x, st.cells, ctx.sorter.cell_start, w, ctx.grid.dims,
+                            ctx.model.h, st.waiting, self._spare)
+            self._listed = ctx.sort.count
         return self.list
 
-    def compute_forces(self, dt=0.0):
-        """Density, pressure and forces at the current positions (``dt``: the step being
-        taken, for plastic creep)."""
-        sv = self.solver
-        m, st = sv.model, sv.state
+    def compute_forces(self):
+        """Density, pressure and forces at the current positions."""
+        ctx = self.ctx
+        m, st, w = ctx.model, ctx.state, ctx.walls
         mats = m.materials
-        cs, dims = sv.sorter.cell_start, sv.grid.dims
-        w = sv.walls
+        cs, dims = ctx.sorter.cell_start, ctx.grid.dims
         # density: fluid and wall particles (Mueller 2005 number density)
         if not self.tension:
             fluid.density(st.x, st.cells, st.mass, cs, w.x, w.cell_start, w.near, dims, m.h,
                           st.rho, st.delta)
         else:  # with the pair list surface tension walks
             self.list.build(st.x, st.cells, cs, w, dims, m.h, st.waiting, st.delta)
-            self._listed = sv.sorts
+            self._listed = ctx.sort.count
             np.multiply(st.mass, st.delta, out=st.rho)
         # which body particles touch anything but their own body (all fluid does)
-        sv.find_contacts()
+        if self.bodies.has_solids:
+            fluid.contacts(st.cells, st.body_id, st.shield, cs, dims, self._cell_body,
+                           st.contact)
         # pressure: equation of state (Solenthaler 2007, Eq. 9), fluid and walls
         fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, mats.gas_constant,
                        st.p, st.pd, st.vol)
@@ -76,53 +80,52 @@ class WCSPH:
                      st.shield, st.contact, cs, w.x,
                      w.cell_start, w.vol, w.pd, w.near, dims, m.h, m.v0, m.wall_friction,
                      m.gravity, st.a)
-        # forces: surface tension and adhesion (Akinci 2013), where a material sets them
-        if self.tension:
-            sv.surface_tension.add(st, self.list, w, m, st.a)
-        # forces: elastic bodies (Solenthaler 2007 §Elastic Bodies)
-        sv.elastic.forces(st, dt)
+        # forces of the effects: surface tension and adhesion (Akinci 2013), elastic
+        # bodies (Solenthaler 2007 §Elastic Bodies)
+        ctx.effects.forces(ctx, st.a)
 
     def prime(self):
         """Forces of the initial state, needed by the first half kick."""
-        sv = self.solver
-        sv.sort_particles()
+        ctx = self.ctx
+        ctx.dt = 0.0
+        ctx.sort()
         self.compute_forces()
-        sv.rigid.prime(sv.state)
+        self.rigid.prime(ctx.state)
 
-    def choose_dt(self, vmax, amax):
-        """dt <= cfl s / (c + |v|max), the force and the viscous bounds (integrate.py), and
-        surface tension's (sim/surface_tension.py)."""
-        m = self.solver.model
-        return min(integrate.stable_dt(vmax, amax, m.sound_speed, m.nu_max, m.spacing, m.cfl,
-                                       m.dt_min, m.dt_max),
-                   self.solver.surface_tension.bound(self.solver.state))
+    def bounds(self, vmax, amax):
+        """This solver's bounds on the step (s): ``sound``, cfl s / (sqrt(k) + |v|max)
+        (the largest signal speed, Model.sound_speed), ``force``, 0.25 sqrt(s / |a|max),
+        ``viscosity``, 0.125 s^2 / nu_max, and ``dt_max`` (integrate.py's criteria)."""
+        m = self.ctx.model
+        table = {"sound": m.cfl * m.spacing / (m.sound_speed + vmax), "dt_max": m.dt_max}
+        if amax > 0.0:
+            table["force"] = 0.25 * math.sqrt(m.spacing / amax)
+        if m.nu_max > 0.0:
+            table["viscosity"] = 0.125 * m.spacing * m.spacing / m.nu_max
+        return table
 
     def step(self, dt):
         """Advance by ``dt`` seconds with kick-drift-kick Leap-Frog."""
-        sv = self.solver
-        m, st = sv.model, sv.state
-        # objects due are released, emitters' layers due leave their outlets
-        sv.release_and_emit()
+        ctx = self.ctx
+        st, fx = ctx.state, ctx.effects
+        # effects at the start: objects due are released, emitters' layers leave
+        fx.before_step(ctx)
         # integrate (first half): v += a dt/2, x += v dt
         integrate.kick_drift(st.x, st.v, st.a, dt, st.movable)
         # rigid bodies (first half): P, L += (F, tau) dt/2; move bodies and their particles
-        sv.rigid.drift(st, dt, sv.time + dt)
+        self.rigid.drift(st, dt, ctx.t + dt)
         # neighbours: resort by grid cell
-        sv.sort_particles()
-        # density -> pressure -> forces (fluid, elastic)
-        self.compute_forces(dt)
-        # heat (sub-cycled: diffusion, sources, cooling, Eq. 21) -> phase change
-        sv.heat_and_phase(dt, sv.time + dt)
+        ctx.sort()
+        # density -> pressure -> forces (fluid, then the effects')
+        self.compute_forces()
+        # update: heat (sub-cycled: diffusion, sources, cooling, Eq. 21) -> phase change
+        fx.update(ctx)
         # integrate (second half): v += a dt/2
         integrate.kick(st.v, st.a, dt, st.movable)
         # rigid bodies (second half): sum F, tau over each body; P, L += (F, tau) dt/2
-        sv.rigid.kick(st, dt)
-        # fracture: over-stretched bonds break, bodies are recounted
-        sv.broken_bonds += sv.fracture()
-        # boundaries: splashes over the walls of an open tank settle outside it
-        sv.fixed += boundary.retire_escaped(st.x, st.v, st.a, st.movable, st.phase,
-                                            st.escaped, m.lo, m.hi, m.h, m.spacing,
-                                            m.open_top)
+        self.rigid.kick(st, dt)
+        # effects at the end: fracture (bodies recounted), splashes over an open top
+        fx.after_step(ctx)
 
     def stats(self):
         """What the progress line and the frame attributes report of the last step."""
