@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from ..io.atomic import write_text
 from ..io.frames import frame_names, open_frames
 from ..phases import Phase
 
@@ -53,17 +54,7 @@ def read_index(path):
 
 def write_index(path, doc):
     """Write the index atomically; an unchanged one is not touched."""
-    text = json.dumps(doc, indent=1, sort_keys=False) + "\n"
-    try:
-        with open(path) as fh:
-            if fh.read() == text:
-                return
-    except OSError:
-        pass
-    tmp = f"{path}.partial"
-    with open(tmp, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    write_text(path, json.dumps(doc, indent=1, sort_keys=False) + "\n")
 
 
 def journal(log, output, task, started):

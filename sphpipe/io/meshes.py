@@ -12,9 +12,10 @@ normals) and ``vx vy vz``. ``read_mesh`` joins them again.
 """
 
 import json
-import os
 
 import numpy as np
+
+from .atomic import atomic_path, write_text
 
 FORMATS = {"ply": ".ply", "vtu": ".vtu", "vtk": ".vtk", "obj": ".obj", "stl": ".stl"}
 KEEPS_ATTRIBUTES = {"ply", "vtu", "vtk"}
@@ -49,31 +50,20 @@ def write_mesh(path, mesh, fmt, metadata=None):
             else:
                 point_data[k] = v
     m = meshio.Mesh(np.asarray(mesh.vertices, dtype=np.float64), cells, point_data=point_data)
-    tmp = f"{path}.partial{FORMATS[fmt]}"
     kwargs = {"binary": True} if fmt == "ply" else {}
-    meshio.write(tmp, m, file_format={"ply": "ply", "vtu": "vtu", "vtk": "vtk", "obj": "obj",
-                                      "stl": "stl"}[fmt], **kwargs)
-    os.replace(tmp, path)
+    with atomic_path(path, ext=FORMATS[fmt]) as tmp:
+        meshio.write(tmp, m, file_format={"ply": "ply", "vtu": "vtu", "vtk": "vtk", "obj": "obj",
+                                          "stl": "stl"}[fmt], **kwargs)
     if metadata is not None:
-        with open(f"{path}.json.partial", "w") as fh:
-            json.dump(metadata, fh, indent=1, sort_keys=True)
-        os.replace(f"{path}.json.partial", f"{path}.json")
+        write_text(f"{path}.json", json.dumps(metadata, indent=1, sort_keys=True),
+                   skip_unchanged=False)
 
 
 def write_series(path, entries):
     """ParaView's JSON ``.series`` index: entries is [(file name, time in s), ...]."""
     doc = {"file-series-version": "1.0",
            "files": [{"name": name, "time": float(t)} for name, t in entries]}
-    text = json.dumps(doc, indent=1)
-    try:
-        with open(path) as fh:
-            if fh.read() == text:
-                return  # unchanged: an up-to-date run touches no file
-    except OSError:
-        pass
-    with open(f"{path}.partial", "w") as fh:
-        fh.write(text)
-    os.replace(f"{path}.partial", path)
+    write_text(path, json.dumps(doc, indent=1))  # unchanged: an up-to-date run touches no file
 
 
 def read_mesh(path):

@@ -11,6 +11,7 @@ import xml.etree.ElementTree as ET
 
 import h5py
 
+from .atomic import atomic_path
 from .frames import VERTEX_INDEX
 
 # HDF5 dtype kind/size -> XDMF NumberType, Precision
@@ -74,7 +75,6 @@ def write_xdmf(h5_path):
         if "boundary" in f and f["boundary/position"].shape[0]:
             _grid(dom, "boundary", h5name, f["boundary"], index=f["boundary"].get(VERTEX_INDEX))
     ET.indent(root)
-    tmp = f"{out}.partial"
-    ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
     return out

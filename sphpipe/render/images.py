@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..io.atomic import atomic_path, write_text
 from ..io.meshes import FORMATS
 from ..phases import Phase
 from .canvas import LOOK_VERSION, Canvas
@@ -90,11 +91,11 @@ def write_png(path, img, stamp=None):
     info = PngImagePlugin.PngInfo()
     if stamp is not None:
         info.add_text("sphpipe", stamp)
-    tmp = f"{path}.partial.png"
     # zlib level 1: 0.08 s for a 1280 x 720 frame against 0.25 s at PIL's default 6
     # (measured), for a file a third larger
-    Image.fromarray(np.asarray(img)).save(tmp, format="PNG", pnginfo=info, compress_level=1)
-    os.replace(tmp, path)
+    with atomic_path(path, ext="png") as tmp:
+        Image.fromarray(np.asarray(img)).save(tmp, format="PNG", pnginfo=info,
+                                              compress_level=1)
 
 
 def png_stamp(path):
@@ -113,15 +114,14 @@ def write_movie(path, pngs, fps):
     import imageio.v2 as iio2
     import imageio.v3 as iio
 
-    tmp = f"{path}.partial.mp4"
-    w = iio2.get_writer(tmp, fps=fps, codec="libx264", pixelformat="yuv420p", quality=8,
-                        macro_block_size=2, ffmpeg_log_level="error")
-    try:
-        for p in pngs:
-            w.append_data(iio.imread(p))
-    finally:
-        w.close()
-    os.replace(tmp, path)
+    with atomic_path(path, ext="mp4") as tmp:
+        w = iio2.get_writer(tmp, fps=fps, codec="libx264", pixelformat="yuv420p", quality=8,
+                            macro_block_size=2, ffmpeg_log_level="error")
+        try:
+            for p in pngs:
+                w.append_data(iio.imread(p))
+        finally:
+            w.close()
 
 
 # ----------------------------------------------------------------------------- the loops
@@ -136,17 +136,8 @@ def load_manifest(out_dir):
 
 
 def _save_manifest(out_dir, doc):
-    path = os.path.join(out_dir, MANIFEST)
-    text = json.dumps(doc, indent=1, sort_keys=True)
-    try:
-        with open(path) as fh:
-            if fh.read() == text:
-                return  # unchanged: an up-to-date run touches no file
-    except OSError:
-        pass
-    with open(f"{path}.partial", "w") as fh:
-        fh.write(text)
-    os.replace(f"{path}.partial", path)
+    # unchanged: an up-to-date run touches no file
+    write_text(os.path.join(out_dir, MANIFEST), json.dumps(doc, indent=1, sort_keys=True))
 
 
 def _bounds(boxes):
