@@ -6,8 +6,8 @@ import click
 
 from . import __version__
 from .cli_batch import register as _register_batch
-from .cli_common import (_damaged, _fail, _Progress, _progress_option, _render_options,
-                         _resolution, _surface_kwargs, _surface_options, _workers_option)
+from .cli_common import (Progress, damaged, fail, parse_resolution, progress_option,
+                         render_options, surface_kwargs, surface_options, workers_option)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -28,7 +28,7 @@ def main():
               metavar="OUT.h5",
               help="Go on from the checkpoint of a stopped or killed run (OUT.h5.ckpt); "
                    "SCENE may be left out (if given, it must be the run's scene).")
-@_progress_option
+@progress_option
 def simulate(scene, output, scale, overrides, resume, progress):
     """Simulate SCENE (a TOML file) and write frames to OUTPUT.
 
@@ -48,20 +48,20 @@ def simulate(scene, output, scale, overrides, resume, progress):
 
     if resume is not None:
         if output is not None and os.path.abspath(output) != os.path.abspath(resume):
-            _fail(f"--resume {resume} and -o {output}: a resumed run writes on into the file it "
-                  "resumes; give one of them")
+            fail(f"--resume {resume} and -o {output}: a resumed run writes on into the file it "
+                 "resumes; give one of them")
         output = resume
     elif scene is None or output is None:
-        _fail("simulate needs SCENE and -o OUTPUT (or --resume OUTPUT to go on with a "
-              "stopped run)")
+        fail("simulate needs SCENE and -o OUTPUT (or --resume OUTPUT to go on with a "
+             "stopped run)")
     loaded = None
     if scene is not None:
         try:
             loaded = load_scene(scene, scale=scale, overrides=overrides)
         except SceneError as e:
-            _fail(str(e))
+            fail(str(e))
     name = loaded.scene.name if loaded is not None else os.path.basename(output)
-    bar = _Progress(name, progress)
+    bar = Progress(name, progress)
 
     def report(done, total, t, rate, info=""):
         bar(done, total, f"t={t:.3f}s {rate:,.0f} steps/s {info}".rstrip())
@@ -72,15 +72,15 @@ def simulate(scene, output, scale, overrides, resume, progress):
                              resume=resume is not None)
     except (SceneError, FormatError, CheckpointError) as e:
         bar.close()
-        _fail(str(e))
+        fail(str(e))
     except KeyboardInterrupt:
         bar.close()
-        _fail(f"interrupted; the finished frames are kept in {output} (complete = false)", 130)
+        fail(f"interrupted; the finished frames are kept in {output} (complete = false)", 130)
     bar.close()
     if result.error:
-        _fail(result.error, 3)
+        fail(result.error, 3)
     if result.interrupted:
-        _fail(_stopped_line(result, output), 128 + int(result.interrupted))
+        fail(_stopped_line(result, output), 128 + int(result.interrupted))
     done = (f"frames {result.resumed_from}..{result.frames - 1} (resumed)"
             if result.resumed_from is not None else f"{result.frames} frames")
     click.echo(f"wrote {done} of {result.particles} particles "
@@ -113,7 +113,7 @@ def info(frames):
     try:
         d = frame_info(frames)
     except FormatError as e:
-        _fail(str(e))
+        fail(str(e))
     click.echo(f"file:       {d['path']}")
     click.echo(f"scene:      {d['scene']}")
     click.echo(f"frames:     {d['frames']}")
@@ -130,9 +130,9 @@ def info(frames):
 @click.option("--frames", "frame_spec", default=None, metavar="START:STOP:STEP",
               help="Frames to reconstruct (Python slice of frame numbers; default all).")
 @click.option("--force", is_flag=True, help="Rewrite meshes that exist with the same settings.")
-@_surface_options
-@_workers_option
-@_progress_option
+@surface_options
+@workers_option
+@progress_option
 def reconstruct(frames, output, frame_spec, force, workers, progress, **surface):
     """Reconstruct one surface mesh per frame of FRAMES into OUTPUT.
 
@@ -142,9 +142,9 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
     from .io.frames import FormatError
     from .surface.run import parse_formats, reconstruct_file
 
-    kwargs = _surface_kwargs(surface, workers)
+    kwargs = surface_kwargs(surface, workers)
     by = kwargs["by"]
-    bar = _Progress("reconstruct", progress)
+    bar = Progress("reconstruct", progress)
 
     def report(done, total):
         bar(done, total)
@@ -153,7 +153,7 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
         r = reconstruct_file(frames, output, frames=frame_spec, force=force, progress=report,
                              **kwargs)
     except FormatError as e:
-        _fail(str(e))
+        fail(str(e))
     finally:
         bar.close()
     formats = parse_formats(kwargs["fmt"])  # valid: reconstruct_file took them
@@ -161,7 +161,7 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
     series = "surface.{fmt}.series" if by is None else "surface_liquid/_solid.{fmt}.series"
     click.echo(f"wrote {r['written']} meshes, skipped {r['skipped']} up to date, in {output} "
                f"(open {series.format(fmt=shown)} in ParaView)")
-    _damaged(r["bad"])
+    damaged(r["bad"])
 
 
 @main.command(short_help="Render meshes (or a frame file's particles) to PNGs and a movie.")
@@ -170,10 +170,10 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
               help="Folder for the PNGs (and movie.mp4).")
 @click.option("--particles", is_flag=True,
               help="SOURCE is a frame file: draw its particles as spheres instead of meshes.")
-@_render_options
+@render_options
 @click.option("--movie", is_flag=True, help="Also write movie.mp4 (H.264) from the PNGs.")
 @click.option("--force", is_flag=True, help="Redraw images that are up to date.")
-@_progress_option
+@progress_option
 def render(source, output, particles, color_by, resolution, colormap, shadows, clip, movie, force,
            progress):
     """Render the meshes in SOURCE (a folder from `sphpipe reconstruct`) to OUTPUT.
@@ -185,20 +185,20 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, c
     from .render.offscreen import RenderUnavailable
     from .render.settings import RenderError
 
-    options = dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
-                   shadows=shadows, clip=clip)
-    bar = _Progress("render", progress)
+    options = dict(color_by=color_by, resolution=parse_resolution(resolution),
+                   colormap=colormap, shadows=shadows, clip=clip)
+    bar = Progress("render", progress)
     try:
         fn = render_particles if particles else render_meshes
         r = fn(source, output, movie=movie, force=force, progress=bar, **options)
     except (RenderError, RenderUnavailable) as e:
-        _fail(str(e))
+        fail(str(e))
     finally:
         bar.close()
     tail = f"; movie: {r['movie']}" if r["movie"] else ""
     click.echo(f"rendered {r['written']} images, skipped {r['skipped']} up to date, in "
                f"{output}{tail}")
-    _damaged(r.get("bad", ()))
+    damaged(r.get("bad", ()))
 
 
 @main.command("run", short_help="Simulate, reconstruct and render; skips what is up to date.")
@@ -209,11 +209,11 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, c
               help="Resolution factor: the particle spacing is divided by it.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
               help="Override a scene value (repeatable).")
-@_surface_options
-@_workers_option
-@_render_options
+@surface_options
+@workers_option
+@render_options
 @click.option("--force", is_flag=True, help="Redo every stage.")
-@_progress_option
+@progress_option
 def run_command(scene, output, scale, overrides, workers, color_by, resolution, colormap,
                 shadows, clip, force, progress, **surface):
     """Simulate, reconstruct and render SCENE into OUTPUT, skipping stages that are up to date.
@@ -233,16 +233,16 @@ def run_command(scene, output, scale, overrides, workers, color_by, resolution, 
     from .sim.checkpoint import CheckpointError
     from .sim.signals import StopOnSignals
 
-    surface = _surface_kwargs(surface, workers)
-    looks = dict(color_by=color_by, resolution=_resolution(resolution), colormap=colormap,
-                 shadows=shadows, clip=clip)
+    surface = surface_kwargs(surface, workers)
+    looks = dict(color_by=color_by, resolution=parse_resolution(resolution),
+                 colormap=colormap, shadows=shadows, clip=clip)
     bars = {}
 
     def report(stage, done, total):
         if stage not in bars:
             for b in bars.values():
                 b.close()
-            bars[stage] = _Progress(f"{stage:11s}", progress)
+            bars[stage] = Progress(f"{stage:11s}", progress)
         bars[stage](done, total)
 
     def close():
@@ -256,23 +256,23 @@ def run_command(scene, output, scale, overrides, workers, color_by, resolution, 
                                                surface=surface, looks=looks)
     except (SceneError, FormatError, RenderError, RenderUnavailable, CheckpointError) as e:
         close()
-        _fail(str(e))
+        fail(str(e))
     except SimulationFailed as e:
         close()
-        _fail(str(e), 3)
+        fail(str(e), 3)
     except SimulationStopped as e:
         close()
         import signal
 
-        _fail(f"stopped by {signal.Signals(e.signum).name} during the simulation ({e}); run "
-              "the same command again to go on from there", 128 + e.signum)
+        fail(f"stopped by {signal.Signals(e.signum).name} during the simulation ({e}); run "
+             "the same command again to go on from there", 128 + e.signum)
     close()
     for name, msg, _ in report_lines:
         click.echo(f"{name:11s} {msg}")
     if not any(did for _, _, did in report_lines):
         click.echo("nothing to do: every stage is up to date")
     click.echo(f"movie: {movie}")
-    _damaged(report_lines.bad)
+    damaged(report_lines.bad)
 
 
 _register_batch(main)  # sweep and batch (cli_batch.py)
@@ -289,15 +289,15 @@ def run():
     try:
         code = main(standalone_mode=False)
     except click.exceptions.Abort:
-        _fail("aborted", 130)
+        fail("aborted", 130)
     except OSError as e:
         from .io.frames import os_error_text
 
         where = f"{e.filename}: " if getattr(e, "filename", None) else ""
-        _fail(f"{where}{os_error_text(e)}", 1)
+        fail(f"{where}{os_error_text(e)}", 1)
     except click.ClickException as e:
         msg = e.format_message().replace("\n", " ")
-        _fail(msg, e.exit_code if isinstance(e, click.UsageError) else 1)
+        fail(msg, e.exit_code if isinstance(e, click.UsageError) else 1)
     sys.exit(code if isinstance(code, int) else 0)
 
 

@@ -5,10 +5,10 @@ register(main) adds them to the command group (cli.py calls it).
 
 import click
 
-from .cli_common import (_fail, _options, _progress_option, _Progress, _render_options,
-                         _resolution, _surface_kwargs, _surface_options)
+from .cli_common import (Progress, fail, options, parse_resolution, progress_option,
+                         render_options, surface_kwargs, surface_options)
 
-_cluster_options = _options(
+_cluster_options = options(
     click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
                  help="Send the tasks to this running Dask scheduler (its workers must see "
                       "the output folder: a shared file system)."),
@@ -32,7 +32,7 @@ _cluster_options = _options(
                  help="slurm/pbs: each job's memory."),
 )
 
-_common_options = _options(
+_common_options = options(
     click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
                  help="Folder for the runs (one sub-folder each), the index and batch.log."),
     click.option("--scale", type=float, default=None,
@@ -40,9 +40,9 @@ _common_options = _options(
                       "[default: a sweep file's `scale`, else 1]."),
     click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
                  help="Override a scene value in every run (repeatable)."),
-    _surface_options, _render_options,
+    surface_options, render_options,
     click.option("--force", is_flag=True, help="Redo every stage of every run."),
-    _cluster_options, _progress_option,
+    _cluster_options, progress_option,
 )
 
 
@@ -52,13 +52,13 @@ def _run(points, index, about, o):
     from .batch import BatchError, ClusterSpec, run_batch
 
     output = o["output"]
-    surface = _surface_kwargs(o)
-    looks = dict(color_by=o["color_by"], resolution=_resolution(o["resolution"]),
+    surface = surface_kwargs(o)
+    looks = dict(color_by=o["color_by"], resolution=parse_resolution(o["resolution"]),
                  colormap=o["colormap"], shadows=o["shadows"], clip=o["clip"])
     spec = ClusterSpec(scheduler=o["scheduler"], kind=o["cluster"], workers=o["workers"],
                        threads=o["threads"], queue=o["queue"], account=o["account"],
                        walltime=o["walltime"], memory=o["memory"])
-    bar = _Progress("batch", o["progress"], unit="task")
+    bar = Progress("batch", o["progress"], unit="task")
     import signal
 
     from .sim.signals import StopOnSignals
@@ -74,11 +74,11 @@ def _run(points, index, about, o):
                           stop=interrupted)
     except BatchError as e:
         bar.close()
-        _fail(str(e))
+        fail(str(e))
     except KeyboardInterrupt:
         bar.close()
-        _fail(f"interrupted; finished outputs are kept in {output}: run the same command "
-              "again to go on", 130)
+        fail(f"interrupted; finished outputs are kept in {output}: run the same command "
+             "again to go on", 130)
     bar.close()
     for p in r.points:
         o = p.get("outcome") or {}
@@ -90,7 +90,7 @@ def _run(points, index, about, o):
         click.echo("nothing to do: every run is up to date")
     click.echo(f"index: {r.index}")
     if r.failed:
-        _fail(f"{len(r.failed)} of {len(r.points)} runs failed: {', '.join(r.failed)}", 3)
+        fail(f"{len(r.failed)} of {len(r.points)} runs failed: {', '.join(r.failed)}", 3)
 
 
 @click.command(short_help="Run a scene over a grid of values (a parameter study) on Dask.")
@@ -132,7 +132,7 @@ def sweep(scene, grids, **o):
         points = grid_points(scene, grid, tuple(base) + tuple(o["overrides"]))
         o["scale"] = 1.0 if o["scale"] is None else o["scale"]
     except BatchError as e:
-        _fail(str(e))
+        fail(str(e))
     about = {"sweep": {"scene": scene, "scale": o["scale"],
                        "set": list(base) + list(o["overrides"]), "grid": dict(grid)}}
     _run(points, "sweep.json", about, o)
@@ -155,7 +155,7 @@ def batch(scenes, **o):
     try:
         points = scene_points(scenes, o["overrides"])
     except BatchError as e:
-        _fail(str(e))
+        fail(str(e))
     o["scale"] = 1.0 if o["scale"] is None else o["scale"]
     _run(points, "batch.json", {"batch": {"scale": o["scale"], "set": list(o["overrides"])}}, o)
 

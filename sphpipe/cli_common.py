@@ -7,12 +7,13 @@ import sys
 import click
 
 
-def _fail(msg, code=2):
+def fail(msg, code=2):
+    """Print ``error: msg`` on stderr (one line) and exit with ``code``."""
     click.echo(f"error: {msg}", err=True)
     sys.exit(code)
 
 
-class _Progress:
+class Progress:
     """Progress of a long stage: a tqdm bar on a terminal; without one (a batch job, a
     log file) a plain line on stderr at the start, then every PROGRESS_INTERVAL seconds
     (environment variable SPHPIPE_PROGRESS_INTERVAL, default 5) and at the end: done of
@@ -63,13 +64,14 @@ def _clock(seconds):
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
 
 
-_progress_option = click.option(
+# --progress/--no-progress, the display of every long command (Progress)
+progress_option = click.option(
     "--progress/--no-progress", default=None,
     help="Progress bar (default: a bar when stderr is a terminal, else a plain line every "
          "few seconds); --no-progress prints none.")
 
 
-def _options(*decorators):
+def options(*decorators):
     """Several click options as one decorator: a stage's options declared once, for its
     own command and for run, which passes them on."""
     def apply(f):
@@ -79,7 +81,7 @@ def _options(*decorators):
     return apply
 
 
-_surface_options = _options(
+surface_options = options(
     click.option("--format", "fmt", default="ply,vtu", show_default=True,
                  help="Mesh format(s), comma-separated: ply (Blender), vtu (ParaView), vtk, "
                       "obj, stl; ply, vtu and vtk keep temperature, phase, object_id, "
@@ -115,12 +117,12 @@ _surface_options = _options(
                       "(fast-simplification); 0 = off."),
 )
 
-_workers_option = click.option(
+workers_option = click.option(
     "--workers", default=1, show_default=True, type=click.IntRange(min=1),
     help="Frames reconstructed at once, one process each (Numba threads are shared out "
          "among them).")
 
-_render_options = _options(
+render_options = options(
     click.option("--color-by", type=click.Choice(["auto", "temperature", "material", "phase",
                                                   "object"]),
                  default=None,
@@ -143,20 +145,20 @@ SURFACE_KEYS = ("fmt", "no_correction", "materials", "influence_radius", "radius
                 "liquid_radius", "grid_spacing", "by", "smooth_iterations", "decimate")
 
 
-def _surface_kwargs(o, workers=None):
+def surface_kwargs(o, workers=None):
     """reconstruct_file's keywords from the surface options ``o`` (a mapping with
     SURFACE_KEYS; lengths checked)."""
     for key in ("influence_radius", "radius", "liquid_influence_radius", "liquid_radius",
                 "grid_spacing"):
         val = o[key]
         if val is not None and not val > 0:
-            _fail(f"--{key.replace('_', '-')}: expected a length greater than 0, got {val}")
+            fail(f"--{key.replace('_', '-')}: expected a length greater than 0, got {val}")
     kwargs = {k: o[k] for k in SURFACE_KEYS if k != "no_correction"}
     kwargs["correction"] = not o["no_correction"]
     return kwargs if workers is None else dict(kwargs, workers=workers)
 
 
-def _damaged(bad):
+def damaged(bad):
     """One stderr line per damaged frame that was skipped, then exit 1."""
     for line in bad:
         click.echo(f"error: {line}; skipped", err=True)
@@ -164,11 +166,13 @@ def _damaged(bad):
         sys.exit(1)
 
 
-def _resolution(text):
+def parse_resolution(text):
+    """(width, height) of ``--resolution WxH`` (None when not given); a malformed value
+    fails with one line."""
     if text is None:
         return None
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        _fail(f"--resolution {text}: expected WIDTHxHEIGHT, e.g. 1280x720")
+        fail(f"--resolution {text}: expected WIDTHxHEIGHT, e.g. 1280x720")
     return (w, h)

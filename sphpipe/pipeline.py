@@ -22,7 +22,9 @@ from .io.xdmf import write_xdmf
 from .scene import load_scene
 
 
-def _simulation_up_to_date(h5, loaded):
+def simulation_up_to_date(h5, loaded):
+    """Whether the frame file ``h5`` is complete and was made from this very scene (its
+    text, scale, overrides) by this sphpipe version: the simulation stage can be skipped."""
     try:
         with h5py.File(h5, "r") as f:
             a = f.attrs
@@ -53,7 +55,7 @@ def simulate_stage(loaded, h5, force=False, progress=None, stop=None):
     on from, or None); raises SimulationFailed or SimulationStopped."""
     from .sim.run import simulate
 
-    if not force and _simulation_up_to_date(h5, loaded):
+    if not force and simulation_up_to_date(h5, loaded):
         if not os.path.exists(h5[:-3] + ".xdmf"):
             write_xdmf(h5)
         return f"up to date ({h5})", False, None

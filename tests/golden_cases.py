@@ -67,7 +67,7 @@ def render_case(name, mesh_dir, out_dir, camera_turn=0.0):
         settings = dataclasses.replace(base, camera=rotate_camera(cam, camera_turn))
         r = images.render_sequence(frames, lambda ps: [images.read_mesh(p) + ("mesh",)
                                                        for p in ps],
-                                   out_dir, settings, signature=images._signature,
+                                   out_dir, settings, signature=images.file_signature,
                                    extent=(pts.min(axis=0), pts.max(axis=0)))
         return r["pngs"][0]
     return images.render_meshes(mesh_dir, out_dir, force=True, **opts)["pngs"][0]

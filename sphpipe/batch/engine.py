@@ -177,9 +177,9 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
         try:
             while run.pending == 0 and run.stage not in ("done", "failed"):
                 if run.stage == "simulate":
-                    from ..pipeline import _simulation_up_to_date
+                    from ..pipeline import simulation_up_to_date
 
-                    if force or not _simulation_up_to_date(run.h5, run.loaded):
+                    if force or not simulation_up_to_date(run.h5, run.loaded):
                         submit(run, "simulate", simulate_task, run.point, run.folder, scale,
                                _THREADS, force, log)
                         return

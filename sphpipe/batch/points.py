@@ -14,7 +14,7 @@ import os
 import re
 import tomllib
 
-from ..scene.load import _parse_value
+from ..scene.load import parse_value
 
 
 class BatchError(ValueError):
@@ -69,7 +69,7 @@ def parse_grid(text):
     items = split_values(rest)
     if any(not t for t in items):
         raise BatchError(f"--grid {text}: an empty value between commas")
-    return key, [_parse_value(t) for t in items]
+    return key, [parse_value(t) for t in items]
 
 
 def toml_text(value):

@@ -76,7 +76,9 @@ def read_mesh(path):
         raise RenderError(f"{path}: cannot read mesh ({e})") from None
 
 
-def _signature(paths):
+def file_signature(paths):
+    """[[name, size, mtime_ns], ...] of the files ``paths``: the identity of a frame's
+    input meshes in render.json (a changed mesh gets its image drawn again)."""
     return [[os.path.basename(p), os.path.getsize(p), os.stat(p).st_mtime_ns] for p in paths]
 
 
@@ -318,7 +320,7 @@ def plan_meshes(mesh_dir, out_dir, force=False, **options):
         raise RenderError(f"{mesh_dir}: every mesh is empty")
     lo, hi = _bounds(boxes)
     pad = settings.particle_spacing or 0.0  # the surface lies about s/2 outside the particles
-    return plan_render(frames, out_dir, settings, force=force, signature=_signature,
+    return plan_render(frames, out_dir, settings, force=force, signature=file_signature,
                        extent=(lo - pad, hi + pad))
 
 

@@ -139,7 +139,9 @@ def _problems(errors):
     return line
 
 
-def _parse_value(text):
+def parse_value(text):
+    """The value of ``text`` read as TOML (``0.5``, ``"water"``, ``[1, 2]``, ``true``), or
+    ``text`` itself, a string, when it is not TOML (a bare word)."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -185,7 +187,7 @@ def apply_override(data, assignment):
         else:
             raise SceneError(f"--set {assignment}: '{key}' does not name a table or list")
         if last:
-            node[part] = _parse_value(text.strip())
+            node[part] = parse_value(text.strip())
         else:
             node = node[part]
 

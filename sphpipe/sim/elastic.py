@@ -171,7 +171,7 @@ def reference_geometry(bonds, rest_volume, h, correct, kmat=None, changed=None):
 # ----------------------------------------------------------------------------- per step
 
 @njit(cache=True, inline="always")
-def _grad_u_t(x, where, p, i, offsets, nbr, x0, d, active):
+def grad_u_t(x, where, p, i, offsets, nbr, x0, d, active):
     """J_i = (grad u_i)^T = sum_j u_ji d_ij^T of particle pid p at solver index i, as nine
     scalars (row-major): a tuple, so that the hot loops allocate nothing."""
     j00 = j01 = j02 = j10 = j11 = j12 = j20 = j21 = j22 = 0.0
@@ -201,7 +201,7 @@ def displacement_gradients(x, where, elastic_pids, offsets, nbr, x0, d, active, 
     """J = (grad u)^T of every elastic particle -> out (3, 3, N) by pid (for tests, output)."""
     for e in prange(elastic_pids.shape[0]):
         p = elastic_pids[e]
-        jm = _grad_u_t(x, where, p, where[p], offsets, nbr, x0, d, active)
+        jm = grad_u_t(x, where, p, where[p], offsets, nbr, x0, d, active)
         for r in range(3):
             for q in range(3):
                 out[r, q, p] = jm[3 * r + q]
@@ -244,7 +244,7 @@ def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shea
     """
     for e in prange(elastic_pids.shape[0]):
         p = elastic_pids[e]
-        f00, f01, f02, f10, f11, f12, f20, f21, f22 = _grad_u_t(
+        f00, f01, f02, f10, f11, f12, f20, f21, f22 = grad_u_t(
             x, where, p, where[p], offsets, nbr, x0, d, active)
         f00 += 1.0
         f11 += 1.0

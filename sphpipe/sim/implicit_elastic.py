@@ -61,7 +61,7 @@ def deformation(y, where, pids, offsets, nbr, x0, d, active, identity, out):
     a zero x0 for a velocity field), plus I when ``identity`` (F from positions)."""
     for e in prange(pids.shape[0]):
         p = pids[e]
-        jm = elastic._grad_u_t(y, where, p, where[p], offsets, nbr, x0, d, active)
+        jm = elastic.grad_u_t(y, where, p, where[p], offsets, nbr, x0, d, active)
         for k in range(9):
             out[p, k] = jm[k]
         if identity:

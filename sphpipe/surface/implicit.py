@@ -320,7 +320,7 @@ def _jacobian_at(pts, px, py, pz, cell_start, gorigin, gcell, gdims, ir):
 
 
 @njit(cache=True, parallel=True)
-def _nearest_and_weights(pts, px, py, pz, cell_start, gorigin, gcell, gdims, ir, fvals):
+def nearest_and_weights(pts, px, py, pz, cell_start, gorigin, gcell, gdims, ir, fvals):
     """Nearest particle (sorted index) of each point and the poly6-weighted means of
     ``fvals`` (K, N); points with no particle within ir take the nearest's value,
     searching the 27 cells around them (and -1 if even those are empty)."""

@@ -246,7 +246,7 @@ def vertex_normals(vertices, faces):
 def interpolate(points, positions, attributes, ir):
     """Carry particle attributes onto ``points``: float arrays (N,) or (N, k) as
     kernel-weighted means, integer arrays from the nearest particle."""
-    from .implicit import _nearest_and_weights
+    from .implicit import nearest_and_weights
 
     if not attributes:
         return {}
@@ -260,8 +260,8 @@ def interpolate(points, positions, attributes, ir):
     rows = [a.reshape(len(a), -1).T for a in (arrays[n] for n in floats)]
     fvals = (np.ascontiguousarray(np.concatenate(rows).astype(np.float64)[:, order])
              if rows else np.zeros((0, len(positions))))
-    nearest, fout = _nearest_and_weights(np.ascontiguousarray(points), ps[0], ps[1], ps[2],
-                                         sg.cell_start, g.origin, g.cell, g.dims, ir, fvals)
+    nearest, fout = nearest_and_weights(np.ascontiguousarray(points), ps[0], ps[1], ps[2],
+                                        sg.cell_start, g.origin, g.cell, g.dims, ir, fvals)
     out, row = {}, 0
     for n, a in arrays.items():
         if a.dtype.kind == "f":
