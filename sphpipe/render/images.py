@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..extent import extent_of
 from ..io.atomic import atomic_path, write_text
 from ..io.meshes import FORMATS
 from ..phases import Phase
@@ -322,16 +323,6 @@ def plan_meshes(mesh_dir, out_dir, force=False, **options):
     pad = settings.particle_spacing or 0.0  # the surface lies about s/2 outside the particles
     return plan_render(frames, out_dir, settings, force=force, signature=file_signature,
                        extent=(lo - pad, hi + pad))
-
-
-def extent_of(points):
-    """(lo, hi) of the bulk of ``points`` (N, 3): the 0.5th and 99.5th percentiles along
-    each axis, so that a few drops of spray do not shrink the action in the picture; the
-    whole bounds for fewer than 200 points."""
-    p = np.asarray(points, dtype=np.float64)
-    if len(p) < 200:
-        return p.min(axis=0), p.max(axis=0)
-    return np.percentile(p, 0.5, axis=0), np.percentile(p, 99.5, axis=0)
 
 
 def mesh_extent(path):

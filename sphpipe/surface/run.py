@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..extent import extent_of
 from ..io.frames import FormatError, check_frame, frame_names, open_frames, read_frame
 from ..io.meshes import FORMATS, mesh_name, write_mesh, write_series
 from ..phases import Phase
@@ -355,10 +356,8 @@ def _bounds(vertices):
 
 
 def _extent(positions):
-    """The bulk of a mesh's particles (render.images.extent_of: without a few drops of
-    spray) as [[lo], [hi]], None without particles: the renderer frames the action."""
-    from ..render.images import extent_of
-
+    """The bulk of a mesh's particles (extent.extent_of: without a few drops of spray) as
+    [[lo], [hi]], None without particles: the renderer frames the action."""
     if len(positions) == 0:
         return None
     lo, hi = extent_of(positions)
