@@ -17,21 +17,20 @@ import os
 
 import h5py
 
-from . import __version__
+from .identity import run_key, stored_run_key
 from .io.xdmf import write_xdmf
 from .scene import load_scene
 
 
 def simulation_up_to_date(h5, loaded):
     """Whether the frame file ``h5`` is complete and was made from this very scene (its
-    text, scale, overrides) by this sphpipe version: the simulation stage can be skipped."""
+    text, scale, overrides) by this sphpipe version (identity.run_key): the simulation
+    stage can be skipped."""
     try:
         with h5py.File(h5, "r") as f:
             a = f.attrs
-            return (bool(a.get("complete", False)) and str(a.get("scene")) == loaded.text
-                    and float(a.get("scale")) == float(loaded.scale)
-                    and str(a.get("overrides")) == "\n".join(loaded.overrides)
-                    and str(a.get("sphpipe_version")) == __version__)
+            return (bool(a.get("complete", False))
+                    and stored_run_key(a) == run_key(loaded))
     except (OSError, KeyError, TypeError, ValueError):
         return False
 

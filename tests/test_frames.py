@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import sphpipe
+from sphpipe.identity import run_key, stored_run_key
 from sphpipe.io.frames import FORMAT_VERSION, FRAME_FIELDS, info
 from sphpipe.scene import load_scene
 from sphpipe.sim.run import simulate
@@ -130,6 +131,19 @@ def test_root_attributes(run, h5):
     np.testing.assert_array_equal(a["container_min"], [0.0, 0.0, 0.0])
     np.testing.assert_array_equal(a["container_max"], [0.2, 0.2, 0.2])
     assert bool(a["complete"]) is True
+
+
+def test_the_frame_file_holds_its_runs_key(run, h5):
+    """identity.run_key: what the frame file stores is what the pipeline compares (an
+    up-to-date run is skipped); another override, scale or version is another run."""
+    scene, _, _ = run
+    key = run_key(load_scene(scene, scale=SCALE, overrides=OVERRIDES))
+    assert stored_run_key(h5.attrs) == key
+    assert key["overrides"] == "\n".join(OVERRIDES) and key["scale"] == SCALE
+    assert run_key(load_scene(scene, scale=SCALE)) != key
+    assert run_key(load_scene(scene, scale=1.0, overrides=OVERRIDES)) != key
+    assert stored_run_key(dict(h5.attrs, sphpipe_version="0.0.0")) != key
+    assert stored_run_key({k: v for k, v in h5.attrs.items() if k != "scale"}) is None
 
 
 def test_frame_names_are_consecutive_six_digits(h5):

@@ -33,6 +33,7 @@ import h5py
 import numpy as np
 
 from .. import __version__
+from ..identity import run_key
 from ..phases import Phase
 
 FORMAT = "sphpipe-frames"
@@ -65,15 +66,12 @@ class FrameWriter:
         a = self.f.attrs
         a["format"] = FORMAT
         a["format_version"] = FORMAT_VERSION
-        a["sphpipe_version"] = __version__
-        a["scene"] = loaded.text
+        a.update(run_key(loaded))  # scene, scale, overrides, sphpipe_version
         a["scene_name"] = loaded.scene.name
         a["scene_file"] = str(loaded.path)
         a["particle_spacing"] = model.spacing
         a["smoothing_radius"] = model.h
         a["units"] = "SI"
-        a["scale"] = loaded.scale
-        a["overrides"] = "\n".join(loaded.overrides)
         a["material_names"] = np.array(model.materials.names, dtype=h5py.string_dtype())
         a["container_min"] = model.lo
         a["container_max"] = model.hi
