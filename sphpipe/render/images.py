@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..extent import extent_of
+from ..io.atomic import atomic_path, write_text
 from ..io.meshes import FORMATS
 from ..phases import Phase
 from .canvas import LOOK_VERSION, Canvas
@@ -75,7 +77,9 @@ def read_mesh(path):
         raise RenderError(f"{path}: cannot read mesh ({e})") from None
 
 
-def _signature(paths):
+def file_signature(paths):
+    """[[name, size, mtime_ns], ...] of the files ``paths``: the identity of a frame's
+    input meshes in render.json (a changed mesh gets its image drawn again)."""
     return [[os.path.basename(p), os.path.getsize(p), os.stat(p).st_mtime_ns] for p in paths]
 
 
@@ -90,11 +94,11 @@ def write_png(path, img, stamp=None):
     info = PngImagePlugin.PngInfo()
     if stamp is not None:
         info.add_text("sphpipe", stamp)
-    tmp = f"{path}.partial.png"
     # zlib level 1: 0.08 s for a 1280 x 720 frame against 0.25 s at PIL's default 6
     # (measured), for a file a third larger
-    Image.fromarray(np.asarray(img)).save(tmp, format="PNG", pnginfo=info, compress_level=1)
-    os.replace(tmp, path)
+    with atomic_path(path, ext="png") as tmp:
+        Image.fromarray(np.asarray(img)).save(tmp, format="PNG", pnginfo=info,
+                                              compress_level=1)
 
 
 def png_stamp(path):
@@ -113,15 +117,14 @@ def write_movie(path, pngs, fps):
     import imageio.v2 as iio2
     import imageio.v3 as iio
 
-    tmp = f"{path}.partial.mp4"
-    w = iio2.get_writer(tmp, fps=fps, codec="libx264", pixelformat="yuv420p", quality=8,
-                        macro_block_size=2, ffmpeg_log_level="error")
-    try:
-        for p in pngs:
-            w.append_data(iio.imread(p))
-    finally:
-        w.close()
-    os.replace(tmp, path)
+    with atomic_path(path, ext="mp4") as tmp:
+        w = iio2.get_writer(tmp, fps=fps, codec="libx264", pixelformat="yuv420p", quality=8,
+                            macro_block_size=2, ffmpeg_log_level="error")
+        try:
+            for p in pngs:
+                w.append_data(iio.imread(p))
+        finally:
+            w.close()
 
 
 # ----------------------------------------------------------------------------- the loops
@@ -136,17 +139,8 @@ def load_manifest(out_dir):
 
 
 def _save_manifest(out_dir, doc):
-    path = os.path.join(out_dir, MANIFEST)
-    text = json.dumps(doc, indent=1, sort_keys=True)
-    try:
-        with open(path) as fh:
-            if fh.read() == text:
-                return  # unchanged: an up-to-date run touches no file
-    except OSError:
-        pass
-    with open(f"{path}.partial", "w") as fh:
-        fh.write(text)
-    os.replace(f"{path}.partial", path)
+    # unchanged: an up-to-date run touches no file
+    write_text(os.path.join(out_dir, MANIFEST), json.dumps(doc, indent=1, sort_keys=True))
 
 
 def _bounds(boxes):
@@ -327,18 +321,8 @@ def plan_meshes(mesh_dir, out_dir, force=False, **options):
         raise RenderError(f"{mesh_dir}: every mesh is empty")
     lo, hi = _bounds(boxes)
     pad = settings.particle_spacing or 0.0  # the surface lies about s/2 outside the particles
-    return plan_render(frames, out_dir, settings, force=force, signature=_signature,
+    return plan_render(frames, out_dir, settings, force=force, signature=file_signature,
                        extent=(lo - pad, hi + pad))
-
-
-def extent_of(points):
-    """(lo, hi) of the bulk of ``points`` (N, 3): the 0.5th and 99.5th percentiles along
-    each axis, so that a few drops of spray do not shrink the action in the picture; the
-    whole bounds for fewer than 200 points."""
-    p = np.asarray(points, dtype=np.float64)
-    if len(p) < 200:
-        return p.min(axis=0), p.max(axis=0)
-    return np.percentile(p, 0.5, axis=0), np.percentile(p, 99.5, axis=0)
 
 
 def mesh_extent(path):
