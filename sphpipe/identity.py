@@ -20,6 +20,14 @@ def run_key(loaded):
             "overrides": "\n".join(loaded.overrides), "sphpipe_version": __version__}
 
 
+def same_scene(stored, key):
+    """Whether two run keys (stored_run_key, run_key) name the same scene, scale and
+    overrides, whatever sphpipe version wrote them: a checkpoint resumes across versions
+    that keep its names (sim/checkpoint.py)."""
+    return stored is not None and all(stored[k] == key[k] for k in ("scene", "scale",
+                                                                      "overrides"))
+
+
 def stored_run_key(attrs):
     """The run key stored in ``attrs`` (the root attributes of a frame file or checkpoint,
     any mapping), in run_key's form, or None when one of them is missing or unreadable:

@@ -35,7 +35,7 @@ import os
 
 import h5py
 
-from .. import __version__
+from ..identity import run_key, same_scene, stored_run_key
 from ..io import tree
 from ..io.atomic import atomic_path, partial_path
 from ..io.frames import os_error_text
@@ -66,11 +66,8 @@ def save(path, solver, stats, loaded, frame, mid_frame=False):
             a = f.attrs
             a["format"] = FORMAT
             a["format_version"] = FORMAT_VERSION
-            a["sphpipe_version"] = __version__
-            a["scene"] = loaded.text
+            a.update(run_key(loaded))  # scene, scale, overrides, sphpipe_version
             a["scene_path"] = str(loaded.path)
-            a["scale"] = float(loaded.scale)
-            a["overrides"] = "\n".join(loaded.overrides)
             a["frame"] = int(frame)
             a["mid_frame"] = bool(mid_frame)
             a["time"] = float(solver.time)
@@ -110,10 +107,8 @@ def read_attrs(path):
 
 def matches(attrs, loaded):
     """Whether the checkpoint (its attributes) was made from the same scene text, scale
-    and overrides as ``loaded``."""
-    return (str(attrs.get("scene")) == loaded.text
-            and float(attrs.get("scale")) == float(loaded.scale)
-            and str(attrs.get("overrides")) == "\n".join(loaded.overrides))
+    and overrides as ``loaded`` (identity.same_scene: the version may differ)."""
+    return same_scene(stored_run_key(attrs), run_key(loaded))
 
 
 def load(path):
