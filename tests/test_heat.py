@@ -75,10 +75,8 @@ def held_block(tmp_path, n, c=1e-3, cooling=0.0, extra="", size=None, lo=None, h
 
 
 def heat_step(sol, dt, t, force=False):
-    """One heat pass as the solver's step takes it: over its pair list (dfsph, the
-    default) or walking the cells (wcsph)."""
-    sol.heat.step(sol.state, sol.walls, sol.grid, sol.sorter.cell_start, dt, t, force,
-                  pair_list=sol.scheme.pair_list, on_list=sol.ctx.heat_on_list)
+    """One heat pass as the solver's step takes it, over its pair list."""
+    sol.heat.step(sol.ctx, dt, t, force)
 
 
 def run_heat(sol, t_end, t0=0.0):
@@ -250,34 +248,6 @@ def test_a_flow_step_longer_than_the_heat_bound_is_split_within_it(tmp_path):
     assert err < 0.05
     assert drift < 1e-8
     assert base - 1e-9 <= st.temperature.min() and st.temperature.max() <= base + amp + 1e-9
-
-
-def test_the_pair_list_and_the_cell_walk_give_the_same_heat_rates(tmp_path):
-    """The incompressible step's heat pass walks its pair list, the weakly compressible
-    one the cells (bit for bit as before, sim/heat.py): over the same pairs, walls of an
-    active source included, both sums must agree to round-off (1e-12 of the largest rate;
-    only the order of the terms differs). A disordered block, so that pairs near h count,
-    on a floor at 400 K."""
-    extra = HOT_FLOOR
-    sol = held_block(tmp_path, 6, c=1e-3, extra=extra, lo=[0.0, 0.0, 0.0])
-    st = sol.state
-    rng = np.random.default_rng(3)
-    st.x += rng.uniform(-0.3 * S, 0.3 * S, st.x.shape) * (st.x[2] > 0.6 * S)
-    st.temperature[:] = 300.0 + 50.0 * rng.random(st.n)
-    sol.scheme.neighbours()  # sort and list at the new positions (dfsph)
-    heat, m = sol.heat, sol.model
-    heat.apply_sources(st, 0.0)
-    rates = []
-    for on_list in (True, False):
-        heat._euler(st, sol.walls, sol.grid, sol.sorter.cell_start, 0.0, 0.0,
-                    sol.scheme.pair_list, on_list)
-        rates.append(heat.rate.copy())
-    scale = np.abs(rates[1]).max()
-    diff = np.abs(rates[0] - rates[1]).max() / scale
-    print(f"\nlargest rate {scale:.3g} K/s; list vs cells {diff:.1e} relative")
-    assert scale > 0.0 and np.count_nonzero(rates[1]) == st.n
-    assert diff < 1e-12
-    assert m.solver == "dfsph"
 
 
 POOL = """\

@@ -48,11 +48,10 @@ class StepContext:
     flush : bool, the update stage must bring temperatures up to ``t + dt`` now (before a
         frame), whatever the heat pass's sub-cycling has pending.
     heated : bool, set by the update stage's heat pass: temperatures changed this step.
-    heat_on_list : bool, the heat pass walks the pair list (else the cells).
     """
 
     __slots__ = ("model", "state", "walls", "grid", "sorter", "sort", "pair_list", "t", "dt",
-                 "effects", "flush", "heated", "heat_on_list")
+                 "effects", "flush", "heated")
 
     def __init__(self, model, state, walls, grid, sort, effects):
         self.model, self.state, self.walls = model, state, walls
@@ -62,7 +61,6 @@ class StepContext:
         self.dt = 0.0
         self.flush = False
         self.heated = False
-        self.heat_on_list = True  # the heat pass walks the pair list (wcsph: the cells)
 
 
 class Effect:

@@ -47,7 +47,6 @@ from numba import njit, prange
 from .effect import Effect
 from .kernels import wendland_gf
 from .model import lattice_volume
-from .neighbours import cell_coords, row_range
 
 PI = math.pi
 
@@ -132,46 +131,6 @@ def heat_rates(x, off, end, nbr, boff, bend, bnbr, mass, vol, temperature, inv_c
         for k in range(boff[i], bend[i]):
             s += _source(xi, yi, zi, ti, ici, mi, bnbr[k], bpx, bpy, bpz, btemp, bsource,
                          bvol, ih)
-        rate[i] = cw * s / mi
-
-
-@njit(cache=True, parallel=True)
-def heat_rates_cells(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bcell_start,
-                     bvol, btemp, bsource, wall_near, dims, h, kappa, rate):
-    """:func:`heat_rates` walking the cells instead of a pair list: the weakly compressible
-    step's own traversal, kept as it was before the pair list so that its frames stay bit
-    for bit (tests/test_wcsph_regression.py: the list keeps particle and wall neighbours
-    apart, the cell walk interleaves them row by row, and the sum's order is its
-    rounding). The pair terms are the same functions. ``cells``, ``cell_start``,
-    ``bcell_start``, ``wall_near``, ``dims``: the cell sort (sim/neighbours.py)."""
-    cw = kappa * 210.0 / (PI * h**5)
-    ih = 1.0 / h
-    px, py, pz = x[0], x[1], x[2]
-    bpx, bpy, bpz = bx[0], bx[1], bx[2]
-    for i in prange(px.shape[0]):
-        ici = inv_c[i]
-        if ici > 1e299:
-            rate[i] = 0.0
-            continue
-        xi, yi, zi = px[i], py[i], pz[i]
-        ti = temperature[i]
-        mi, vi = mass[i], vol[i]
-        s = 0.0
-        c = cells[i]
-        near = wall_near[c]
-        cx, cy, cz = cell_coords(c, dims)
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(np.uint64(a), np.uint64(b)):
-                    s += _exchange(xi, yi, zi, ti, ici, mi, vi, j, px, py, pz, temperature,
-                                   inv_c, mass, vol, ih)
-                if not near:
-                    continue
-                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(np.uint64(a), np.uint64(b)):
-                    s += _source(xi, yi, zi, ti, ici, mi, j, bpx, bpy, bpz, btemp, bsource,
-                                 bvol, ih)
         rate[i] = cw * s / mi
 
 
@@ -288,7 +247,7 @@ class Heat(Effect):
         if self.enabled:
             if hs.diffusivity_max > 0:
                 self.interval = 0.1 * model.spacing ** 2 / hs.diffusivity_max
-            if hs.surface_cooling > 0:
+            if hs.surface_cooling > 0:  # the interval of the ambient cooling below
                 self.interval = min(self.interval, 0.5 / hs.surface_cooling)
         self.pending = 0.0
         self.ran = False
@@ -296,12 +255,14 @@ class Heat(Effect):
     def heats(self):
         return self.enabled
 
+    def heat_interval(self):
+        """The diffusion's own bound on a heat sub-step, 0.1 s^2 / c_max (s)."""
+        return self.interval
+
     def update(self, ctx):
         """The heat pass of this step (at its end, t + dt), sub-cycled; ``ctx.heated``
         says whether it ran."""
-        self.step(ctx.state, ctx.walls, ctx.grid, ctx.sorter.cell_start, ctx.dt,
-                  ctx.t + ctx.dt, ctx.flush, pair_list=ctx.pair_list,
-                  on_list=ctx.heat_on_list)
+        self.step(ctx, ctx.dt, ctx.t + ctx.dt, ctx.flush)
         ctx.heated = self.ran
         return None
 
@@ -328,49 +289,43 @@ class Heat(Effect):
                     idx = idx[~state.movable[idx] & (state.rigid_id[idx] < 0)]
                     state.temperature[idx] = src.temperature
 
-    def step(self, state, walls, grid, cell_start, dt, t, force=False, *, pair_list,
-             on_list):
-        """Count dt; when the pending time reaches the heat interval (or ``force``), advance
+    def step(self, ctx, dt, t, force=False):
+        """Count dt; when the pending time reaches the heat interval (the least of every
+        heating effect's, ``ctx.effects.heat_interval()``) or when ``force``d, advance
         every temperature by it (explicit Euler at the current positions), in as many
         equal sub-steps as keep each within the interval (a flow step longer than the
         interval, as the incompressible solver takes, would otherwise be past the bound:
-        a diffusivity of 1 m^2/s at 1 cm spacing reached +-3e251 K in 300 steps).
-        ``pair_list()`` gives the step's pair list (sim/neighbour_list.py) at these
-        positions; the rates walk it when ``on_list``, else the cells (the weakly
-        compressible step's way, bit for bit as before); ambient cooling's surface
-        weight always reads it."""
+        a diffusivity of 1 m^2/s at 1 cm spacing reached +-3e251 K in 300 steps). ``t``:
+        the time the pass brings the temperatures to (s)."""
         self.ran = False
         if not self.enabled:
             return
+        interval = ctx.effects.heat_interval()
         self.pending += dt
-        if not force and self.pending + dt <= self.interval:
+        if not force and self.pending + dt <= interval:
             return
-        parts = max(1, math.ceil(self.pending / self.interval * (1.0 - 1e-12)))
+        parts = max(1, math.ceil(self.pending / interval * (1.0 - 1e-12)))
         sub = self.pending / parts if parts > 1 else self.pending
         for _ in range(parts):
-            self._euler(state, walls, grid, cell_start, sub, t, pair_list, on_list)
+            self.euler_step(ctx, sub, t)
         self.pending = 0.0
         self.ran = True
 
-    def _euler(self, state, walls, grid, cell_start, dt, t, pair_list, on_list):
-        """One explicit Euler step of dt (within the interval) of every temperature."""
-        m = self.model
+    def euler_step(self, ctx, dt, t):
+        """One explicit Euler step of dt (within the interval) of every temperature: the
+        rates of diffusion and of the active sources over the step's pair list
+        (sim/neighbour_list.py, at the current positions), every effect's heating."""
+        m, state, walls = self.model, ctx.state, ctx.walls
         hs = m.heat
         self.apply_sources(state, t)
-        if not on_list:
-            heat_rates_cells(state.x, state.cells, state.mass, state.vol, state.temperature,
-                             state.inv_diffusivity, cell_start, walls.x, walls.cell_start,
-                             walls.vol, self.btemp, self.bsource, walls.near, grid.dims, m.h,
-                             self.kappa, self.rate)
-        else:
-            p = pair_list()
-            heat_rates(state.x, p.off, p.end, p.nbr, p.boff, p.bend, p.bnbr, state.mass,
-                       state.vol, state.temperature, state.inv_diffusivity, walls.x,
-                       walls.vol, self.btemp, self.bsource, m.h, self.kappa, self.rate)
+        p = ctx.pair_list()
+        heat_rates(state.x, p.off, p.end, p.nbr, p.boff, p.bend, p.bnbr, state.mass,
+                   state.vol, state.temperature, state.inv_diffusivity, walls.x,
+                   walls.vol, self.btemp, self.bsource, m.h, self.kappa, self.rate)
+        ctx.effects.heating(ctx, t, self.rate)
         if hs.surface_cooling > 0.0 and self.on(hs.cooling_intervals, t):
             # the air cools the free surface; particles waiting in an emitter have no
             # neighbours in the list and keep their temperature: they are not in the air
-            p = pair_list()
             surface_weight(p.off, p.end, p.nbr, p.grad, p.boff, p.bend, p.bnbr, p.bgrad,
                            state.vol, walls.vol, m.h, self.flat, self.weight)
             ambient_cooling(self.weight, state.temperature, hs.surface_cooling,

@@ -3,8 +3,8 @@ It is the one traversal of the incompressible step (solvers/dfsph.py): the numbe
 density, the solves' factors and iterations, viscosity, contact, surface tension, heat
 and the bonds of freezing particles all read it; the bond table at the start
 (bonds.bond_table) and the reference query :func:`neighbour_pairs` are built on it too.
-The weakly compressible step keeps its own cell walks, bit for bit as before
-(solvers/wcsph.py), and builds the list for surface tension and freezing bonds.
+The weakly compressible step keeps its own cell walks for density and forces
+(solvers/wcsph.py) and builds the list for surface tension, heat and freezing bonds.
 
 Built from the cell walk of :mod:`sphpipe.sim.neighbours` (the cell-sorted particles, the
 9 contiguous x-rows of the 27 cells around a particle) in one parallel pass into rows of

@@ -23,10 +23,6 @@ class WCSPH:
         self.ctx = ctx
         fx = ctx.effects
         self.rigid, self.bodies = fx.rigid, fx.bodies
-        # density, forces and heat walk the cells (a list keeps wall and particle
-        # neighbours apart, the cell walk interleaves them, and a sum's order is its
-        # rounding)
-        ctx.heat_on_list = False
         # surface tension walks a pair list (sim/surface_tension.py); its build also
         # gives the number density, in place of fluid.density's cell walk
         self.tension = fx.surface_tension.enabled
