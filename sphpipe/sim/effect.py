@@ -171,3 +171,11 @@ class Effects:
     def membership_changed(self, ctx):
         for e in self.order:
             e.on_membership_changed(ctx)
+
+
+def scheduled(intervals, t):
+    """Whether a schedule ((start, end), ...) of a scene key is on at time ``t`` (s);
+    None: always on."""
+    if intervals is None:
+        return True
+    return any(a <= t < b for a, b in intervals)

@@ -44,7 +44,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .effect import Effect
+from .effect import Effect, scheduled
 from .kernels import wendland_gf
 from .model import lattice_volume
 
@@ -266,12 +266,6 @@ class Heat(Effect):
         ctx.heated = self.ran
         return None
 
-    @staticmethod
-    def on(intervals, t):
-        """Whether a schedule ((start, end), ...) is on at time t (None: always)."""
-        if intervals is None:
-            return True
-        return any(a <= t < b for a, b in intervals)
 
     def apply_sources(self, state, t):
         """Mark the walls of active sources and set the held particles inside them."""
@@ -279,7 +273,7 @@ class Heat(Effect):
         if any(len(h) for h in self._held_in):
             self._where[state.pid] = np.arange(state.n)
         for src, inside, held in zip(self.sources, self._wall_in, self._held_in):
-            if self.on(src.intervals, t):
+            if scheduled(src.intervals, t):
                 np.copyto(self.bsource, 1.0, where=inside)
                 np.copyto(self.btemp, src.temperature, where=inside)
                 if len(held):
@@ -323,7 +317,7 @@ class Heat(Effect):
                    state.vol, state.temperature, state.inv_diffusivity, walls.x,
                    walls.vol, self.btemp, self.bsource, m.h, self.kappa, self.rate)
         ctx.effects.heating(ctx, t, self.rate)
-        if hs.surface_cooling > 0.0 and self.on(hs.cooling_intervals, t):
+        if hs.surface_cooling > 0.0 and scheduled(hs.cooling_intervals, t):
             # the air cools the free surface; particles waiting in an emitter have no
             # neighbours in the list and keep their temperature: they are not in the air
             surface_weight(p.off, p.end, p.nbr, p.grad, p.boff, p.bend, p.bnbr, p.bgrad,
