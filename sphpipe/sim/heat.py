@@ -24,14 +24,9 @@ series conductance of Cleary & Monaghan 1999), so an insulator (c = 0) passes no
 Heat sources: wall particles inside a heat source's box, while it is on, exchange heat
 with the particles near them as particles at the source temperature would (K_ib =
 2 c_i m_i V_b F_ib); other walls are adiabatic. Held (fixed) particles inside an active
-source box are set to its temperature. Ambient cooling relaxes the free surface towards
-the ambient temperature, weighted by how much of a free surface a particle is: the
-length of its surface normal n_i = h sum_j V_j grad W_ij (over particles and walls, the
-normal of Akinci et al. 2013) against a flat lattice surface's (:func:`surface_weight`).
-Not the number-density deficit, which it was until measured failing: under WCSPH the
-pressure is clamped at zero, so a resting free surface packs until its number density
-is the rest density, and its deficit (the old weight) is 0 (the top of a liquid pool
-measured delta / delta0 = 0.97-1.00: it never cooled).
+source box are set to its temperature. Other effects add their own dT/dt to the pass
+through their ``heating`` hook (sim/effect.py): the air's cooling of the free surface is
+one (sim/cooling.py).
 
 Stability (explicit Euler): by Gershgorin the largest decay rate is at most
 2 max_i sum_j K_ij / m_i ~ 56 c / h^2 on a lattice (the integral of F over the support is
@@ -45,7 +40,6 @@ import numpy as np
 from numba import njit, prange
 
 from .effect import Effect, scheduled
-from .kernels import wendland_gf
 from .model import lattice_volume
 
 PI = math.pi
@@ -57,7 +51,6 @@ def laplacian_factor(s, h):
     (without it, measured: 3.80 for a Laplacian of 4 at h = 2 s, 5% low, which slows
     all diffusion by 5%). The continuous integral of F r^2 is 3 / (the kernel's
     normalisation), so kappa -> 1 as h / s grows."""
-    from .model import lattice_volume
 
     m = int(math.ceil(h / s)) + 1
     r = np.arange(-m, m + 1) * s
@@ -134,62 +127,6 @@ def heat_rates(x, off, end, nbr, boff, bend, bnbr, mass, vol, temperature, inv_c
         rate[i] = cw * s / mi
 
 
-def flat_surface_normal(s, h):
-    """|n| = |h sum_j v0 grad W_ij| of a particle on the flat top face of a cubic lattice of
-    spacing s (the neighbours below and beside it): the normal's length that counts as a
-    whole free surface (:func:`surface_weight`)."""
-    m = int(math.ceil(h / s)) + 1
-    r = np.arange(-m, m + 1) * s
-    X, Y, Z = np.meshgrid(r, r, -np.arange(0, m + 1) * s, indexing="ij")
-    d = np.stack([X.ravel(), Y.ravel(), Z.ravel()])
-    q = np.sqrt((d ** 2).sum(axis=0))
-    keep = (q > 0) & (q < h)
-    g = np.array([wendland_gf(float(v), h) for v in q[keep]])
-    # grad_i W_ij = -gf(r) (x_i - x_j), x_i - x_j = -d
-    return abs(h * lattice_volume(s, h) * float(np.sum(g * d[2, keep])))
-
-
-# the normal's length (share of a flat surface's) below which a particle is inside (the
-# normals of a disordered liquid's inside scatter up to about this) and above which it
-# is all surface
-SURFACE_FROM, SURFACE_FULL = 0.25, 0.75
-
-
-@njit(cache=True, parallel=True)
-def surface_weight(off, end, nbr, grad, boff, bend, bnbr, bgrad, vol, bvol, h, flat, out):
-    """out[i] in [0, 1]: how much of a free surface particle i is, from its surface normal
-    n_i = h sum_j V_j grad_i W_ij over the step's pair list (particles and walls: a
-    particle against a wall is not in the air): 0 where |n_i| / flat <= SURFACE_FROM, 1
-    from SURFACE_FULL on, linear between (``flat``: :func:`flat_surface_normal`). A
-    particle without neighbours (an emitter's waiting one: its row is empty) gets 0."""
-    span = SURFACE_FULL - SURFACE_FROM
-    for i in prange(off.shape[0]):
-        n0 = 0.0
-        n1 = 0.0
-        n2 = 0.0
-        for k in range(off[i], end[i]):
-            v = vol[nbr[k]]
-            n0 += v * grad[0, k]
-            n1 += v * grad[1, k]
-            n2 += v * grad[2, k]
-        for k in range(boff[i], bend[i]):
-            v = bvol[bnbr[k]]
-            n0 += v * bgrad[0, k]
-            n1 += v * bgrad[1, k]
-            n2 += v * bgrad[2, k]
-        q = h * math.sqrt(n0 * n0 + n1 * n1 + n2 * n2) / flat
-        w = min(max((q - SURFACE_FROM) / span, 0.0), 1.0)
-        out[i] = w if end[i] > off[i] else 0.0
-
-
-@njit(cache=True, parallel=True)
-def ambient_cooling(weight, temperature, rate_coefficient, ambient, rate):
-    """rate += -lambda w_i (T_i - T_amb) with the surface weight w_i (:func:`surface_weight`):
-    0 inside, 1 at a free surface. rate_coefficient : lambda (1/s)."""
-    for i in prange(weight.shape[0]):
-        rate[i] -= rate_coefficient * weight[i] * (temperature[i] - ambient)
-
-
 @njit(cache=True, parallel=True)
 def euler(temperature, rate, dt):
     """T += rate dt (explicit Euler, the paper's scheme)."""
@@ -203,14 +140,14 @@ def _inside(x, src):
 
 
 class Heat(Effect):
-    """Heat diffusion, sources and ambient cooling of one run (allocates at start only).
+    """Heat diffusion and sources of one run, and the heat pass (allocates at start only).
 
     As an effect (sim/effect.py): the update stage's heat pass, which integrates the
     temperatures over this effect's diffusion and every effect's ``heating``.
 
     Sub-cycled: temperature changes slowly next to the flow, so the heat pass runs once
-    the steps since its last run add up to its own stability interval (dt_heat = 0.1 s^2
-    / c_max, and 0.5 / lambda for ambient cooling), with that accumulated time step. Each
+    the steps since its last run add up to its stability interval (dt_heat = 0.1 s^2 /
+    c_max, or a heating effect's shorter one), with that accumulated time step. Each
     run is still one explicit Euler step within its bound, and conserves heat exactly; the
     flow's step no longer has to respect the heat bound. Temperatures lag the particles
     by at most dt_heat; :meth:`flush` catches up (before a frame is written).
@@ -240,15 +177,11 @@ class Heat(Effect):
         self._held_in = [state.pid[held & _inside(state.x, src)] for src in self.sources]
         self._where = np.empty(n, dtype=np.int64)
         self.rate = np.zeros(n)
-        self.weight = np.zeros(n)  # surface weight of ambient cooling
         self.kappa = laplacian_factor(model.spacing, model.h)
-        self.flat = flat_surface_normal(model.spacing, model.h)
         self.interval = np.inf
         if self.enabled:
             if hs.diffusivity_max > 0:
                 self.interval = 0.1 * model.spacing ** 2 / hs.diffusivity_max
-            if hs.surface_cooling > 0:  # the interval of the ambient cooling below
-                self.interval = min(self.interval, 0.5 / hs.surface_cooling)
         self.pending = 0.0
         self.ran = False
 
@@ -310,18 +243,10 @@ class Heat(Effect):
         rates of diffusion and of the active sources over the step's pair list
         (sim/neighbour_list.py, at the current positions), every effect's heating."""
         m, state, walls = self.model, ctx.state, ctx.walls
-        hs = m.heat
         self.apply_sources(state, t)
         p = ctx.pair_list()
         heat_rates(state.x, p.off, p.end, p.nbr, p.boff, p.bend, p.bnbr, state.mass,
                    state.vol, state.temperature, state.inv_diffusivity, walls.x,
                    walls.vol, self.btemp, self.bsource, m.h, self.kappa, self.rate)
         ctx.effects.heating(ctx, t, self.rate)
-        if hs.surface_cooling > 0.0 and scheduled(hs.cooling_intervals, t):
-            # the air cools the free surface; particles waiting in an emitter have no
-            # neighbours in the list and keep their temperature: they are not in the air
-            surface_weight(p.off, p.end, p.nbr, p.grad, p.boff, p.bend, p.bnbr, p.bgrad,
-                           state.vol, walls.vol, m.h, self.flat, self.weight)
-            ambient_cooling(self.weight, state.temperature, hs.surface_cooling,
-                            hs.ambient_temperature, self.rate)
         euler(state.temperature, self.rate, dt)

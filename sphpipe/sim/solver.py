@@ -1,8 +1,9 @@
 """The solver: the particle state, the effects that act on it, and the time step.
 
 The effects are peers owned here, each behind the protocol of :mod:`sphpipe.sim.effect`
-(releases, emitters, surface tension and adhesion, heat, phase change, the solid bodies,
-the elastic forces, the rigid bodies, splashes over an open top); the time step itself is
+(releases, emitters, surface tension and adhesion, heat, the air's cooling, phase change,
+the solid bodies, the elastic forces, the rigid bodies, splashes over an open top); the
+time step itself is
 a strategy behind one seam (:mod:`sphpipe.sim.solvers`: ``wcsph`` or ``dfsph``, the
 scene's ``simulation.solver``), handed a :class:`~sphpipe.sim.effect.StepContext`. What
 every strategy shares lives here: the cell sort, the step as the least entry of one table
@@ -16,6 +17,7 @@ import numpy as np
 from . import integrate
 from .bodies import SolidBodies
 from .boundary import Splashes, Walls, wall_layers
+from .cooling import AmbientCooling
 from .effect import Effects, StepContext
 from .elastic_forces import ElasticForces
 from .emitter import Emitters, parking_layers
@@ -65,6 +67,7 @@ class Solver:
         self.emitters = Emitters(model.emitters, state, self.grid, self.bodies.held,
                                  model.gravity)
         self.heat = Heat(model, self.walls, state)
+        self.cooling = AmbientCooling(model, state.n)
         self.phase_change = PhaseChange(model, state, self.bodies.bonds)
         self.surface_tension = SurfaceTension(model, state.n)
         self.releases = Releases(model, self.bodies.held)
@@ -74,8 +77,8 @@ class Solver:
         # the bond edits (masks and bodies, then the elastic geometry); fracture before
         # the splashes at the end of a step
         self.effects = Effects([self.releases, self.emitters, self.surface_tension,
-                                self.heat, self.phase_change, self.bodies, self.elastic,
-                                self.rigid, self.splashes])
+                                self.heat, self.cooling, self.phase_change, self.bodies,
+                                self.elastic, self.rigid, self.splashes])
         self.ctx = StepContext(model, state, self.walls, self.grid, self.sort,
                                self.effects)
         self.time = 0.0
