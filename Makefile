@@ -12,7 +12,7 @@ export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 # apt-get as root, or through sudo without a password
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo -n)
 
-# Off-screen rendering needs EGL and Mesa's software OpenGL (DESIGN.md, Platform facts).
+# Off-screen rendering needs EGL and Mesa's software OpenGL (sphpipe/render/offscreen.py).
 # Installed with apt when missing and we may (root, or sudo without a password).
 system-deps:
 	@if ldconfig -p | grep -q 'libEGL.so.1' && ls /usr/lib/*/dri/swrast_dri.so >/dev/null 2>&1; then :; \

@@ -7,7 +7,7 @@ each measured in a fresh subprocess so that the two are honest.
     .venv/bin/python benchmarks/bench_fluid.py [--steps 200] [--repeats 3] [--scale 1]
 
 Run on a quiet machine and quote the median; two-thread runs suffer badly when
-another process loads the machine (DESIGN.md).
+another process loads the machine (measured 8 -> 48 ms a step).
 """
 
 import argparse

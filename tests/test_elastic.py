@@ -99,7 +99,7 @@ def _energy(b, x):
 def test_strain_energy_of_a_uniaxial_stretch_is_half_E_eps2_V():
     """x = diag(1 + e, 1 - nu e, 1 - nu e) X is uniaxial stress of size E e: the strain
     energy must be E e^2 V / 2 (V = N S^3). Tolerance 10% (issue); measured 0.1%. A slip of
-    2 or 4 in the strain or force convention would give 2 or 4 (DESIGN.md)."""
+    2 or 4 in the strain or force convention would give 2 or 4 (docs/physics.md)."""
     n = (10, 6, 6)
     _, X, b = setup(n)
     e = 1e-3

@@ -69,7 +69,7 @@ def write_series(path, entries):
 def read_mesh(path):
     """(points (V, 3), faces (F, 3), point_data) of a mesh file: our own binary PLYs with
     numpy (_read_triangle_ply), anything else through meshio (VTK's PLY reader drops PLY
-    attributes: DESIGN.md, Platform facts), with the vector attributes
+    attributes, measured with VTK 9.7), with the vector attributes
     under their names in ``VECTORS`` whichever format they were written in. Raises
     OSError or ValueError (meshio's errors, whatever their kind, as ValueError)."""
     import meshio

@@ -1,8 +1,7 @@
 """VTK without a display: which window to use, and a probe that cannot crash us.
 
-Measured on a bare Debian 12 machine with the PyPI ``vtk`` wheel (9.7; DESIGN.md,
-"Platform facts"): VTK's EGL window on Mesa's software renderer (llvmpipe) works once
-``libegl1`` and ``libgl1-mesa-dri`` are installed; ``libosmesa6`` with
+Measured on a bare Debian 12 machine with the PyPI ``vtk`` wheel (9.7): VTK's EGL
+window on Mesa's software renderer (llvmpipe) works once ``libegl1`` and ``libgl1-mesa-dri`` are installed; ``libosmesa6`` with
 ``vtkOSOpenGLRenderWindow`` is the fallback. Without ``VTK_DEFAULT_OPENGL_WINDOW`` VTK
 tries X first and prints a warning. A window that cannot be created is a segmentation
 fault, not an exception, so we probe in a child process before rendering in ours.

@@ -19,7 +19,7 @@ Per elastic particle and step (``strain_stress`` then ``elastic_forces``):
     U_i   = v_i eps_e : sig_i / 2                  strain energy
     F_ji  = -dU_i/du_j = -v_i F_i sig_i d_ij       force on neighbour j, and -sum_j F_ji on i
 
-The force is derived from U (DESIGN.md): with the 1/2 in the strain the paper's printed
+The force is derived from U (docs/physics.md, elastic bodies): with the 1/2 in the strain the paper's printed
 factor 2 (after Müller 2004, whose strain has no 1/2) would double the stiffness;
 tests/test_elastic.py measures the absolute stiffness against E. Each particle gathers
 its force from its own bonds, f_k = sum_j (v_k P_k d_kj - v_j P_j d_jk) with P = F sig,

@@ -40,9 +40,9 @@ density and pressure (the "dynamic boundary particles" of Crespo et al. 2007, se
 
 Negative pressure is clamped to 0: at the free surface the kernel support is only
 partly filled, delta drops below rest and an unclamped p = k (rho - rho0) pulls the
-surface into clumps (DESIGN.md, "Solver speed facts"). Clamping removes the tensile
-instability at the price of no cohesion, the standard choice in WCSPH for graphics
-(SPlisHSPlasH clamps the density the same way).
+surface into clumps (measured: density swings of +-20% and an imploding block without
+wall particles). Clamping removes the tensile instability at the price of no cohesion,
+the standard choice in WCSPH for graphics (SPlisHSPlasH clamps the density the same way).
 
 Performance notes (measured, benchmarks/bench_fluid.py): positions and velocities are
 (3, N) so each coordinate is a contiguous array; inner loops run over

@@ -32,6 +32,16 @@ def kick(v, a, dt, movable):
 
 
 @njit(cache=True, parallel=True)
+def accelerate(v, a, dt, movable):
+    """v += a dt, a whole step's velocity change (the incompressible solver's
+    semi-implicit Euler and its bodies' reactions)."""
+    for i in prange(v.shape[1]):
+        if movable[i]:
+            for k in range(3):
+                v[k, i] += dt * a[k, i]
+
+
+@njit(cache=True, parallel=True)
 def drift(x, v, dt, movable):
     """x += v dt for particles with ``movable[i]`` (the incompressible solver's
     semi-implicit Euler: velocities are final before positions move)."""

@@ -156,7 +156,7 @@ class DFSPH:
         inc.kick(nl.off, nl.end, nl.nbr, nl.grad, self.solve, self.bsum, st.mass, P, dt, st.v, total)
         if self.bodies:
             inc.reaction(nl.off, nl.end, nl.nbr, nl.grad, self.solve, st.mass, P, self.react)
-            integrate.kick(st.v, self.react, 2.0 * dt, st.movable)  # v += dt a (kick: dt/2)
+            integrate.accelerate(st.v, self.react, dt, st.movable)  # v += dt a
             self.rigid.impulse(st, self.react, dt)
 
     def pressure_solve(self, dt, divergence, warm):
@@ -198,7 +198,7 @@ class DFSPH:
         it = self.viscosity.solve(st, self.list, self.ctx.walls, self.solve, m.h, m.v0,
                                   m.wall_friction, dt, self.react)
         if self.bodies:
-            integrate.kick(st.v, self.react, 2.0 * dt, st.movable)  # v += dt a (kick: dt/2)
+            integrate.accelerate(st.v, self.react, dt, st.movable)  # v += dt a
             self.rigid.impulse(st, self.react, dt)
         return it
 
@@ -278,7 +278,7 @@ class DFSPH:
         # non-pressure forces: gravity, viscosity, body contact, the effects', elastic
         self.non_pressure_forces(dt)
         # predicted velocities: v* = v + dt a (particles and rigid bodies)
-        integrate.kick(st.v, st.a, 2.0 * dt, st.movable)
+        integrate.accelerate(st.v, st.a, dt, st.movable)
         self.rigid.impulse(st, st.a, dt)
         # viscosity of the liquid, backward Euler; bodies take the reaction
         iw = self.viscous_solve(dt)
