@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import wendland, wendland_gf
-from .neighbours import cell_coords, row_range
+from .neighbours import ROWS, cell_coords, neighbour_row
 
 
 @njit(cache=True, inline="always")
@@ -62,29 +62,28 @@ def _fill(x, cells, cell_start, bx, bcell_start, wall_near, dims, h, skip, strid
             near = wall_near[cells[i]]
             xi, yi, zi = px[i], py[i], pz[i]
             ui = np.uint64(i)
-            for dz in range(-1, 2):
-                for dy in range(-1, 2):
-                    a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-                    # unsigned indices: no negative-index wraparound in the loads
+            for row in range(ROWS):
+                a, b = neighbour_row(cell_start, cx, cy, cz, dims, row)
+                # unsigned indices: no negative-index wraparound in the loads
+                for j in range(np.uint64(a), np.uint64(b)):
+                    d0 = xi - px[j]
+                    d1 = yi - py[j]
+                    d2 = zi - pz[j]
+                    r2 = d0 * d0 + d1 * d1 + d2 * d2
+                    if r2 < h2 and j != ui:
+                        s += _store(d0, d1, d2, r2, h, j, k0 + c, c < stride, nbr, grad)
+                        c += 1
+                if near:
+                    a, b = neighbour_row(bcell_start, cx, cy, cz, dims, row)
                     for j in range(np.uint64(a), np.uint64(b)):
-                        d0 = xi - px[j]
-                        d1 = yi - py[j]
-                        d2 = zi - pz[j]
+                        d0 = xi - bpx[j]
+                        d1 = yi - bpy[j]
+                        d2 = zi - bpz[j]
                         r2 = d0 * d0 + d1 * d1 + d2 * d2
-                        if r2 < h2 and j != ui:
-                            s += _store(d0, d1, d2, r2, h, j, k0 + c, c < stride, nbr, grad)
-                            c += 1
-                    if near:
-                        a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
-                        for j in range(np.uint64(a), np.uint64(b)):
-                            d0 = xi - bpx[j]
-                            d1 = yi - bpy[j]
-                            d2 = zi - bpz[j]
-                            r2 = d0 * d0 + d1 * d1 + d2 * d2
-                            if r2 < h2:
-                                s += _store(d0, d1, d2, r2, h, j, kb0 + cb, cb < bstride,
-                                            bnbr, bgrad)
-                                cb += 1
+                        if r2 < h2:
+                            s += _store(d0, d1, d2, r2, h, j, kb0 + cb, cb < bstride,
+                                        bnbr, bgrad)
+                            cb += 1
         count[i] = c
         bcount[i] = cb
         delta[i] = s

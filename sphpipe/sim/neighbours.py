@@ -3,9 +3,10 @@
 Particles are sorted by cell every step with a counting sort, so the particles of
 one cell are contiguous and, because cells are numbered x-fastest, so are the three
 cells of one x-row. A neighbour query therefore walks 9 contiguous index ranges
-instead of 27 cells. The one walk of those rows is the pair list's build
-(sim/neighbour_list.py), which every pass of the incompressible step reads; the weakly
-compressible step's own passes still walk the rows themselves (bit for bit as before).
+instead of 27 cells, through :func:`neighbour_row`, the one traversal every pass uses:
+the pair list's build (sim/neighbour_list.py), which every pass of the incompressible
+step and the heat pass read, the weakly compressible step's density and forces, the
+walls' density, and the surface's nearest-particle query.
 
 Positions outside the grid are clamped into the border cells. Clamping is monotone,
 so two particles closer than h still land in the same or adjacent cells: queries stay
@@ -94,6 +95,20 @@ def row_range(cell_start, cx, cy, cz, dims, dy, dz):
     x1 = min(cx + 1, nx - 1)
     base = nx * (y + ny * z)
     return cell_start[base + x0], cell_start[base + x1 + 1]
+
+
+# the x-rows of 3 cells that cover the 27 cells around a cell: every pass that walks
+# neighbours walks these, through neighbour_row, in one order (z, then y, outer)
+ROWS = 9
+
+
+@njit(cache=True, inline="always")
+def neighbour_row(cell_start, cx, cy, cz, dims, k):
+    """Index range [start, end) of the ``k``-th (0 .. ROWS - 1) x-row of 3 cells around
+    cell (cx, cy, cz): the one neighbour traversal. A pass walks
+    ``for k in range(ROWS): a, b = neighbour_row(...)`` over particles (or wall particles,
+    with their own ``cell_start``) sorted by cell; (0, 0) for a row outside the grid."""
+    return row_range(cell_start, cx, cy, cz, dims, k % 3 - 1, k // 3 - 1)
 
 
 @njit(cache=True, parallel=True)

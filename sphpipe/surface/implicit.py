@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..sim.neighbours import row_range
+from ..sim.neighbours import ROWS, neighbour_row
 
 
 @njit(cache=True, inline="always")
@@ -338,20 +338,19 @@ def nearest_and_weights(pts, px, py, pz, cell_start, gorigin, gcell, gdims, ir, 
         best = 1e300
         sw = 0.0
         acc = np.zeros(nk)
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(cell_start, cx, cy, cz, gdims, dy, dz)
-                for j in range(a, b):
-                    d2 = (x - px[j]) ** 2 + (y - py[j]) ** 2 + (z - pz[j]) ** 2
-                    if d2 < best:
-                        best = d2
-                        nearest[n] = j
-                    if d2 < ir2:
-                        t = 1.0 - d2 / ir2
-                        w = t * t * t
-                        sw += w
-                        for k in range(nk):
-                            acc[k] += w * fvals[k, j]
+        for row in range(ROWS):
+            a, b = neighbour_row(cell_start, cx, cy, cz, gdims, row)
+            for j in range(a, b):
+                d2 = (x - px[j]) ** 2 + (y - py[j]) ** 2 + (z - pz[j]) ** 2
+                if d2 < best:
+                    best = d2
+                    nearest[n] = j
+                if d2 < ir2:
+                    t = 1.0 - d2 / ir2
+                    w = t * t * t
+                    sw += w
+                    for k in range(nk):
+                        acc[k] += w * fvals[k, j]
         for k in range(nk):
             if sw > 0.0:
                 out[k, n] = acc[k] / sw
