@@ -139,10 +139,10 @@ def heat_rates_cells(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bc
                      bvol, btemp, bsource, wall_near, dims, h, kappa, rate):
     """:func:`heat_rates` walking the cells instead of a pair list: the weakly compressible
     step's own traversal, kept as it was before the pair list so that its frames stay bit
-    for bit (tests/test_wcsph_regression.py: the list keeps particle and wall neighbours
-    apart, the cell walk interleaves them row by row, and the sum's order is its
-    rounding). The pair terms are the same functions. ``cells``, ``cell_start``,
-    ``bcell_start``, ``wall_near``, ``dims``: the cell sort (sim/neighbours.py)."""
+    for bit (the list keeps particle and wall neighbours apart, the cell walk interleaves
+    them row by row, and the sum's order is its rounding). The pair terms are the same
+    functions. ``cells``, ``cell_start``, ``bcell_start``, ``wall_near``, ``dims``: the
+    cell sort (sim/neighbours.py)."""
     cw = kappa * 210.0 / (PI * h**5)
     ih = 1.0 / h
     px, py, pz = x[0], x[1], x[2]

@@ -3,8 +3,11 @@ equation of the density, so the step is bound by the speed of sound sqrt(k).
 
 Leap-frog kick-drift-kick for particles and rigid bodies alike: both drift before the
 force pass (rigid bodies with their last force and torque) and take the closing half
-kick after it. The solver's frames are those of sphpipe before the pressure-solver seam,
-bit for bit (tests/test_wcsph_regression.py).
+kick after it. The solver's frames were those of sphpipe before the pressure-solver seam,
+bit for bit, on the CPU model that made that comparison's references; on any CPU,
+tests/test_wcsph_regression.py holds robust per-frame quantities of three scenes to
+references within tolerances that round-off stays far under and a change of the
+physics exceeds.
 """
 
 import numpy as np
