@@ -4,6 +4,9 @@ equation of the density, so the step is bound by the speed of sound sqrt(k).
 Leap-frog kick-drift-kick for particles and rigid bodies alike: both drift before the
 force pass (rigid bodies with their last force and torque) and take the closing half
 kick after it. The effects' hooks (sim/effect.py) run at their stages of the step.
+tests/test_wcsph_regression.py holds robust per-frame quantities of three scenes to
+references within tolerances that round-off stays far under and a change of the
+physics exceeds.
 """
 
 import math
