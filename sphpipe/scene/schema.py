@@ -230,8 +230,10 @@ class Material(_Strict):
         description="Colour of the material's surface in images with `render.color_by = "
                     "\"material\"` (a matplotlib colour: a name such as `\"tan\"` or "
                     "`\"#d9a441\"`).")
+    # render_only: the renderer's key, not a table of the simulation's Materials (every
+    # other plain number or bool key is one, by its name: sim/model.py, table_keys)
     opacity: Float = Field(
-        1.0, gt=0, le=1, description="Opacity of the material's surface in images (-); below "
+        1.0, gt=0, le=1, json_schema_extra={"render_only": True}, description="Opacity of the material's surface in images (-); below "
                                      "1 shows what is inside it (a solid melting in a pool).")
 
     @field_validator("color")

@@ -72,8 +72,8 @@ class ElasticForces(Effect):
         self.solids = solids
         self.bonds = solids.bonds
         self.mass = np.ascontiguousarray(state.in_output_order("mass"), dtype=np.float64)
-        self.correct_table = (np.zeros(n, dtype=bool) if mats.correction is None
-                              else mats.correction[mat])
+        self.correct_table = (np.zeros(n, dtype=bool) if mats.gradient_correction is None
+                              else mats.gradient_correction[mat])
         self.rest_volume = self.mass / mats.rest_density[mat]
 
         def table(name, fill):

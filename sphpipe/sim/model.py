@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from ..phases import Phase
+from ..scene import schema
 from ..scene.load import SceneError
 from ..scene.sampling import sample_object, shape_bounds, wall_particles
 from . import budget
@@ -22,42 +23,97 @@ PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = (Phase.LIQUID, Phase.
                                                           Phase.RIGID, Phase.BOUNDARY)
 
 
-@dataclasses.dataclass(frozen=True)
+def table_keys(material=schema.Material):
+    """The keys of ``[materials.NAME]`` that are a table of ``Materials`` as they are:
+    every field of the schema's ``Material`` whose value is a plain number or bool
+    (integers and floats as float64, bools as bool) and never None, in the schema's
+    order; not the renderer's keys (``render_only`` on the field: opacity) and not the
+    keys ``Materials`` derives a table of the same name from (viscosity) or has another
+    attribute of that name (a property), which would be served instead."""
+    derived = {f.name for f in dataclasses.fields(Materials)} | set(vars(Materials))
+    out = []
+    for name, f in material.model_fields.items():
+        extra = f.json_schema_extra if isinstance(f.json_schema_extra, dict) else {}
+        if (f.annotation in (bool, int, float) and f.default is not None
+                and not extra.get("render_only") and name not in derived):
+            out.append(name)
+    return tuple(out)
+
+
+def _dtype(key, material=schema.Material):
+    return bool if material.model_fields[key].annotation is bool else np.float64
+
+
+@dataclasses.dataclass(frozen=True, init=False)
 class Materials:
-    """Material tables indexed by the per-particle material id.
+    """Material tables indexed by the per-particle material id, in the order of
+    ``names``.
+
+    Every plain number or bool key of the scene's ``[materials.NAME]`` (``table_keys()``:
+    rest_density, gas_constant, youngs_modulus, elastic_limit, gradient_correction,
+    zero_energy_control, surface_tension, ...) is a table of the same name, an (M,)
+    float64 or bool array held in ``tables`` and read as an attribute
+    (``materials.gradient_correction``); a new such key is one line in
+    sphpipe/scene/schema.py. The fields below are the tables derived from several keys
+    or with a conditional default, made by ``build``; where one has the name of a scene
+    key (viscosity) the derived table is the one served.
+
+    Any table may be None (not given: tests build partial Materials by hand); the code
+    that reads one says what None means. An attribute that is neither a field nor a
+    table key raises AttributeError.
 
     Attributes
     ----------
     names : tuple of str, material names as in the scene.
-    rest_density : (M,) float64, kg/m^3.
-    gas_constant : (M,) float64, m^2/s^2.
     viscosity : (M,) float64, Pa s: the material's viscosity plus the numerical
         viscosity rho0 alpha h c / 10 (Monaghan 1992's artificial viscosity written as
-        a kinematic viscosity, c = sqrt(k) of the material).
-    elastic ... correction : (M,) elastic material tables (sim/elastic.py).
+        a kinematic viscosity, c = sqrt(k) of the material). Derived: it replaces the
+        scene's ``viscosity``.
+    elastic ... shear_modulus : (M,) elastic material tables (sim/elastic.py).
+    tables : {key: (M,) array} of the scene's plain keys (see above).
     """
 
     names: tuple
-    rest_density: np.ndarray
-    gas_constant: np.ndarray
-    viscosity: np.ndarray
-    elastic: np.ndarray = None        # (M,) bool: bonded elastic material
-    lame_lambda: np.ndarray = None    # (M,) Pa
-    shear_modulus: np.ndarray = None  # (M,) Pa
-    elastic_limit: np.ndarray = None  # (M,) von Mises yield strain, inf = none
-    plastic_limit: np.ndarray = None  # (M,) -
-    creep: np.ndarray = None          # (M,) 1/s
-    damping: np.ndarray = None        # (M,) Pa s, viscosity on the Green strain rate
-    fracture_limit: np.ndarray = None  # (M,) stretch ratio, inf = none
-    correction: np.ndarray = None     # (M,) bool, Bonet-Lok gradient correction
-    zero_energy: np.ndarray = None    # (M,) -, zero-energy-mode control (implicit_elastic.py)
-    rigid: np.ndarray = None          # (M,) bool: rigid-body material (sim/rigid.py)
+    viscosity: np.ndarray = None
+    elastic: np.ndarray = None        # (M,) bool: bonded elastic material (phase)
+    lame_lambda: np.ndarray = None    # (M,) Pa, from youngs_modulus and poisson_ratio
+    shear_modulus: np.ndarray = None  # (M,) Pa, from youngs_modulus and poisson_ratio
+    rigid: np.ndarray = None          # (M,) bool: rigid-body material (phase; sim/rigid.py)
     solid_kind: np.ndarray = None     # (M,) int8: PHASE_ELASTIC/RIGID below t_solid, 0 never
     t_melt: np.ndarray = None         # (M,) K, +inf: never melts
     t_solid: np.ndarray = None        # (M,) K, +inf: always its solid kind (if any)
     body_pressure: np.ndarray = None  # (M,) share of pressure inside one body, 0..1
-    surface_tension: np.ndarray = None  # (M,) Akinci 2013 gamma (sim/surface_tension.py)
-    adhesion: np.ndarray = None       # (M,) Akinci 2013 beta
+    tables: dict = None               # {table_keys() entry: (M,) array}
+
+    def __init__(self, names, tables=None, **kw):
+        """``Materials(names=..., <field>=..., <table key>=...)``: the derived tables by
+        their field names, the scene's plain keys by their key names (or all of them as
+        ``tables``); TypeError for any other name."""
+        tables = dict(tables or {})
+        fields = {f.name for f in dataclasses.fields(self)} - {"names", "tables"}
+        for k, v in kw.items():
+            if k in fields:
+                continue
+            if k not in TABLE_KEYS:
+                raise TypeError(f"Materials() got an unexpected keyword argument {k!r}")
+            tables[k] = v
+        unknown = sorted(set(tables) - set(TABLE_KEYS))
+        if unknown:
+            raise TypeError(f"Materials(): {unknown} are not material table keys")
+        object.__setattr__(self, "names", names)
+        for k in fields:
+            object.__setattr__(self, k, kw.get(k))
+        object.__setattr__(self, "tables", tables)
+
+    def __getattr__(self, name):
+        # only for names that are not fields: a scene key's table (None if not given)
+        if name in TABLE_KEYS:
+            return (self.__dict__.get("tables") or {}).get(name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r} "
+                             "(neither a derived table nor a [materials] key)")
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | set(TABLE_KEYS))
 
     @property
     def changes_phase(self):
@@ -85,6 +141,10 @@ class Materials:
             return 0.0
         wave = np.sqrt((self.lame_lambda + 2.0 * self.shear_modulus) / self.rest_density)
         return float(wave[elastic].max())
+
+
+# the scene keys that are tables of Materials as they are (table_keys())
+TABLE_KEYS = table_keys()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -376,37 +436,31 @@ def build(loaded):
     if why:
         raise SceneError(f"{loaded.path}: {why}")
     names = tuple(sc.materials)
-    lam_g = [lame(sc.materials[k].youngs_modulus, sc.materials[k].poisson_ratio) for k in names]
+    mat = [sc.materials[k] for k in names]
+    lam_g = [lame(m.youngs_modulus, m.poisson_ratio) for m in mat]
     mats = Materials(
         names=names,
-        rest_density=np.array([sc.materials[k].rest_density for k in names]),
-        gas_constant=np.array([sc.materials[k].gas_constant for k in names]),
+        # every plain key as it is (TABLE_KEYS), then the derived tables
+        tables={key: np.array([getattr(m, key) for m in mat], dtype=_dtype(key))
+                for key in TABLE_KEYS},
+        # derived, under the scene key's name: the scene's viscosity plus the numerical one
         viscosity=np.array([
-            sc.materials[k].viscosity + sc.materials[k].rest_density * sim.artificial_viscosity
-            * h * math.sqrt(sc.materials[k].gas_constant) / 10.0 for k in names]),
-        elastic=np.array([sc.materials[k].phase == "elastic" for k in names]),
+            m.viscosity + m.rest_density * sim.artificial_viscosity * h
+            * math.sqrt(m.gas_constant) / 10.0 for m in mat]),
+        elastic=np.array([m.phase == "elastic" for m in mat]),
         lame_lambda=np.array([lg[0] for lg in lam_g]),
         shear_modulus=np.array([lg[1] for lg in lam_g]),
-        elastic_limit=np.array([sc.materials[k].elastic_limit for k in names]),
-        plastic_limit=np.array([sc.materials[k].plastic_limit for k in names]),
-        creep=np.array([sc.materials[k].creep for k in names]),
-        damping=np.array([sc.materials[k].damping for k in names]),
-        fracture_limit=np.array([sc.materials[k].fracture_limit for k in names]),
-        correction=np.array([sc.materials[k].gradient_correction for k in names]),
-        zero_energy=np.array([sc.materials[k].zero_energy_control for k in names]),
-        surface_tension=np.array([sc.materials[k].surface_tension for k in names]),
-        adhesion=np.array([sc.materials[k].adhesion for k in names]),
-        rigid=np.array([sc.materials[k].phase == "rigid" for k in names]),
+        rigid=np.array([m.phase == "rigid" for m in mat]),
         body_pressure=np.array([
-            sc.materials[k].body_pressure if sc.materials[k].body_pressure is not None
-            else (1.0 if sc.materials[k].melting_point is not None else 0.0) for k in names]),
+            m.body_pressure if m.body_pressure is not None
+            else (1.0 if m.melting_point is not None else 0.0) for m in mat]),
         solid_kind=np.array([{"liquid": 0, "elastic": Phase.ELASTIC, "rigid": Phase.RIGID}[
-            sc.materials[k].phase] for k in names], dtype=np.int8),
-        t_melt=np.array([np.inf if sc.materials[k].melting_point is None
-                         else sc.materials[k].melting_point for k in names]),
-        t_solid=np.array([np.inf if sc.materials[k].melting_point is None else (
-            sc.materials[k].solidification_point if sc.materials[k].solidification_point
-            is not None else sc.materials[k].melting_point) for k in names]),
+            m.phase] for m in mat], dtype=np.int8),
+        t_melt=np.array([np.inf if m.melting_point is None else m.melting_point
+                         for m in mat]),
+        t_solid=np.array([np.inf if m.melting_point is None else (
+            m.solidification_point if m.solidification_point is not None
+            else m.melting_point) for m in mat]),
     )
     # bond groups: objects joined by bonded_to (either direction) share one
     group = list(range(len(sc.objects)))
@@ -425,7 +479,7 @@ def build(loaded):
     paths = tuple(None if o.path is None else np.array(o.path, dtype=np.float64)
                   for o in sc.objects)
     v0 = lattice_volume(s, h)
-    diff = np.array([sc.materials[k].diffusivity for k in names])
+    diff = mats.diffusivity
 
     def intervals(sched):
         return None if sched is None else tuple((float(a), float(b)) for a, b in sched)

@@ -69,8 +69,8 @@ class DFSPH:
         self.elastic_solve = None
         if m.elasticity == "implicit":
             mats = m.materials
-            gamma = (np.zeros(n) if mats.zero_energy is None
-                     else mats.zero_energy[self.elastic.solids.material])
+            gamma = (np.zeros(n) if mats.zero_energy_control is None
+                     else mats.zero_energy_control[self.elastic.solids.material])
             self.elastic_solve = ImplicitElasticity(self.elastic, gamma,
                                                     m.elastic_tolerance,
                                                     m.elastic_iterations)
