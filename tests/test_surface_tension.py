@@ -218,7 +218,7 @@ def test_the_step_keeps_the_bound_of_strong_cohesion(tmp_path):
                 ke.append(0.5 * float((s.state.mass * s.state.v**2).sum()))
 
         sol.advance_to(0.3, on_step=on_step)
-        return float(np.mean(ke)), sol.scheme.stats()["bound"]
+        return float(np.mean(ke)), sol.bound
 
     quiet, bound = ringing(1.0)
     noisy, _ = ringing(4.0)
