@@ -44,12 +44,11 @@ momentum changes by round-off only. Angular momentum is conserved by f(x) exactl
 the linearised term to first order in dt (tests/test_implicit_elastic.py measures it).
 """
 
-import math
-
 import numpy as np
 from numba import njit, prange
 
 from . import elastic
+from .linalg import CG
 from .zero_energy import bond_weights, residual_flow
 
 
@@ -212,40 +211,6 @@ def system_apply(recv, free, mass, w, kw, out):
                 out[c, k] = 0.0
 
 
-@njit(cache=True)
-def dot(recv, a, b):
-    s = 0.0
-    for e in range(recv.shape[0]):
-        k = recv[e]
-        s += a[0, k] * b[0, k] + a[1, k] * b[1, k] + a[2, k] * b[2, k]
-    return s
-
-
-@njit(cache=True, parallel=True)
-def axpy(recv, alpha, x, y):
-    """y += alpha x on the rows recv."""
-    for e in prange(recv.shape[0]):
-        k = recv[e]
-        for c in range(3):
-            y[c, k] += alpha * x[c, k]
-
-
-@njit(cache=True, parallel=True)
-def precondition(recv, inv_diag, r, z):
-    for e in prange(recv.shape[0]):
-        k = recv[e]
-        for c in range(3):
-            z[c, k] = inv_diag[k] * r[c, k]
-
-
-@njit(cache=True, parallel=True)
-def search_update(recv, z, beta, p):
-    for e in prange(recv.shape[0]):
-        k = recv[e]
-        for c in range(3):
-            p[c, k] = z[c, k] + beta * p[c, k]
-
-
 @njit(cache=True, parallel=True)
 def geometry_sums(offsets, nbr, rev, active, d, vol, wgt, gd, gw):
     """Per particle k, what its Jacobi diagonal needs of the bond geometry: gd = sum_j
@@ -360,11 +325,12 @@ class ImplicitElasticity:
         n = len(forces.mass)
         nb = len(forces.bonds.nbr)
         self.gamma = np.ascontiguousarray(zero_energy, dtype=np.float64)
-        self.tolerance = float(tolerance)
-        self.max_iterations = int(max_iterations)
+        # one system in 3N unknowns, measured against the step's load or the first
+        # residual, the larger (see _solve)
+        self.cg = CG(n, tolerance, max_iterations, per_component=False, against_first=True)
         z3 = lambda: np.zeros((3, n))  # noqa: E731
         self.f, self.vel, self.dv, self.rhs = z3(), z3(), z3(), z3()
-        self.r, self.z, self.p, self.q, self.kv, self.kw = z3(), z3(), z3(), z3(), z3(), z3()
+        self.kv, self.kw = z3(), z3()
         self.F = np.zeros((n, 9))
         self.dF = np.zeros((n, 9))
         self.dP = np.zeros((n, 9))
@@ -384,6 +350,7 @@ class ImplicitElasticity:
         self.contact = None  # this step's ImplicitContact (set by step)
         self.plastic = False  # any elastic particle can yield (set with the geometry)
         self.version = -1
+        self.dt = 0.0  # the step's, for the CG operator (_apply)
         self.iterations = 0
         self.residual = 0.0
 
@@ -418,8 +385,9 @@ class ImplicitElasticity:
         if self.contact is not None:
             self.contact.increment(w, dt * dt, out)
 
-    def _apply(self, w, dt, out):
-        self.force_increment(w, dt, self.kw)
+    def _apply(self, w, out):
+        """out = (M + dt D + dt^2 H) w on the free rows (the CG operator); self.kw = Kf(w)."""
+        self.force_increment(w, self.dt, self.kw)
         system_apply(self.el.force_pids, self.free, self.el.mass, w, self.kw, out)
 
     def step(self, state, dt, contact=None):
@@ -446,7 +414,7 @@ class ImplicitElasticity:
         start_velocity(recv, where, state.v, self.dv, self.vel)
         self.force_increment(self.vel, dt, self.kv)
         first_residual(recv, self.free, where, el.mass, state.a, self.f, self.kv, self.dv, dt,
-                       self.r, self.rhs)
+                       self.cg.r, self.rhs)
         # the velocity change dv: preconditioned conjugate gradients
         self._solve(dt)
         # the step's elastic forces at v + dv (antisymmetric pair terms: momentum exact)
@@ -482,31 +450,13 @@ class ImplicitElasticity:
                     plastic, self.rot, self.ep, self.f)
 
     def _solve(self, dt):
-        """CG on (M + dt D + dt^2 H) dv = r from self.r (the guess's residual); kv follows
-        dv. The residual is measured against the step's load (dt (m a_other + f(x)), which
-        balances in a body at rest) or the first residual, the larger."""
-        recv = self.el.force_pids
-        r, z, p, q = self.r, self.z, self.p, self.q
-        ref = math.sqrt(max(dot(recv, self.rhs, self.rhs), dot(recv, r, r)))
-        precondition(recv, self.inv_diag, r, z)
-        p[:] = z
-        rz = dot(recv, r, z)
-        it = 0
-        res = math.sqrt(dot(recv, r, r))
-        while res > self.tolerance * ref and it < self.max_iterations:
-            self._apply(p, dt, q)  # q = A p; self.kw = Kf(p)
-            pq = dot(recv, p, q)
-            if pq <= 0.0:
-                break
-            alpha = rz / pq
-            axpy(recv, alpha, p, self.dv)
-            axpy(recv, alpha, self.kw, self.kv)
-            axpy(recv, -alpha, q, r)
-            precondition(recv, self.inv_diag, r, z)
-            rz_new = dot(recv, r, z)
-            search_update(recv, z, rz_new / rz if rz > 0.0 else 0.0, p)
-            rz = rz_new
-            res = math.sqrt(dot(recv, r, r))
-            it += 1
-        self.iterations = it
-        self.residual = res / ref if ref > 0.0 else 0.0
+        """CG (sim/linalg.py) on (M + dt D + dt^2 H) dv = r from self.cg.r (the guess's
+        residual); kv follows dv. The residual is measured against the step's load (dt
+        (m a_other + f(x)), which balances in a body at rest) or the first residual, the
+        larger."""
+        self.dt = dt
+        cg = self.cg
+        cg.solve(self._apply, self.el.force_pids, self.inv_diag, self.rhs, self.dv,
+                 ((self.kw, self.kv),))
+        self.iterations = cg.iterations
+        self.residual = cg.residual

@@ -13,8 +13,8 @@ unknowns i (free liquid, the pressure solves' ``solve``) is
         = m_i / dt v_i* + sum_{j body} c_ij v_j,
 
 with the bodies' velocities held during the solve. The matrix is symmetric positive
-definite, so conjugate gradients (Jacobi preconditioner, the three components at once)
-solve it; it starts from v*. The result enters as pair forces
+definite, so conjugate gradients (sim/linalg.py: Jacobi preconditioner, the three
+components at once) solve it; it starts from v*. The result enters as pair forces
 f_ij = c_ij (v_j' - v_i'), applied to both sides (v_i = v_i* + dt / m_i (sum_j f_ij - w_i v_i'),
 each body particle takes -f_ij), so momentum is conserved to round-off however far the
 iterations went, and the converged v' is the backward-Euler solution.
@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import viscosity_lap
+from .linalg import CG
 
 
 @njit(cache=True, parallel=True)
@@ -87,49 +88,10 @@ def apply(off, end, nbr, c, solve, diag, mass, dt, p, out):
 
 
 @njit(cache=True, parallel=True)
-def dots(a, b, part):
-    """Per component sum_i a_i b_i of two (3, N) arrays (zero off the unknowns), summed
-    in the fixed chunks of ``part`` (3, C) so that the result does not depend on the
-    number of threads."""
-    n = a.shape[1]
-    nc = part.shape[1]
-    for c in prange(nc):
-        s0 = s1 = s2 = 0.0
-        for i in range(c * n // nc, (c + 1) * n // nc):
-            s0 += a[0, i] * b[0, i]
-            s1 += a[1, i] * b[1, i]
-            s2 += a[2, i] * b[2, i]
-        part[0, c], part[1, c], part[2, c] = s0, s1, s2
-    out = np.zeros(3)
-    for c in range(nc):
-        for k in range(3):
-            out[k] += part[k, c]
-    return out
-
-
-@njit(cache=True, parallel=True)
-def axpy(alpha, x, y):
-    """y += alpha_k x per component k (alpha: (3,))."""
-    for i in prange(x.shape[1]):
-        for k in range(3):
-            y[k, i] += alpha[k] * x[k, i]
-
-
-@njit(cache=True, parallel=True)
-def precondition(solve, diag, mass, dt, r, z):
-    """z = r / (m_i / dt + diag_i) on the unknowns (Jacobi)."""
+def jacobi(solve, diag, mass, dt, inv):
+    """inv = 1 / (m_i / dt + diag_i) on the unknowns, 0 elsewhere (the preconditioner)."""
     for i in prange(solve.shape[0]):
-        s = 1.0 / (mass[i] / dt + diag[i]) if solve[i] else 0.0
-        for k in range(3):
-            z[k, i] = s * r[k, i]
-
-
-@njit(cache=True, parallel=True)
-def update_direction(beta, z, p):
-    """p = z + beta_k p per component."""
-    for i in prange(z.shape[1]):
-        for k in range(3):
-            p[k, i] = z[k, i] + beta[k] * p[k, i]
+        inv[i] = 1.0 / (mass[i] / dt + diag[i]) if solve[i] else 0.0
 
 
 @njit(cache=True, parallel=True)
@@ -197,14 +159,23 @@ class ImplicitViscosity:
     MAX_ITERATIONS = 100
 
     def __init__(self, n):
+        # three systems of one matrix (one per component), each measured against its b
+        self.cg = CG(n, self.TOLERANCE, self.MAX_ITERATIONS, per_component=True)
         z = lambda: np.zeros((3, n))  # noqa: E731
-        self.sol, self.r, self.z, self.p, self.ap, self.b = z(), z(), z(), z(), z(), z()
+        self.sol, self.b = z(), z()
+        self.rows = n  # the CG runs over every row (zero off the unknowns), in order
         self.diag = np.zeros(n)
-        self.part = np.zeros((3, 256))  # the dot products' fixed chunks
+        self.inv_diag = np.zeros(n)
         self.wall = np.zeros(n)
         self.c = np.zeros(0)
         self.iterations = 0
         self.residual = 0.0
+        self._args = None  # the operator's arguments during a solve
+
+    def _apply(self, p, out):
+        """out = A p (the CG operator)."""
+        off, end, nbr, c, solve, diag, mass, dt = self._args
+        apply(off, end, nbr, c, solve, diag, mass, dt, p, out)
 
     def solve(self, st, nl, walls, solve, h, v0, wall_friction, dt, react):
         """v of the unknowns <- backward-Euler viscosity over dt; ``react`` (3, N) <- the
@@ -214,37 +185,17 @@ class ImplicitViscosity:
             self.c = np.zeros(nl.nbr.shape[0])
         pair_weights(st.x, nl.off, nl.end, nl.nbr, nl.boff, nl.bend, nl.bnbr, walls.x, st.vol,
                      st.mu, solve, h, v0, wall_friction, self.c, self.diag, self.wall)
-        c, x, r, z, p, ap, b = self.c, self.sol, self.r, self.z, self.p, self.ap, self.b
-        part = self.part
+        c, x, b, cg = self.c, self.sol, self.b, self.cg
         rhs(nl.off, nl.end, nl.nbr, c, solve, st.mass, dt, st.v, b)
         start(solve, st.v, x)
-        apply(nl.off, nl.end, nl.nbr, c, solve, self.diag, st.mass, dt, x, ap)
-        np.subtract(b, ap, out=r)
-        bb = dots(b, b, part)
-        goal = (self.TOLERANCE ** 2) * bb
-        rr = dots(r, r, part)
-        it = 0
-        if (rr > goal).any():
-            precondition(solve, self.diag, st.mass, dt, r, z)
-            p[:] = z
-            rz = dots(r, z, part)
-            while it < self.MAX_ITERATIONS:
-                apply(nl.off, nl.end, nl.nbr, c, solve, self.diag, st.mass, dt, p, ap)
-                pap = dots(p, ap, part)
-                alpha = np.where(pap > 0.0, rz / np.where(pap > 0.0, pap, 1.0), 0.0)
-                axpy(alpha, p, x)
-                axpy(-alpha, ap, r)
-                it += 1
-                rr = dots(r, r, part)
-                if (rr <= goal).all():
-                    break
-                precondition(solve, self.diag, st.mass, dt, r, z)
-                rz_new = dots(r, z, part)
-                beta = np.where(rz > 0.0, rz_new / np.where(rz > 0.0, rz, 1.0), 0.0)
-                update_direction(beta, z, p)
-                rz = rz_new
+        jacobi(solve, self.diag, st.mass, dt, self.inv_diag)
+        self._args = (nl.off, nl.end, nl.nbr, c, solve, self.diag, st.mass, dt)
+        self._apply(x, cg.q)
+        np.subtract(b, cg.q, out=cg.r)
+        it = cg.solve(self._apply, self.rows, self.inv_diag, b, x)
+        self._args = None
         self.iterations = it
-        self.residual = float(np.sqrt((rr / np.where(bb > 0.0, bb, 1.0)).max()))
+        self.residual = cg.residual
         reaction(st.x, nl.off, nl.end, nl.nbr, st.vol, st.mu, solve, h, st.mass, x, st.v, react)
         settle(nl.off, nl.end, nl.nbr, c, solve, self.wall, st.mass, dt, x, st.v)
         return it
