@@ -60,6 +60,7 @@ from numba import njit, prange
 
 from .kernels import PI
 from .neighbours import cell_coords, row_range
+from .viscosity import pair_coefficient, wall_coefficient
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -247,7 +248,7 @@ def forces(x, v, cells, mass, vol, pd, mu, body, shield, contact, cell_start, bx
                     keep = 1.0 if (bi < 0 or body[j] != bi) else 1.0 - min(si, shield[j])
                     fp = (pdi + pd[j]) * cw * q * q * q * keep
                     # viscosity: mu_ij V_i V_j (v_j - v_i) lap W_visc
-                    fv = 0.5 * (mui + mu[j]) * idi * vol[j] * clap * hr * keep
+                    fv = pair_coefficient(mui, mu[j], idi, vol[j]) * clap * hr * keep
                     f0 += fp * d0 + fv * (vx[j] - vxi)
                     f1 += fp * d1 + fv * (vy[j] - vyi)
                     f2 += fp * d2 + fv * (vz[j] - vzi)
@@ -263,7 +264,7 @@ def forces(x, v, cells, mass, vol, pd, mu, body, shield, contact, cell_start, bx
                     q = hr * ih
                     # wall particles carry their own pressure; walls rest, so v_b = 0
                     fp = (pdi + bpd[j]) * cw * q * q * q
-                    fv = wall_friction * mui * v0 * idi * clap * hr
+                    fv = wall_coefficient(wall_friction, mui, v0, idi) * clap * hr
                     f0 += fp * d0 - fv * vxi
                     f1 += fp * d1 - fv * vyi
                     f2 += fp * d2 - fv * vzi

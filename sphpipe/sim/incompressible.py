@@ -46,6 +46,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import viscosity_lap
+from .viscosity import pair_coefficient, wall_coefficient
 
 
 @njit(cache=True, parallel=True)
@@ -202,7 +203,7 @@ def non_pressure(x, v, off, end, nbr, grad, boff, bend, bnbr, bgrad, bx, mass, v
             keep = 1.0 if (bi < 0 or body[j] != bi) else 1.0 - min(si, shield[j])
             d0, d1, d2 = xi - x[0, j], yi - x[1, j], zi - x[2, j]
             r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            fv = 0.5 * (mu[i] + mu[j]) * vol[i] * vol[j] * viscosity_lap(r, h) * keep
+            fv = pair_coefficient(mu[i], mu[j], vol[i], vol[j]) * viscosity_lap(r, h) * keep
             if implicit and (solve[i] or solve[j]):
                 fv = 0.0
             f0 += fv * (v[0, j] - vxi)
@@ -217,7 +218,7 @@ def non_pressure(x, v, off, end, nbr, grad, boff, bend, bnbr, bgrad, bx, mass, v
             j = bnbr[k]
             d0, d1, d2 = xi - bx[0, j], yi - bx[1, j], zi - bx[2, j]
             r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            fv = wall_friction * mu[i] * v0 * vol[i] * viscosity_lap(r, h)
+            fv = wall_coefficient(wall_friction, mu[i], v0, vol[i]) * viscosity_lap(r, h)
             if implicit and solve[i]:
                 fv = 0.0
             f0 -= fv * vxi

@@ -27,6 +27,23 @@ from .kernels import viscosity_lap
 from .linalg import CG
 
 
+@njit(cache=True, inline="always")
+def pair_coefficient(mu_i, mu_j, vol_i, vol_j):
+    """mu_ij V_i V_j with mu_ij = (mu_i + mu_j) / 2 (Pa s m^6): the viscosity pair
+    coefficient of Mueller 2003 Eq. 8 in the number-density form (fluid.py); times the
+    kernel's Laplacian (kernels.viscosity_lap) it is c_ij, the pair force c_ij (v_j - v_i).
+    The one place it is written: fluid.forces, incompressible.non_pressure and this
+    module call it."""
+    return 0.5 * (mu_i + mu_j) * vol_i * vol_j
+
+
+@njit(cache=True, inline="always")
+def wall_coefficient(wall_friction, mu_i, v0, vol_i):
+    """wall_friction mu_i v0 V_i: the same for a (resting) wall particle of lattice volume
+    v0, with the share ``wall_friction`` of the fluid's viscosity; times lap W it is w_ib."""
+    return wall_friction * mu_i * v0 * vol_i
+
+
 @njit(cache=True, parallel=True)
 def pair_weights(x, off, end, nbr, boff, bend, bnbr, bx, vol, mu, solve, h, v0, wall_friction,
                  c, diag, wall):
@@ -41,14 +58,14 @@ def pair_weights(x, off, end, nbr, boff, bend, bnbr, bx, vol, mu, solve, h, v0, 
                 j = nbr[k]
                 d0, d1, d2 = xi - x[0, j], yi - x[1, j], zi - x[2, j]
                 r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                cij = 0.5 * (mu[i] + mu[j]) * vol[i] * vol[j] * viscosity_lap(r, h)
+                cij = pair_coefficient(mu[i], mu[j], vol[i], vol[j]) * viscosity_lap(r, h)
                 c[k] = cij
                 d += cij
             for k in range(np.uint64(boff[i]), np.uint64(bend[i])):
                 j = bnbr[k]
                 d0, d1, d2 = xi - bx[0, j], yi - bx[1, j], zi - bx[2, j]
                 w += viscosity_lap(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), h)
-            w *= wall_friction * mu[i] * v0 * vol[i]
+            w *= wall_coefficient(wall_friction, mu[i], v0, vol[i])
         diag[i] = d + w
         wall[i] = w
 
@@ -143,7 +160,7 @@ def reaction(x, off, end, nbr, vol, mu, solve, h, mass, sol, v, acc):
                 if solve[i]:
                     d0, d1, d2 = xb - x[0, i], yb - x[1, i], zb - x[2, i]
                     r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                    cbi = 0.5 * (mu[b] + mu[i]) * vol[b] * vol[i] * viscosity_lap(r, h)
+                    cbi = pair_coefficient(mu[b], mu[i], vol[b], vol[i]) * viscosity_lap(r, h)
                     f0 += cbi * (sol[0, i] - v[0, b])
                     f1 += cbi * (sol[1, i] - v[1, b])
                     f2 += cbi * (sol[2, i] - v[2, b])
