@@ -261,6 +261,18 @@ def test_wendland_gradient_factor_is_minus_dw_dr_over_r(h):
     assert K.wendland_gf(0.0, h) == pytest.approx(210.0 / (math.pi * h**5), rel=1e-14)
 
 
+@pytest.mark.parametrize("h", H_VALUES)
+def test_normalisation_constants_are_the_kernels_own(h):
+    # the constants the branch-free pair loops (fluid.py, boundary.py, heat.py) take from
+    # kernels.py are those of the kernels themselves (each checked by quadrature above):
+    # W(0) = wendland_c, -(dW/dr)/r at 0 = wendland_gf_c, lap W(0) = viscosity_lap_c h,
+    # exactly; wendland_gf_c's scale multiplies it (to round-off)
+    assert K.wendland(0.0, h) == K.wendland_c(h)
+    assert K.wendland_gf(0.0, h) == K.wendland_gf_c(h)
+    assert K.viscosity_lap(0.0, h) == K.viscosity_lap_c(h) * h
+    assert K.wendland_gf_c(h, 1.05) == pytest.approx(1.05 * K.wendland_gf_c(h), rel=1e-15)
+
+
 # --- Akinci 2013's force profiles (sim/surface_tension.py) ----------------------------
 
 

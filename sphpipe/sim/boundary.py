@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..phases import BOUNDARY
-from .kernels import PI
+from .kernels import wendland_c
 from .neighbours import SortedGrid, cell_coords, row_range
 
 
@@ -43,7 +43,7 @@ def wall_density(bx, bcells, bstatic, active, x, cell_start, dims, h, bdelta):
     contribution of the particles ``x`` (1/m^3), with the Wendland C2 density kernel of
     fluid.density. The others cannot meet fluid and keep their static density; the
     static wall-wall part itself is this sum with the walls as ``x`` and zero static."""
-    c6 = 21.0 / (2.0 * PI * h**3)
+    c6 = wendland_c(h)
     ih = 1.0 / h
     bpx, bpy, bpz = bx[0], bx[1], bx[2]
     px, py, pz = x[0], x[1], x[2]

@@ -58,7 +58,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import PI
+from .kernels import viscosity_lap_c, wendland_c, wendland_gf_c
 from .neighbours import cell_coords, row_range
 from .viscosity import pair_coefficient, wall_coefficient
 
@@ -80,7 +80,7 @@ def density(x, cells, mass, cell_start, bx, bcell_start, wall_near, dims, h, rho
     h : float, support radius (m).
     rho, delta : (N,) float64 outputs, kg/m^3 and 1/m^3.
     """
-    c6 = 21.0 / (2.0 * PI * h**3)
+    c6 = wendland_c(h)
     ih = 1.0 / h
     px, py, pz = x[0], x[1], x[2]
     bpx, bpy, bpz = bx[0], bx[1], bx[2]
@@ -204,9 +204,9 @@ def forces(x, v, cells, mass, vol, pd, mu, body, shield, contact, cell_start, bx
     gravity : (3,) float64, m/s^2.
     acc : (3, N) float64 output, m/s^2.
     """
-    cw = 210.0 / (PI * h**5)   # Wendland: -(dW/dr)/r = cw (1 - r/h)^3
+    cw = wendland_gf_c(h)   # Wendland: -(dW/dr)/r = cw (1 - r/h)^3
     ih = 1.0 / h
-    clap = 45.0 / (PI * h**6)               # viscosity: lap W = clap (h - r)
+    clap = viscosity_lap_c(h)   # viscosity: lap W = clap (h - r)
     px, py, pz = x[0], x[1], x[2]
     vx, vy, vz = v[0], v[1], v[2]
     bpx, bpy, bpz = bx[0], bx[1], bx[2]

@@ -44,11 +44,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import wendland_gf
+from .kernels import wendland_gf, wendland_gf_c
 from .model import lattice_volume
 from .neighbours import cell_coords, row_range
-
-PI = math.pi
 
 
 def laplacian_factor(s, h):
@@ -64,7 +62,7 @@ def laplacian_factor(s, h):
     X, Y, Z = np.meshgrid(r, r, r, indexing="ij")
     d = np.sqrt(X**2 + Y**2 + Z**2).ravel()
     d = d[(d > 0) & (d < h)]
-    cw = 210.0 / (PI * h**5)
+    cw = wendland_gf_c.py_func(h)  # in Python (numba's h**5 rounds differently)
     total = np.sum(cw * (1.0 - d / h) ** 3 * d * d)
     return 3.0 / (lattice_volume(s, h) * total)
 
@@ -112,7 +110,7 @@ def heat_rates(x, off, end, nbr, boff, bend, bnbr, mass, vol, temperature, inv_c
         1 while the wall particle belongs to an active source, else 0.
     rate : (N,) output, K/s.
     """
-    cw = kappa * 210.0 / (PI * h**5)   # Wendland C2: F = -(dW/dr)/r = cw (1 - r/h)^3
+    cw = wendland_gf_c(h, kappa)   # Wendland C2: F = -(dW/dr)/r = cw (1 - r/h)^3
     ih = 1.0 / h
     px, py, pz = x[0], x[1], x[2]
     bpx, bpy, bpz = bx[0], bx[1], bx[2]
@@ -143,7 +141,7 @@ def heat_rates_cells(x, cells, mass, vol, temperature, inv_c, cell_start, bx, bc
     apart, the cell walk interleaves them row by row, and the sum's order is its
     rounding). The pair terms are the same functions. ``cells``, ``cell_start``,
     ``bcell_start``, ``wall_near``, ``dims``: the cell sort (sim/neighbours.py)."""
-    cw = kappa * 210.0 / (PI * h**5)
+    cw = wendland_gf_c(h, kappa)
     ih = 1.0 / h
     px, py, pz = x[0], x[1], x[2]
     bpx, bpy, bpz = bx[0], bx[1], bx[2]

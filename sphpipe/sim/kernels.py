@@ -68,10 +68,16 @@ def viscosity(r, h):
 
 
 @njit(cache=True, inline="always")
+def viscosity_lap_c(h):
+    """45 / (pi h^6) (1/m^6): the Laplacian is viscosity_lap_c(h) (h - r) inside h."""
+    return 45.0 / (PI * h**6)
+
+
+@njit(cache=True, inline="always")
 def viscosity_lap(r, h):
     if r >= h:
         return 0.0
-    return 45.0 / (PI * h**6) * (h - r)
+    return viscosity_lap_c(h) * (h - r)
 
 
 # --- cosine elasticity kernel (Solenthaler 2007, §Elastic Bodies) ---------------
@@ -103,12 +109,26 @@ def elastic_dr(r, h):
 # positive, so particles under pressure do not pair up (Dehnen & Aly 2012), and
 # -(dW/dr)/r = 210 / (pi h^5) (1 - q)^3 needs no division by r.
 @njit(cache=True, inline="always")
+def wendland_c(h):
+    """21 / (2 pi h^3) (1/m^3): W = wendland_c(h) (1 - q)^4 (1 + 4 q) inside h."""
+    return 21.0 / (2.0 * PI * h**3)
+
+
+@njit(cache=True, inline="always")
+def wendland_gf_c(h, scale=1.0):
+    """scale 210 / (pi h^5) (1/m^5, times scale): the gradient factor -(dW/dr)/r is
+    wendland_gf_c(h) (1 - q)^3 inside h. ``scale`` multiplies 210 before the division, the
+    order heat.py's sums were written in (scale 1 gives 210 / (pi h^5) to the bit)."""
+    return scale * 210.0 / (PI * h**5)
+
+
+@njit(cache=True, inline="always")
 def wendland(r, h):
     if r >= h:
         return 0.0
     q = r / h
     a = 1.0 - q
-    return 21.0 / (2.0 * PI * h**3) * a * a * a * a * (1.0 + 4.0 * q)
+    return wendland_c(h) * a * a * a * a * (1.0 + 4.0 * q)
 
 
 @njit(cache=True, inline="always")
@@ -117,7 +137,7 @@ def wendland_dr(r, h):
         return 0.0
     q = r / h
     a = 1.0 - q
-    return -210.0 / (PI * h**5) * r * a * a * a
+    return -wendland_gf_c(h) * r * a * a * a
 
 
 @njit(cache=True, inline="always")
@@ -128,7 +148,7 @@ def wendland_gf(r, h):
     if r >= h:
         return 0.0
     a = 1.0 - r / h
-    return 210.0 / (PI * h**5) * a * a * a
+    return wendland_gf_c(h) * a * a * a
 
 
 # --- Akinci, Akinci, Teschner 2013: cohesion and adhesion profiles --------------
