@@ -30,7 +30,7 @@ from numba import njit, prange
 from ..phases import BOUNDARY
 from .effect import Effect
 from .kernels import wendland_c
-from .neighbours import SortedGrid, cell_coords, row_range
+from .neighbours import ROWS, SortedGrid, cell_coords, neighbour_row
 
 
 def wall_layers(s, h):
@@ -52,16 +52,15 @@ def wall_density(bx, bcells, bstatic, active, x, cell_start, dims, h, bdelta):
         i = active[k]
         s = 0.0
         cx, cy, cz = cell_coords(bcells[i], dims)
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = bpx[i] - px[j]
-                    d1 = bpy[i] - py[j]
-                    d2 = bpz[i] - pz[j]
-                    q = min(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 1.0)
-                    a = 1.0 - q
-                    s += a * a * a * a * (1.0 + 4.0 * q)
+        for row in range(ROWS):
+            a, b = neighbour_row(cell_start, cx, cy, cz, dims, row)
+            for j in range(np.uint64(a), np.uint64(b)):
+                d0 = bpx[i] - px[j]
+                d1 = bpy[i] - py[j]
+                d2 = bpz[i] - pz[j]
+                q = min(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 1.0)
+                a = 1.0 - q
+                s += a * a * a * a * (1.0 + 4.0 * q)
         bdelta[i] = bstatic[i] + c6 * s
 
 
@@ -82,11 +81,10 @@ def cells_near_walls(bcell_start, dims, out):
     for c in prange(out.shape[0]):
         cx, cy, cz = cell_coords(c, dims)
         near = False
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
-                if b > a:
-                    near = True
+        for row in range(ROWS):
+            a, b = neighbour_row(bcell_start, cx, cy, cz, dims, row)
+            if b > a:
+                near = True
         out[c] = near
 
 

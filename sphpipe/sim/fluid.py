@@ -59,7 +59,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernels import viscosity_lap_c, wendland_c, wendland_gf_c
-from .neighbours import cell_coords, row_range
+from .neighbours import CELLS, ROWS, cell_coords, neighbour_cell, neighbour_row
 from .viscosity import pair_coefficient, wall_coefficient
 
 
@@ -92,26 +92,25 @@ def density(x, cells, mass, cell_start, bx, bcell_start, wall_near, dims, h, rho
         ci = cells[i]
         near = wall_near[ci]
         cx, cy, cz = cell_coords(ci, dims)
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi - px[j]
-                    d1 = yi - py[j]
-                    d2 = zi - pz[j]
-                    q = min(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 1.0)
-                    a = 1.0 - q
-                    s += a * a * a * a * (1.0 + 4.0 * q)
-                if not near:
-                    continue
-                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi - bpx[j]
-                    d1 = yi - bpy[j]
-                    d2 = zi - bpz[j]
-                    q = min(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 1.0)
-                    a = 1.0 - q
-                    s += a * a * a * a * (1.0 + 4.0 * q)
+        for row in range(ROWS):
+            a, b = neighbour_row(cell_start, cx, cy, cz, dims, row)
+            for j in range(np.uint64(a), np.uint64(b)):
+                d0 = xi - px[j]
+                d1 = yi - py[j]
+                d2 = zi - pz[j]
+                q = min(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 1.0)
+                a = 1.0 - q
+                s += a * a * a * a * (1.0 + 4.0 * q)
+            if not near:
+                continue
+            a, b = neighbour_row(bcell_start, cx, cy, cz, dims, row)
+            for j in range(np.uint64(a), np.uint64(b)):
+                d0 = xi - bpx[j]
+                d1 = yi - bpy[j]
+                d2 = zi - bpz[j]
+                q = min(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * ih, 1.0)
+                a = 1.0 - q
+                s += a * a * a * a * (1.0 + 4.0 * q)
         delta[i] = c6 * s
         rho[i] = mass[i] * delta[i]
 
@@ -141,20 +140,17 @@ def contacts(cells, body, shield, cell_start, dims, cell_body, contact):
                 k = -1
                 break
         cell_body[c] = k
-    nx, ny, nz = dims[0], dims[1], dims[2]
     for i in prange(cells.shape[0]):
         bi = body[i]
         touch = bi < 0 or shield[i] < 1.0  # its own body's pairs carry some pressure
         if not touch:
             cx, cy, cz = cell_coords(cells[i], dims)
-            for z in range(cz - 1, cz + 2):
-                for y in range(cy - 1, cy + 2):
-                    for x in range(cx - 1, cx + 2):
-                        if x < 0 or y < 0 or z < 0 or x >= nx or y >= ny or z >= nz:
-                            continue
-                        k = cell_body[x + nx * (y + ny * z)]
-                        if k != bi and k != EMPTY:
-                            touch = True
+            for n in range(CELLS):
+                cn = neighbour_cell(cx, cy, cz, dims, n)
+                if cn >= 0:
+                    k = cell_body[cn]
+                    if k != bi and k != EMPTY:
+                        touch = True
         contact[i] = touch
 
 
@@ -230,44 +226,43 @@ def forces(x, v, cells, mass, vol, pd, mu, body, shield, contact, cell_start, bx
         cx, cy, cz = cell_coords(ci, dims)
         # interior of a body: every pair in the row below is masked
         touch = contact[i]
-        for dz in range(-1, 2):
-            for dy in range(-1, 2):
-                a, b = row_range(cell_start, cx, cy, cz, dims, dy, dz)
-                if not touch:
-                    b = a
-                for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi - px[j]
-                    d1 = yi - py[j]
-                    d2 = zi - pz[j]
-                    r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                    hr = max(h - r, 0.0)
-                    q = hr * ih
-                    # pressure: -(p_i/delta_i^2 + p_j/delta_j^2) grad W, repulsive along d
-                    # (q = 1 - r/h here)
-                    # inside one body only the share 1 - shield (a select, not a branch)
-                    keep = 1.0 if (bi < 0 or body[j] != bi) else 1.0 - min(si, shield[j])
-                    fp = (pdi + pd[j]) * cw * q * q * q * keep
-                    # viscosity: mu_ij V_i V_j (v_j - v_i) lap W_visc
-                    fv = pair_coefficient(mui, mu[j], idi, vol[j]) * clap * hr * keep
-                    f0 += fp * d0 + fv * (vx[j] - vxi)
-                    f1 += fp * d1 + fv * (vy[j] - vyi)
-                    f2 += fp * d2 + fv * (vz[j] - vzi)
-                if not near:
-                    continue
-                a, b = row_range(bcell_start, cx, cy, cz, dims, dy, dz)
-                for j in range(np.uint64(a), np.uint64(b)):
-                    d0 = xi - bpx[j]
-                    d1 = yi - bpy[j]
-                    d2 = zi - bpz[j]
-                    r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-                    hr = max(h - r, 0.0)
-                    q = hr * ih
-                    # wall particles carry their own pressure; walls rest, so v_b = 0
-                    fp = (pdi + bpd[j]) * cw * q * q * q
-                    fv = wall_coefficient(wall_friction, mui, v0, idi) * clap * hr
-                    f0 += fp * d0 - fv * vxi
-                    f1 += fp * d1 - fv * vyi
-                    f2 += fp * d2 - fv * vzi
+        for row in range(ROWS):
+            a, b = neighbour_row(cell_start, cx, cy, cz, dims, row)
+            if not touch:
+                b = a
+            for j in range(np.uint64(a), np.uint64(b)):
+                d0 = xi - px[j]
+                d1 = yi - py[j]
+                d2 = zi - pz[j]
+                r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                hr = max(h - r, 0.0)
+                q = hr * ih
+                # pressure: -(p_i/delta_i^2 + p_j/delta_j^2) grad W, repulsive along d
+                # (q = 1 - r/h here)
+                # inside one body only the share 1 - shield (a select, not a branch)
+                keep = 1.0 if (bi < 0 or body[j] != bi) else 1.0 - min(si, shield[j])
+                fp = (pdi + pd[j]) * cw * q * q * q * keep
+                # viscosity: mu_ij V_i V_j (v_j - v_i) lap W_visc
+                fv = pair_coefficient(mui, mu[j], idi, vol[j]) * clap * hr * keep
+                f0 += fp * d0 + fv * (vx[j] - vxi)
+                f1 += fp * d1 + fv * (vy[j] - vyi)
+                f2 += fp * d2 + fv * (vz[j] - vzi)
+            if not near:
+                continue
+            a, b = neighbour_row(bcell_start, cx, cy, cz, dims, row)
+            for j in range(np.uint64(a), np.uint64(b)):
+                d0 = xi - bpx[j]
+                d1 = yi - bpy[j]
+                d2 = zi - bpz[j]
+                r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                hr = max(h - r, 0.0)
+                q = hr * ih
+                # wall particles carry their own pressure; walls rest, so v_b = 0
+                fp = (pdi + bpd[j]) * cw * q * q * q
+                fv = wall_coefficient(wall_friction, mui, v0, idi) * clap * hr
+                f0 += fp * d0 - fv * vxi
+                f1 += fp * d1 - fv * vyi
+                f2 += fp * d2 - fv * vzi
         im = 1.0 / mass[i]
         acc[0, i] = f0 * im + gravity[0]
         acc[1, i] = f1 * im + gravity[1]

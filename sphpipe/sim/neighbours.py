@@ -111,6 +111,21 @@ def neighbour_row(cell_start, cx, cy, cz, dims, k):
     return row_range(cell_start, cx, cy, cz, dims, k % 3 - 1, k // 3 - 1)
 
 
+# the cells around a cell, itself included (a pass over cells, not particles)
+CELLS = 27
+
+
+@njit(cache=True, inline="always")
+def neighbour_cell(cx, cy, cz, dims, k):
+    """Linear index of the ``k``-th (0 .. CELLS - 1) of the 27 cells around cell
+    (cx, cy, cz), x fastest, or -1 where it lies outside the grid."""
+    x, y, z = cx + k % 3 - 1, cy + (k // 3) % 3 - 1, cz + k // 9 - 1
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    if x < 0 or y < 0 or z < 0 or x >= nx or y >= ny or z >= nz:
+        return -1
+    return x + nx * (y + ny * z)
+
+
 @njit(cache=True, parallel=True)
 def gather_vec(src, order, dst):
     """dst[:, i] = src[:, order[i]] for (3, N) arrays."""

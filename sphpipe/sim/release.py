@@ -2,7 +2,6 @@
 their particles move with the object's velocity and angular velocity about their centre
 of mass, and solid ones join their bodies (a bond-graph change: the bodies follow)."""
 
-
 from .effect import Effect
 from .model import object_motion
 
