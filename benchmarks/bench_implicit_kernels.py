@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from sphpipe.scene import load_scene
-from sphpipe.sim import implicit_elastic as ie
+from sphpipe.sim.solids import implicit_elastic as ie
 from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
 

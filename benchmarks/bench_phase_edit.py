@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_phase import SCENE, submerged  # noqa: E402
 
 from sphpipe.scene import load_scene  # noqa: E402
-from sphpipe.sim.bonds import partners  # noqa: E402
+from sphpipe.sim.solids.bonds import partners  # noqa: E402
 from sphpipe.sim.model import build  # noqa: E402
 from sphpipe.sim.solver import Solver  # noqa: E402
 

@@ -6,9 +6,11 @@ uncounted, and coincident particles bonded with a reference vector of length 0.
 import numpy as np
 
 from sphpipe.scene import load_scene
-from sphpipe.sim import bonds, elastic, phase
+from sphpipe.sim.solids import bonds
+from sphpipe.sim.solids import elastic
+from sphpipe.sim.thermal import phase
 from sphpipe.sim.model import PHASE_ELASTIC, PHASE_RIGID, build
-from sphpipe.sim.neighbour_list import points_list
+from sphpipe.sim.neighbours.pair_list import points_list
 from sphpipe.sim.solver import Solver
 
 SCENE = """\

@@ -1,4 +1,4 @@
-"""The air's cooling of the free surface (sim/cooling.py, an effect of its own): each
+"""The air's cooling of the free surface (sim/thermal/cooling.py, an effect of its own): each
 heat sub-step adds -lambda w_i (T_i - T_amb) to dT/dt, w_i the particle's share of a free
 surface, and the heat pass integrates it with explicit Euler within 0.5 / lambda."""
 

@@ -1,5 +1,5 @@
-"""The incompressible solver (sim/solvers/dfsph.py, sim/incompressible.py, Bender &
-Koschier 2015, 2017) and its neighbour list (sim/neighbour_list.py): facts that do not
+"""The incompressible solver (sim/solvers/dfsph.py, sim/fluid/incompressible.py, Bender &
+Koschier 2015, 2017) and its neighbour list (sim/neighbours/pair_list.py): facts that do not
 depend on a scene's tuning. The hydrostatic tank and the dam break against Martin &
 Moyce run on both solvers in their own test files, with the density error asserted.
 """

@@ -1,4 +1,4 @@
-"""Elastic bodies (sim/elastic.py, Solenthaler 2007 §Elastic Bodies): kinematics, the
+"""Elastic bodies (sim/solids/elastic.py, Solenthaler 2007 §Elastic Bodies): kinematics, the
 absolute stiffness, conservation, and the plastic and fracture limits.
 
 Lattice blocks of spacing S with bonds within h = 2 S. Affine deformations x = F X are
@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from sphpipe.sim import elastic
+from sphpipe.sim.solids import elastic
 
 S = 0.01
 H = 2 * S
@@ -229,9 +229,9 @@ def test_a_bar_stretched_past_the_fracture_limit_breaks_in_two():
     remain. Pulling 0.1 S stretches none past 1.2 (at most 1.1) and breaks nothing."""
     from types import SimpleNamespace
 
-    from sphpipe.sim.bodies import SolidBodies
-    from sphpipe.sim.elastic_forces import ElasticForces
-    from sphpipe.sim.rigid import RigidBodies
+    from sphpipe.sim.solids.bodies import SolidBodies
+    from sphpipe.sim.solids.elastic_forces import ElasticForces
+    from sphpipe.sim.solids.rigid import RigidBodies
     from sphpipe.sim.model import Materials, State
 
     idx, X = block((12, 3, 3))

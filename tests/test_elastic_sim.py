@@ -317,7 +317,7 @@ max = [0.3, 0.3, 0.06]
     assert inside.sum() > 0.2 * np.sum(st.body_id >= 0)
     st.contact[:] = True
     st.a[:] = 0.0
-    from sphpipe.sim import fluid
+    from sphpipe.sim.fluid import equation_of_state as fluid
     m, w = model, sol.walls
     fluid.forces(st.x, st.v, st.cells, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
                  st.contact,

@@ -1,4 +1,4 @@
-"""Nozzle emitters (sim/emitter.py; Solenthaler 2007, Figs. 12-13 pour hot liquid in).
+"""Nozzle emitters (sim/fluid/emitter.py; Solenthaler 2007, Figs. 12-13 pour hot liquid in).
 
 Facts asserted:
 - counts: a disc of radius 2 s holds the 13 lattice sites with i^2 + j^2 <= 4, and by
@@ -21,7 +21,7 @@ import pytest
 
 from sphpipe.io.frames import PHASE_WAITING
 from sphpipe.scene import SceneError, load_scene
-from sphpipe.sim.emitter import outlet_sites
+from sphpipe.sim.fluid.emitter import outlet_sites
 from sphpipe.sim.model import build
 from sphpipe.sim.run import simulate
 from sphpipe.sim.solver import Solver

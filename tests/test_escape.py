@@ -73,7 +73,7 @@ def test_a_splash_drifting_out_over_the_wall_top_as_it_drops_back_has_escaped():
     y = 0 above it and crossed the leak margin (h) 0.7 mm below the wall's top edge on
     its way down: it went over the wall, not through it. Within h below the edge it is a
     splash; deeper down, outside the walls, it is still a leak."""
-    from sphpipe.sim.boundary import retire_escaped
+    from sphpipe.sim.fluid.boundary import retire_escaped
     from sphpipe.sim.integrate import motion_extremes
 
     lo, hi, h, s = np.zeros(3), np.array([0.5832, 0.1458, 0.4374]), 0.0108, 0.0054

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sphpipe.scene import load_scene
-from sphpipe.sim import heat
+from sphpipe.sim.thermal import heat
 from sphpipe.sim.model import build
 from sphpipe.sim.run import simulate
 from sphpipe.sim.solver import BlowUp, Solver

@@ -1,6 +1,6 @@
 """Solenthaler 2007, Figs. 12-13: hot liquid chocolate meets cold cream and freezes to a
 shell (scenes/fig12_shell.toml) or a partial shell (scenes/fig13_partial_shell.toml),
-both poured in by a nozzle (sim/emitter.py), run to their end at --scale 0.5 (225-273
+both poured in by a nozzle (sim/fluid/emitter.py), run to their end at --scale 0.5 (225-273
 chocolate particles in 4,000 of cream)."""
 
 from pathlib import Path

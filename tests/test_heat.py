@@ -1,4 +1,4 @@
-"""Heat diffusion (sim/heat.py, Solenthaler 2007 Eq. 21 in Brookshaw's form), sources and
+"""Heat diffusion (sim/thermal/heat.py, Solenthaler 2007 Eq. 21 in Brookshaw's form), sources and
 ambient cooling, against the heat equation's analytic solutions.
 
 The particles are held (a fixed block): heat is stepped on its own at its stability
@@ -193,7 +193,7 @@ def test_ambient_cooling_acts_on_the_surface_only(tmp_path):
 
 def test_heat_is_sub_cycled_within_its_bound(tmp_path):
     """The heat pass runs every few flow steps with their summed time step, never more
-    than its bound 0.1 s^2 / c (sim/heat.py); a frame time catches up (advance_to)."""
+    than its bound 0.1 s^2 / c (sim/thermal/heat.py); a frame time catches up (advance_to)."""
     sol = held_block(tmp_path, 4, c=1e-3)
     heat = sol.heat
     assert heat.interval == pytest.approx(0.1 * S * S / 1e-3)

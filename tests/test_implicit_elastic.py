@@ -1,4 +1,4 @@
-"""Implicit elasticity (sim/implicit_elastic.py): the backward-Euler elastic step with
+"""Implicit elasticity (sim/solids/implicit_elastic.py): the backward-Euler elastic step with
 zero-energy-mode control, inside DFSPH's step. What the issue asks to be shown on the
 implicit path: the solve's operator is the energy's Hessian, the zero-energy term leaves
 affine deformations alone and conserves momentum and angular momentum, absolute
@@ -11,8 +11,8 @@ few seconds; the sources and tolerances are given per test.
 import numpy as np
 import pytest
 
-from sphpipe.sim import elastic
-from sphpipe.sim.implicit_elastic import pair_forces
+from sphpipe.sim.solids import elastic
+from sphpipe.sim.solids.implicit_elastic import pair_forces
 
 from test_elastic_sim import IMPLICIT, run, solver_for
 CUBE = (("cube", [0.12, 0.12, 0.12], [0.18, 0.18, 0.18]),)

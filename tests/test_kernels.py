@@ -273,7 +273,7 @@ def test_normalisation_constants_are_the_kernels_own(h):
     assert K.wendland_gf_c(h, 1.05) == pytest.approx(1.05 * K.wendland_gf_c(h), rel=1e-15)
 
 
-# --- Akinci 2013's force profiles (sim/surface_tension.py) ----------------------------
+# --- Akinci 2013's force profiles (sim/fluid/surface_tension.py) ----------------------------
 
 
 def _piecewise_integral(f, h, pieces, n=64):

@@ -1,5 +1,5 @@
-"""Checks of the uniform-grid neighbour search (``sphpipe.sim.neighbours``) and of the
-pair list built on it (``sphpipe.sim.neighbour_list``), the one traversal the step's
+"""Checks of the uniform-grid neighbour search (``sphpipe.sim.neighbours.grid``) and of the
+pair list built on it (``sphpipe.sim.neighbours.pair_list``), the one traversal the step's
 passes read.
 
 ``neighbour_pairs(x, h, lo, hi)`` must return exactly the pairs (i, j), i < j, with
@@ -14,8 +14,8 @@ import itertools
 import numpy as np
 import pytest
 
-from sphpipe.sim.neighbour_list import neighbour_pairs
-from sphpipe.sim.neighbours import Grid, counting_sort
+from sphpipe.sim.neighbours.pair_list import neighbour_pairs
+from sphpipe.sim.neighbours.grid import Grid, counting_sort
 
 
 def brute_pairs(x, h):

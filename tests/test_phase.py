@@ -1,4 +1,4 @@
-"""Phase change (sim/phase.py, Solenthaler 2007 §Phase Changes): melting and
+"""Phase change (sim/thermal/phase.py, Solenthaler 2007 §Phase Changes): melting and
 solidification from temperature, bonds made and removed in one place, bodies merging,
 and momentum through rigid merges and splits.
 
@@ -212,7 +212,7 @@ def test_local_geometry_updates_equal_a_full_recomputation(tmp_path):
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from sphpipe.sim import elastic
+    from sphpipe.sim.solids import elastic
 
     sol = two_blocks(tmp_path, heat=True)
     E = sol.elastic

@@ -1,4 +1,4 @@
-"""Rigid bodies (sim/rigid.py, Solenthaler 2007 §Rigid Bodies after Baraff 1997) inside
+"""Rigid bodies (sim/solids/rigid.py, Solenthaler 2007 §Rigid Bodies after Baraff 1997) inside
 the full solver step: what the rigid-body issue asks to be shown.
 
 Coarse scenes (spacing 1 cm) keep each run to seconds. Sources and tolerances per test;

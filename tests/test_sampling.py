@@ -16,7 +16,7 @@ import pytest
 from sphpipe.scene.load import LoadedScene, SceneError
 from sphpipe.scene.sampling import lattice_in_box, load_mesh, sample_object, wall_particles
 from sphpipe.scene.schema import BoxObject, CylinderObject, MeshObject, Scene, SphereObject
-from sphpipe.sim.boundary import wall_layers
+from sphpipe.sim.fluid.boundary import wall_layers
 from sphpipe.sim.model import build, lattice_volume
 
 REPO = Path(__file__).resolve().parents[1]

@@ -9,7 +9,7 @@ import pytest
 
 from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
-from sphpipe.sim.neighbour_list import neighbour_pairs
+from sphpipe.sim.neighbours.pair_list import neighbour_pairs
 from sphpipe.sim.solver import Solver
 
 ROOT = Path(__file__).resolve().parents[1]

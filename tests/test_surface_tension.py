@@ -1,4 +1,4 @@
-"""Surface tension and adhesion (sim/surface_tension.py, Akinci, Akinci, Teschner 2013)
+"""Surface tension and adhesion (sim/fluid/surface_tension.py, Akinci, Akinci, Teschner 2013)
 on both pressure solvers: what the model is for, measured on small drops.
 
 - A drop of a cohesive liquid on a floor settles into a puddle several spacings high with

@@ -1,4 +1,4 @@
-"""Implicit viscosity of the incompressible solver (sim/viscosity.py): backward Euler of
+"""Implicit viscosity of the incompressible solver (sim/fluid/viscosity.py): backward Euler of
 Mueller 2003's viscosity force over the liquid, solved by conjugate gradients.
 
 Facts of the method, not of a tuning: at a step 50x the explicit diffusion bound it
@@ -10,7 +10,7 @@ a step far below the bound it gives what the explicit force gives (first order i
 import numpy as np
 
 from sphpipe.scene import load_scene
-from sphpipe.sim import incompressible as inc
+from sphpipe.sim.fluid import incompressible as inc
 from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
 

@@ -48,7 +48,7 @@ FRAME_SOURCES = {"position": ("state", "x"), "velocity": ("state", "v"),
                  "object_id": ("state", "object_id"), "body_id": ("state", "body_id"),
                  "strain": ("elastic", "strain")}
 FRAME_FIELDS = tuple(FRAME_SOURCES)
-# phase code of particles still waiting in an emitter (sim/emitter.py); readers skip them
+# phase code of particles still waiting in an emitter (sim/fluid/emitter.py); readers skip them
 PHASE_WAITING = Phase.WAITING
 # per rigid body, in /frames/NNNNNN/bodies/ (only in frames that have rigid bodies)
 BODY_FIELDS = ("body_id", "mass", "center_of_mass", "orientation", "velocity",

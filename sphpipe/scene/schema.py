@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator
 # beyond it is a typo, and arithmetic on it would overflow (issue 18's fuzzing: 1e300
 # in a corner raised OverflowError in the build).
 LIMIT = 1e6
-# zero-energy-mode control of implicit elasticity (sim/implicit_elastic.py), measured on
+# zero-energy-mode control of implicit elasticity (sim/solids/implicit_elastic.py), measured on
 # the clamped cantilever of tests/test_implicit_elastic.py
 ZERO_ENERGY_CONTROL = 0.5
 Float = Annotated[float, Strict()]

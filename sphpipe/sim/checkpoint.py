@@ -42,7 +42,7 @@ from ..io.frames import os_error_text
 from ..scene.load import SceneError, load_scene_text
 from .frame_stats import FrameStats
 from .model import build
-from .neighbour_list import NeighbourList
+from .neighbours.pair_list import NeighbourList
 from .solver import Solver
 
 FORMAT = "sphpipe-checkpoint"

@@ -13,7 +13,7 @@ solver lists them:
    is what the frames report as ``step_bound``.
 3. ``forces(ctx, acc)``: ``acc += `` this effect's acceleration at the step's positions.
 4. ``heating(ctx, t, rate)``: ``rate += `` this effect's dT/dt (K/s) at time ``t``, for the
-   heat pass (which integrates temperature over every effect's heating, sim/heat.py);
+   heat pass (which integrates temperature over every effect's heating, sim/thermal/heat.py);
    ``heat_interval()``: the longest heat sub-step its heating is stable for (s).
 5. ``update(ctx)``: after the forces at the step's positions (the heat pass, phase
    change from the new temperatures).
@@ -42,7 +42,7 @@ class StepContext:
         ``cell_start`` is the current sort's).
     sort : neighbours.ParticleSort: ``sort()`` reorders the state by cell, ``sort.count``
         counts the sorts (a pair list built at another count is stale).
-    pair_list : callable() -> the pair list (sim/neighbour_list.py) at the current sort.
+    pair_list : callable() -> the pair list (sim/neighbours/pair_list.py) at the current sort.
     t : time at the start of the step (s); dt : the step (s), 0 while priming.
     effects : the run's Effects.
     flush : bool, the update stage must bring temperatures up to ``t + dt`` now (before a

@@ -3,7 +3,7 @@
 Müller, Charypar, Gross 2003, *Particle-Based Fluid Simulation for Interactive
 Applications* (poly6, spiky, viscosity), the cosine elasticity kernel of
 Solenthaler et al. 2007, §Elastic Bodies, and Wendland's C2 kernel, the solver's
-density and pressure kernel (why: :mod:`sphpipe.sim.fluid`). Every kernel is normalised so that its
+density and pressure kernel (why: :mod:`sphpipe.sim.fluid.equation_of_state`). Every kernel is normalised so that its
 3-D integral over the ball of radius ``h`` is 1; the normalisation constant sits
 beside each kernel and ``tests/test_kernels.py`` checks it by quadrature.
 
@@ -153,7 +153,7 @@ def wendland_gf(r, h):
 
 # --- Akinci, Akinci, Teschner 2013: cohesion and adhesion profiles --------------
 # Not smoothing kernels (they change sign or start at h/2): force profiles of the
-# surface-tension model (sim/surface_tension.py), with the paper's constants.
+# surface-tension model (sim/fluid/surface_tension.py), with the paper's constants.
 # Cohesion, Eq. 2: C(r) = 32 / (pi h^9) * { (h - r)^3 r^3            h/2 < r <= h
 #                                         { 2 (h - r)^3 r^3 - h^6/64  0 < r <= h/2
 # attractive beyond ~0.28 h, repulsive closer, continuous at h/2 (both h^6/64). Its

@@ -1,5 +1,5 @@
 """Jacobi-preconditioned conjugate gradients on (3, N) fields: the one CG loop of the
-implicit solves (sim/implicit_elastic.py, sim/viscosity.py). Each solve supplies its
+implicit solves (sim/solids/implicit_elastic.py, sim/fluid/viscosity.py). Each solve supplies its
 operator (a callable ``apply(p, q)``: q = A p, running its own Numba kernels), the
 inverse of its diagonal and the residual of its first guess; :class:`CG` owns the
 iteration's vectors and does the rest with the vector kernels below.

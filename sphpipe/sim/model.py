@@ -13,9 +13,9 @@ from ..scene import schema
 from ..scene.load import SceneError
 from ..scene.sampling import sample_object, shape_bounds, wall_particles
 from . import budget
-from .boundary import wall_layers
-from .elastic import lame
-from .emitter import EmitterModel, emitter_particles
+from .fluid.boundary import wall_layers
+from .solids.elastic import lame
+from .fluid.emitter import EmitterModel, emitter_particles
 from .kernels import wendland
 
 # the phase codes (sphpipe/phases.py), under the names tests and scripts import from here
@@ -69,7 +69,7 @@ class Materials:
         viscosity rho0 alpha h c / 10 (Monaghan 1992's artificial viscosity written as
         a kinematic viscosity, c = sqrt(k) of the material). Derived: it replaces the
         scene's ``viscosity``.
-    elastic ... shear_modulus : (M,) elastic material tables (sim/elastic.py).
+    elastic ... shear_modulus : (M,) elastic material tables (sim/solids/elastic.py).
     tables : {key: (M,) array} of the scene's plain keys (see above).
     """
 
@@ -78,7 +78,7 @@ class Materials:
     elastic: np.ndarray = None        # (M,) bool: bonded elastic material (phase)
     lame_lambda: np.ndarray = None    # (M,) Pa, from youngs_modulus and poisson_ratio
     shear_modulus: np.ndarray = None  # (M,) Pa, from youngs_modulus and poisson_ratio
-    rigid: np.ndarray = None          # (M,) bool: rigid-body material (phase; sim/rigid.py)
+    rigid: np.ndarray = None          # (M,) bool: rigid-body material (phase; sim/solids/rigid.py)
     solid_kind: np.ndarray = None     # (M,) int8: PHASE_ELASTIC/RIGID below t_solid, 0 never
     t_melt: np.ndarray = None         # (M,) K, +inf: never melts
     t_solid: np.ndarray = None        # (M,) K, +inf: always its solid kind (if any)
@@ -123,7 +123,7 @@ class Materials:
     def can_be_elastic(self):
         """(M,) bool: materials whose particles can be elastic, so carry explicit elastic
         waves: elastic ones, and rigid ones that soften between t_solid and t_melt (elastic
-        there with E up to youngs_modulus; sim/phase.py). Missing the second kind let the
+        there with E up to youngs_modulus; sim/thermal/phase.py). Missing the second kind let the
         last softening particles of a melting rigid ball run at twice their P-wave step
         bound and shoot out at 1-4 m/s."""
         n = len(self.names)
@@ -149,7 +149,7 @@ TABLE_KEYS = table_keys()
 
 @dataclasses.dataclass(frozen=True)
 class HeatSourceModel:
-    """A heat source box (sim/heat.py): lo, hi (3,) m; temperature K; intervals
+    """A heat source box (sim/thermal/heat.py): lo, hi (3,) m; temperature K; intervals
     ((start, end), ...) s or None for always on."""
 
     lo: np.ndarray
@@ -160,7 +160,7 @@ class HeatSourceModel:
 
 @dataclasses.dataclass(frozen=True)
 class HeatModel:
-    """Heat settings of a run (sim/heat.py). ``enabled`` is False when no material
+    """Heat settings of a run (sim/thermal/heat.py). ``enabled`` is False when no material
     diffuses heat and nothing cools, so the step skips the heat pass."""
 
     enabled: bool
@@ -200,8 +200,8 @@ class Model:
     density_tolerance, divergence_tolerance : float, the incompressible solves' error
         bounds (-), see the scene keys of the same names.
     max_iterations : int, most iterations of either incompressible solve in one step.
-    elasticity : str, "explicit" (sim/elastic_forces.py) or "implicit"
-        (sim/implicit_elastic.py, with ``dfsph``).
+    elasticity : str, "explicit" (sim/solids/elastic_forces.py) or "implicit"
+        (sim/solids/implicit_elastic.py, with ``dfsph``).
     elastic_tolerance : float, relative residual of the implicit elastic solve (-).
     elastic_iterations : int, most CG iterations of the implicit elastic solve.
     """
@@ -250,7 +250,7 @@ class Model:
     def nu_max(self):
         """Largest kinematic viscosity (mu, or an elastic material's damping with
         explicit elasticity) / rho0 (m^2/s): the explicit diffusion bound of the time
-        step (heat keeps its own bound by sub-cycling, sim/heat.py)."""
+        step (heat keeps its own bound by sub-cycling, sim/thermal/heat.py)."""
         m = self.materials
         nu = m.viscosity / m.rest_density
         if m.damping is not None and self.elasticity == "explicit":
@@ -280,10 +280,10 @@ class State:
     pid : (N,) int64, index of the particle in output order (stable over the run).
     movable : (N,) bool, False for particles the particle integrator must not move: held
         ones (fixed, clamped) and the particles of rigid bodies, which move with their body.
-    rigid_id : (N,) int32, index of the particle's rigid body (sim/rigid.py), -1 for none.
+    rigid_id : (N,) int32, index of the particle's rigid body (sim/solids/rigid.py), -1 for none.
     escaped : (N,) bool, True for splashes that went over the walls of an open tank
         (boundary.retire_escaped).
-    waiting : (N,) bool, True for particles still waiting in an emitter (sim/emitter.py),
+    waiting : (N,) bool, True for particles still waiting in an emitter (sim/fluid/emitter.py),
         parked outside the simulation.
     cells : (N,) int64, grid cell of each particle after the last sort.
     rest_rho : (N,) float64, rest density of the equation of state (kg/m^3), the
@@ -582,7 +582,7 @@ def build(loaded):
             raise SceneError(f"{loaded.path}: emitters[{e}] ('{sc.emitters[e].name}'): "
                              "expected its outlet disc inside the container, at least half a "
                              "spacing from the walls")
-    from .phase import classify
+    from .thermal.phase import classify
     classify(st.temperature, st.material, mats.t_melt, mats.t_solid, mats.solid_kind,
              mats.body_pressure, st.phase, st.stiff, st.shield)
     bx = wall_particles(lo, hi, s, wall_layers(s, h), sc.container.open_top)

@@ -15,18 +15,18 @@ import math
 import numpy as np
 
 from . import integrate
-from .bodies import SolidBodies
-from .boundary import Splashes, Walls, wall_layers
-from .cooling import AmbientCooling
+from .solids.bodies import SolidBodies
+from .fluid.boundary import Splashes, Walls, wall_layers
+from .thermal.cooling import AmbientCooling
 from .effect import Effects, StepContext
-from .elastic_forces import ElasticForces
-from .emitter import Emitters, parking_layers
-from .heat import Heat
-from .neighbours import Grid, ParticleSort
-from .phase import PhaseChange
+from .solids.elastic_forces import ElasticForces
+from .fluid.emitter import Emitters, parking_layers
+from .thermal.heat import Heat
+from .neighbours.grid import Grid, ParticleSort
+from .thermal.phase import PhaseChange
 from .release import Releases
-from .rigid import RigidBodies
-from .surface_tension import SurfaceTension
+from .solids.rigid import RigidBodies
+from .fluid.surface_tension import SurfaceTension
 from .solvers import time_step
 
 

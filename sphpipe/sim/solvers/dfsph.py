@@ -5,7 +5,7 @@ The step (semi-implicit Euler, as SPlisHSPlasH's TimeStepDFSPH): neighbours and 
 number density at the new positions -> the divergence-free solve on the velocities ->
 non-pressure forces (gravity, viscosity, elastic, contact between bodies) -> predicted
 velocities -> the constant-density solve -> heat and phase change -> positions.
-The numerics are in :mod:`sphpipe.sim.incompressible`; liquid is the solves' unknown,
+The numerics are in :mod:`sphpipe.sim.fluid.incompressible`; liquid is the solves' unknown,
 walls and bodies their boundary, and the bodies take the reaction of the liquid's
 pressure (rigid ones as a force and torque on the body).
 
@@ -13,7 +13,7 @@ Bodies still meet bodies and walls through the equation of state's contact press
 of their material) and carry their explicit elastic forces: while an elastic body can
 move, or a moving body touches a wall or another body, the step also keeps the bound of
 those (the P-wave or contact speed, as WCSPH's). With implicit elasticity this step owns
-the backward-Euler elastic solve (sim/implicit_elastic.py). The effects' hooks
+the backward-Euler elastic solve (sim/solids/implicit_elastic.py). The effects' hooks
 (sim/effect.py) run at their stages of the step.
 """
 
@@ -21,13 +21,15 @@ import math
 
 import numpy as np
 
-from .. import fluid, incompressible as inc, integrate
+from .. import integrate
+from ..fluid import equation_of_state as fluid
+from ..fluid import incompressible as inc
 from ..model import lattice_distances
-from ..implicit_contact import ImplicitContact
-from ..implicit_elastic import ImplicitElasticity
-from ..neighbour_list import NeighbourList
+from ..solids.implicit_contact import ImplicitContact
+from ..solids.implicit_elastic import ImplicitElasticity
+from ..neighbours.pair_list import NeighbourList
 from ...phases import Phase
-from ..viscosity import ImplicitViscosity
+from ..fluid.viscosity import ImplicitViscosity
 
 
 class DFSPH:
@@ -53,7 +55,7 @@ class DFSPH:
     # mean (measured on the 39k dam break: 271 steps to 0.5 s without it, 266 with it, at
     # 4.4 and 5.0 density iterations; the largest compression, 21% in a corner, unchanged)
     MAX_ERROR = 0.01
-    # the liquid's viscosity backward in time (sim/viscosity.py) on the steps where the
+    # the liquid's viscosity backward in time (sim/fluid/viscosity.py) on the steps where the
     # explicit diffusion limit 0.125 s^2 / nu would be the bound: a viscous melt does not
     # bound the step, and a step within the limit keeps the cheaper explicit force (the
     # CG iterations cost 30 ms of a 75 ms step on fig11 at full scale, where the limit
@@ -189,7 +191,7 @@ class DFSPH:
         return it, e
 
     def viscous_solve(self, dt):
-        """The liquid's viscosity over dt, implicit (sim/viscosity.py); the bodies it
+        """The liquid's viscosity over dt, implicit (sim/fluid/viscosity.py); the bodies it
         touches take the opposite pair forces (elastic particles each, rigid bodies as a
         force and torque). Returns the iterations."""
         if not self.implicit:

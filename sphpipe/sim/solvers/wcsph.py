@@ -13,8 +13,9 @@ import math
 
 import numpy as np
 
-from .. import fluid, integrate
-from ..neighbour_list import NeighbourList
+from .. import integrate
+from ..fluid import equation_of_state as fluid
+from ..neighbours.pair_list import NeighbourList
 
 
 class WCSPH:
@@ -26,7 +27,7 @@ class WCSPH:
         self.ctx = ctx
         fx = ctx.effects
         self.rigid, self.bodies = fx.rigid, fx.bodies
-        # surface tension walks a pair list (sim/surface_tension.py); its build also
+        # surface tension walks a pair list (sim/fluid/surface_tension.py); its build also
         # gives the number density, in place of fluid.density's cell walk
         self.tension = fx.surface_tension.enabled
         n = ctx.state.n

@@ -3,7 +3,7 @@ matrix-free by conjugate gradients on the bond graph, with implicit zero-energy-
 control. The elastic step then no longer bounds the time step (the P-wave speed drops
 out of it), and bending is right at coarse resolution.
 
-The energy is the project's own (sim/elastic.py: Saint-Venant-Kirchhoff on the Green
+The energy is the project's own (sim/solids/elastic.py: Saint-Venant-Kirchhoff on the Green
 strain of the SPH deformation gradient F_i, local reference shape per bond, plasticity
 and fracture as there), plus a zero-energy-mode term. Backward Euler, linearised at the
 start of the step (Baraff & Witkin 1998), for the velocities v' of the free elastic
@@ -16,7 +16,7 @@ semi-definite: the geometric stiffness of the stress is left out, as in projecte
 methods), D the Kelvin-Voigt damping on the Green strain rate (``damping``, here
 implicit). Written as increments: with F_i's change dF_i = sum_j (w_j - w_i) d_ij^T
 under a velocity field w, dE = sym(F^T dF), dsig = lam tr(dE) I + 2 G dE and dP = F dsig,
-the product H w is minus the force sim/elastic.py gives for P = dP. Particles that do not
+the product H w is minus the force sim/solids/elastic.py gives for P = dP. Particles that do not
 move on their own (clamped, held, rigid ones bonded to an elastic body) are Dirichlet
 rows with their own velocity.
 
@@ -48,7 +48,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import elastic
-from .linalg import CG
+from ..linalg import CG
 from .zero_energy import bond_weights, residual_flow
 
 

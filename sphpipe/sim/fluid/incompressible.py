@@ -45,7 +45,7 @@ largest value at most a bound (solvers/dfsph.py).
 import numpy as np
 from numba import njit, prange
 
-from .kernels import viscosity_lap
+from ..kernels import viscosity_lap
 from .viscosity import pair_coefficient, wall_coefficient
 
 
@@ -191,7 +191,7 @@ def non_pressure(x, v, off, end, nbr, grad, boff, bend, bnbr, bgrad, bx, mass, v
     between bodies (the equation of state's P = pd, only on pairs of which neither is an
     unknown: bodies against bodies and walls, which the solves do not see) -> acc. With
     ``implicit`` the viscosity of pairs with an unknown (and the unknowns' wall friction)
-    is left to sim/viscosity.py."""
+    is left to sim/fluid/viscosity.py."""
     for i in prange(mass.shape[0]):
         xi, yi, zi = x[0, i], x[1, i], x[2, i]
         vxi, vyi, vzi = v[0, i], v[1, i], v[2, i]

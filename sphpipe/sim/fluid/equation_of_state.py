@@ -36,7 +36,7 @@ tests/test_conservation.py, and the notes of issue 2):
 
 Walls are layers of static particles on the fluid lattice with their own number
 density and pressure (the "dynamic boundary particles" of Crespo et al. 2007, see
-:mod:`sphpipe.sim.boundary`), so the wall term has the same symmetric form.
+:mod:`sphpipe.sim.fluid.boundary`), so the wall term has the same symmetric form.
 
 Negative pressure is clamped to 0: at the free surface the kernel support is only
 partly filled, delta drops below rest and an unclamped p = k (rho - rho0) pulls the
@@ -58,8 +58,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import viscosity_lap_c, wendland_c, wendland_gf_c
-from .neighbours import CELLS, ROWS, cell_coords, neighbour_cell, neighbour_row
+from ..kernels import viscosity_lap_c, wendland_c, wendland_gf_c
+from ..neighbours.grid import CELLS, ROWS, cell_coords, neighbour_cell, neighbour_row
 from .viscosity import pair_coefficient, wall_coefficient
 
 
@@ -185,14 +185,14 @@ def forces(x, v, cells, mass, vol, pd, mu, body, shield, contact, cell_start, bx
     mu : (N,) float64, dynamic viscosity of each particle (Pa s).
     body : (N,) int32, elastic body of each particle (-1: none). Pairs inside one body
         exert no pressure or viscosity on each other: the body's internal response is its
-        elasticity alone (sim/elastic.py), so its stiffness is E and not E plus the EOS
+        elasticity alone (sim/solids/elastic.py), so its stiffness is E and not E plus the EOS
         modulus k rho0; pressure still acts between bodies and with fluid and walls.
-    shield : (N,) float64 in [0, 1], State.shield (sim/phase.py): a pair in one body keeps
+    shield : (N,) float64 in [0, 1], State.shield (sim/thermal/phase.py): a pair in one body keeps
         the share 1 - min(shield_i, shield_j) of its pressure and viscosity: all of it near
         t_melt or with the material's body_pressure = 1, none between full solids that
         have body_pressure = 0 (the default for materials that never melt).
     contact : (N,) bool, from :func:`contacts`; rows of particles without it are skipped.
-    bvol, bpd : (Nb,) float64, the same for the wall particles (:mod:`sphpipe.sim.boundary`).
+    bvol, bpd : (Nb,) float64, the same for the wall particles (:mod:`sphpipe.sim.fluid.boundary`).
     wall_near : (ncell,) bool, cells with wall particles within reach.
     v0 : float, lattice volume of a wall particle (m^3).
     wall_friction : float in [0, 1], share of the fluid viscosity acting against the

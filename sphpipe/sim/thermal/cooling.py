@@ -13,7 +13,7 @@ density is the rest density, and its deficit (the old weight) is 0 (the top of a
 pool measured delta / delta0 = 0.97-1.00: it never cooled).
 
 An effect (sim/effect.py): its ``heating`` adds to the rate the heat pass integrates
-(sim/heat.py), and its relaxation rate bounds the heat sub-step (0.5 / lambda).
+(sim/thermal/heat.py), and its relaxation rate bounds the heat sub-step (0.5 / lambda).
 """
 
 import math
@@ -21,9 +21,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .effect import Effect, scheduled
-from .kernels import wendland_gf
-from .model import lattice_volume
+from ..effect import Effect, scheduled
+from ..kernels import wendland_gf
+from ..model import lattice_volume
 
 # the normal's length (share of a flat surface's) below which a particle is inside (the
 # normals of a disordered liquid's inside scatter up to about this) and above which it

@@ -26,7 +26,7 @@ with the particles near them as particles at the source temperature would (K_ib 
 2 c_i m_i V_b F_ib); other walls are adiabatic. Held (fixed) particles inside an active
 source box are set to its temperature. Other effects add their own dT/dt to the pass
 through their ``heating`` hook (sim/effect.py): the air's cooling of the free surface is
-one (sim/cooling.py).
+one (sim/thermal/cooling.py).
 
 Stability (explicit Euler): by Gershgorin the largest decay rate is at most
 2 max_i sum_j K_ij / m_i ~ 56 c / h^2 on a lattice (the integral of F over the support is
@@ -39,9 +39,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .effect import Effect, scheduled
-from .kernels import wendland_gf_c
-from .model import lattice_volume
+from ..effect import Effect, scheduled
+from ..kernels import wendland_gf_c
+from ..model import lattice_volume
 
 
 def laplacian_factor(s, h):
@@ -88,7 +88,7 @@ def _source(xi, yi, zi, ti, ici, mi, j, bpx, bpy, bpz, btemp, bsource, bvol, ih)
 def heat_rates(x, off, end, nbr, boff, bend, bnbr, mass, vol, temperature, inv_c, bx,
                bvol, btemp, bsource, h, kappa, rate):
     """rate[i] = dT_i/dt (K/s) from diffusion among particles and from active wall sources,
-    over the step's pair list (sim/neighbour_list.py: the one traversal of the
+    over the step's pair list (sim/neighbours/pair_list.py: the one traversal of the
     incompressible step).
 
     Parameters
@@ -240,7 +240,7 @@ class Heat(Effect):
     def euler_step(self, ctx, dt, t):
         """One explicit Euler step of dt (within the interval) of every temperature: the
         rates of diffusion and of the active sources over the step's pair list
-        (sim/neighbour_list.py, at the current positions), every effect's heating."""
+        (sim/neighbours/pair_list.py, at the current positions), every effect's heating."""
         m, state, walls = self.model, ctx.state, ctx.walls
         self.apply_sources(state, t)
         p = ctx.pair_list()

@@ -105,7 +105,7 @@ def bond_table(x, key, h, capacity=None):
     capacity : (N,) int or None, slots per particle (at least its bonds; the rest are
         free for bonds added later); None: exactly its bonds.
     """
-    from .neighbour_list import points_list
+    from ..neighbours.pair_list import points_list
 
     x = np.ascontiguousarray(x, dtype=np.float64)
     n = x.shape[1]

@@ -1,8 +1,8 @@
 """The solid bodies of a run (Solenthaler 2007 §Elastic Bodies, "body neighbours"): the
 bond table over elastic and rigid particles, which particles are solid and held, and the
 bodies as connected components of the bond graph. A peer of the elastic forces
-(:mod:`sphpipe.sim.elastic_forces`, which read the same bond table) and of the rigid
-bodies (:mod:`sphpipe.sim.rigid`, whose membership :meth:`SolidBodies.recount` sets);
+(:mod:`sphpipe.sim.solids.elastic_forces`, which read the same bond table) and of the rigid
+bodies (:mod:`sphpipe.sim.solids.rigid`, whose membership :meth:`SolidBodies.recount` sets);
 the solver owns all three. Arrays are kept in output (pid) order, so the bond table
 never follows the cell sort: ``where`` maps a pid to its current solver index.
 
@@ -14,9 +14,9 @@ elastic shell is one body. Rigid bodies are the components over rigid-rigid bond
 
 import numpy as np
 
-from ..phases import Phase
+from ...phases import Phase
 from . import elastic
-from .effect import Effect
+from ..effect import Effect
 
 
 class SolidBodies(Effect):
@@ -85,7 +85,7 @@ class SolidBodies(Effect):
 
     def recount(self, state):
         """Bodies from the current bonds (after a bond change) into ``state.body_id``; the
-        rigid bodies ``rigid`` (sim/rigid.py) are rebuilt where their membership changed
+        rigid bodies ``rigid`` (sim/solids/rigid.py) are rebuilt where their membership changed
         (mass, inertia and momenta from their particles' current state: a merge or split
         conserves P and L), else they go on as integrated."""
         b, rigid = self.bonds, self.rigid

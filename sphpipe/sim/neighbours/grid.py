@@ -4,7 +4,7 @@ Particles are sorted by cell every step with a counting sort, so the particles o
 one cell are contiguous and, because cells are numbered x-fastest, so are the three
 cells of one x-row. A neighbour query therefore walks 9 contiguous index ranges
 instead of 27 cells, through :func:`neighbour_row`, the one traversal every pass uses:
-the pair list's build (sim/neighbour_list.py), which every pass of the incompressible
+the pair list's build (sim/neighbours/pair_list.py), which every pass of the incompressible
 step and the heat pass read, the weakly compressible step's density and forces, the
 walls' density, and the surface's nearest-particle query.
 

@@ -28,10 +28,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..phases import ELASTIC, LIQUID, RIGID
-from .effect import Effect
-from .kernels import adhesion, cohesion, wendland_dr
-from .model import lattice_distances
+from ...phases import ELASTIC, LIQUID, RIGID
+from ..effect import Effect
+from ..kernels import adhesion, cohesion, wendland_dr
+from ..model import lattice_distances
 
 
 @njit(cache=True, parallel=True)

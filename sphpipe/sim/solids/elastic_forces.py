@@ -1,8 +1,8 @@
 """The elastic forces of a run (Solenthaler 2007 §Elastic Bodies): per-particle moduli,
 plastic strain, stress and strain energy of the elastic particles, the forces they give
-across the bonds of :class:`sphpipe.sim.bodies.SolidBodies` (whose table and masks they
+across the bonds of :class:`sphpipe.sim.solids.bodies.SolidBodies` (whose table and masks they
 read), and which bonds are stretched past the fracture limit. The numerics are in
-:mod:`sphpipe.sim.elastic`; this class only arranges arrays, in output (pid) order.
+:mod:`sphpipe.sim.solids.elastic`; this class only arranges arrays, in output (pid) order.
 
 Elastic forces act across bonds between a rigid and an elastic particle too (the rigid
 particle's stress is zero, so each bond pair stays antisymmetric): such rigid particles
@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import elastic
-from .effect import Effect
+from ..effect import Effect
 
 
 @njit(cache=True, parallel=True)
@@ -57,7 +57,7 @@ class ElasticForces(Effect):
     strain : (N,) von Mises equivalent strain (-); energy : (N,) strain energy density
     (J/m^3; times bonds.vol gives J).
     solved : bool, a strategy integrates these forces itself (implicit elasticity,
-        sim/implicit_elastic.py): the force stage leaves them out once a step is under way.
+        sim/solids/implicit_elastic.py): the force stage leaves them out once a step is under way.
     broken_total : bonds broken by fracture so far.
     """
 

@@ -5,7 +5,7 @@ particles sit on the fluid lattice, in enough layers that a wall particle next t
 fluid has a full kernel support (``wall_layers``). Each step a wall particle's number
 density is its constant wall-wall sum plus the fluid's contribution, and its pressure
 follows an equation of state; fluid and wall then push each other with the same
-symmetric pressure term as two fluid particles (:func:`sphpipe.sim.fluid.forces`).
+symmetric pressure term as two fluid particles (:func:`sphpipe.sim.fluid.equation_of_state.forces`).
 
 Why not Akinci et al. 2012's mirrored pressure p_b = p_i: in the symmetric form the
 mirror is not the derivative of any energy, and we measured it pumping energy into a
@@ -27,10 +27,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..phases import BOUNDARY
-from .effect import Effect
-from .kernels import wendland_c
-from .neighbours import ROWS, SortedGrid, cell_coords, neighbour_row
+from ...phases import BOUNDARY
+from ..effect import Effect
+from ..kernels import wendland_c
+from ..neighbours.grid import ROWS, SortedGrid, cell_coords, neighbour_row
 
 
 def wall_layers(s, h):

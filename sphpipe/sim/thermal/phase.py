@@ -17,7 +17,7 @@ that changed:
 Then (Solver.change_phase) the gradients of the particles whose bonds changed are
 recomputed, bodies are recounted (connected components), and rigid bodies are rebuilt
 from their particles' positions and velocities, which conserves linear and angular
-momentum through merges and splits (sim/rigid.py).
+momentum through merges and splits (sim/solids/rigid.py).
 
 Pressure inside a body: the paper applies the SPH pressure between all particles. For
 bodies that never melt we leave it out by default (the body's stiffness is then E, as
@@ -34,9 +34,9 @@ almost molten particle (E near 0) feels the pressure of its body in the share
 import numpy as np
 from numba import njit, prange
 
-from ..phases import BOUNDARY, ELASTIC, LIQUID, RIGID, SOLID
-from .bonds import COINCIDENT, add_bonds, partners, remove_bonds_of
-from .effect import Effect
+from ...phases import BOUNDARY, ELASTIC, LIQUID, RIGID, SOLID
+from ..solids.bonds import COINCIDENT, add_bonds, partners, remove_bonds_of
+from ..effect import Effect
 
 
 @njit(cache=True, parallel=True)
@@ -72,7 +72,7 @@ def classify(temperature, material, t_melt, t_solid, solid_kind, body_pressure, 
 def solid_pairs(x, phase, pid, off, end, nbr, h, new, pi, pj, dx):
     """Bonds to make for the newly solid particles (solver indices ``new``): every solid
     particle within h (and not coincident: bonds.COINCIDENT), from the step's pair list
-    (sim/neighbour_list.py: rows off[i]:end[i] of nbr). Fills pi, pj (pids) and
+    (sim/neighbours/pair_list.py: rows off[i]:end[i] of nbr). Fills pi, pj (pids) and
     dx = x_i - x_j as far as they reach; returns the count of every pair found, which
     may exceed their length (then call again with arrays that long). Both orders of a
     pair of new solids appear; add_bonds skips the second."""

@@ -30,7 +30,7 @@ on them are ignored: they push fluid and bodies and are not pushed.
 import numpy as np
 from numba import njit
 
-from .effect import Effect
+from ..effect import Effect
 
 
 # ---------------------------------------------------------------------------- numerics

@@ -1,7 +1,7 @@
 """Implicit contact of elastic bodies (with implicit elasticity, solvers/dfsph.py): the
 stiffness of the equation of state's contact pressure between elastic particles and
 walls or other bodies, taken into the backward-Euler elastic solve
-(sim/implicit_elastic.py), so that the contact speed sqrt(k) no longer bounds the step.
+(sim/solids/implicit_elastic.py), so that the contact speed sqrt(k) no longer bounds the step.
 
 The contact force on a body particle i (incompressible.non_pressure) is
 f_i = -sum_{j in C_i} (pd_i + pd_j) grad W_ij - 2 pd_i G_i, C_i the particles of other

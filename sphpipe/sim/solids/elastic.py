@@ -47,7 +47,7 @@ import numpy as np
 from numba import njit, prange
 
 from .bonds import Bonds, bond_table, components  # noqa: F401  (the bond table's home)
-from .kernels import elastic_dr
+from ..kernels import elastic_dr
 
 
 # ------------------------------------------------------------------ reference geometry

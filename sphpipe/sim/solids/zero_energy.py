@@ -1,4 +1,4 @@
-"""Zero-energy-mode control of implicit elasticity (sim/implicit_elastic.py; after
+"""Zero-energy-mode control of implicit elasticity (sim/solids/implicit_elastic.py; after
 Ganzenmueller 2015 and Kugelstadt et al. 2021): the least-squares weights of the
 Bonet-Lok fit F_i, whose residuals e_ij = F_i x_ij - r_ij are the non-affine part of the
 bonds' deformation that the SPH strain does not see, and the plastic flow of those
@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernels import elastic_dr
+from ..kernels import elastic_dr
 
 
 @njit(cache=True, parallel=True)

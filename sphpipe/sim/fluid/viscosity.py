@@ -23,8 +23,8 @@ iterations went, and the converged v' is the backward-Euler solution.
 import numpy as np
 from numba import njit, prange
 
-from .kernels import viscosity_lap
-from .linalg import CG
+from ..kernels import viscosity_lap
+from ..linalg import CG
 
 
 @njit(cache=True, inline="always")

@@ -22,8 +22,8 @@ import math
 
 import numpy as np
 
-from ..phases import Phase
-from .effect import Effect
+from ...phases import Phase
+from ..effect import Effect
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,2 @@
+"""Neighbours: the uniform grid, its one traversal and the cell sort, and the pair list
+built on it."""
