@@ -89,7 +89,7 @@ def test_bodies_take_the_opposite_of_the_liquids_viscous_force(tmp_path):
     sol = shaken(tmp_path, objects)
     m, st = sol.model, sol.state
     dt = 50 * 0.125 * m.spacing**2 / m.nu_max
-    liquid = sol.scheme.solve
+    liquid = sol.scheme.in_solve
     assert (~liquid & (st.body_id >= 0)).sum() > 0
     scale = (st.mass * np.abs(st.v)).sum()
     p_liquid0 = (st.mass * st.v)[:, liquid].sum(axis=1)

@@ -79,11 +79,11 @@ class DFSPH:
             self.elastic.solved = True
         self.list = NeighbourList(n)
         self.viscosity = ImplicitViscosity(n)
-        self.solve = np.zeros(n, dtype=np.bool_)
+        self.in_solve = np.zeros(n, dtype=np.bool_)  # the particles the solves move
         self.bsum = np.zeros((3, n))
         self.wsum = np.zeros((3, n))
         self.inv_alpha = np.zeros(n)
-        self.bodies = False   # bodies that move take part in the solve this step
+        self.moving_bodies = False   # bodies that move take part in the solve this step
         self.touch = np.zeros(n, dtype=np.bool_)
         self._share = np.zeros(0)  # per rigid body: liquid neighbours / mass (1/kg)
         self.implicit = False  # this step's liquid viscosity is implicit (bounds)
@@ -91,7 +91,7 @@ class DFSPH:
         # implicit elasticity: the contact stiffness of elastic particles
         self.contact = ImplicitContact(n) if self.elastic_solve is not None else None
         self._no_one = np.zeros(n, dtype=np.bool_)
-        self.P = np.zeros(n)
+        self.increment = np.zeros(n)  # a solve's pressure increment p / delta^2 (Pa m^6)
         self.react = np.zeros((3, n))
         # divergence-free solve only where a particle has 3/4 of a lattice's neighbours
         self.nmin = int(0.75 * (np.count_nonzero(lattice_distances(m.spacing, m.h) < m.h) - 1))
@@ -120,7 +120,7 @@ class DFSPH:
         self.list.build(st.x, st.cells, ctx.sorter.cell_start, ctx.walls, ctx.grid.dims, m.h,
                         st.waiting, st.delta)
         np.multiply(st.mass, st.delta, out=st.rho)
-        inc.roles(st.body_id, st.movable, st.waiting, self.solve)
+        inc.roles(st.body_id, st.movable, st.waiting, self.in_solve)
         # equation of state: the contact pressure of bodies against bodies and walls
         fluid.pressure(st.rho, st.delta, st.material, st.rest_rho, m.materials.gas_constant,
                        st.p, st.pd, st.vol)
@@ -131,18 +131,18 @@ class DFSPH:
             self._seen = np.zeros(rb.count, dtype=np.int64)
             self._count = np.zeros(rb.count, dtype=np.int64)
         if rb.count:
-            inc.rigid_shares(nl.off, nl.end, nl.nbr, self.solve, st.rigid_id, rb.mass,
+            inc.rigid_shares(nl.off, nl.end, nl.nbr, self.in_solve, st.rigid_id, rb.mass,
                              self._seen, self._count, self._share)
-        inc.factors(nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bgrad, self.solve,
+        inc.factors(nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bgrad, self.in_solve,
                     st.movable, st.mass, st.rigid_id, self._share, self.bsum, self.wsum,
                     self.inv_alpha)
-        self.bodies = inc.free_solids(st.body_id, st.movable, st.rigid_id)
+        self.moving_bodies = inc.free_solids(st.body_id, st.movable, st.rigid_id)
         # with implicit elasticity the contact of elastic particles is implicit too (its
         # stiffness joins the elastic solve): only rigid bodies' contact bounds the step
-        self.touching = self.bodies and inc.body_contacts(
+        self.touching = self.moving_bodies and inc.body_contacts(
             nl.off, nl.end, nl.nbr, nl.boff, nl.bend, st.body_id,
             st.movable if self.elastic_solve is None else self._no_one, st.rigid_id,
-            rb.driven, self.solve, self.touch)
+            rb.driven, self.in_solve, self.touch)
 
     def pair_list(self):
         """The pair list of this step (built by :meth:`neighbours` after the cell sort;
@@ -150,14 +150,15 @@ class DFSPH:
         the step's start and their distances are taken anew)."""
         return self.list
 
-    def apply(self, P, dt, total):
-        """One pressure update P: the liquid's velocities, then the bodies' response to
+    def apply(self, increment, dt, total):
+        """One pressure increment: the liquid's velocities, then the bodies' response to
         it (elastic particles each, rigid bodies through their force and torque, seen by
-        the liquid as mass M/n in the factors); total += P."""
+        the liquid as mass M/n in the factors); total += increment."""
+        P = increment
         st, nl = self.ctx.state, self.list
-        inc.kick(nl.off, nl.end, nl.nbr, nl.grad, self.solve, self.bsum, st.mass, P, dt, st.v, total)
-        if self.bodies:
-            inc.reaction(nl.off, nl.end, nl.nbr, nl.grad, self.solve, st.mass, P, self.react)
+        inc.kick(nl.off, nl.end, nl.nbr, nl.grad, self.in_solve, self.bsum, st.mass, P, dt, st.v, total)
+        if self.moving_bodies:
+            inc.reaction(nl.off, nl.end, nl.nbr, nl.grad, self.in_solve, st.mass, P, self.react)
             integrate.accelerate(st.v, self.react, dt, st.movable)  # v += dt a
             self.rigid.impulse(st, self.react, dt)
 
@@ -168,24 +169,24 @@ class DFSPH:
         nl = self.list
         total = warm  # kappa or kappa_v: last step's P dt^2 (P dt), the warm start
         share = self.WARM_START_V if divergence else self.WARM_START
-        np.multiply(total, share / (dt if divergence else dt * dt), out=self.P)
+        np.multiply(total, share / (dt if divergence else dt * dt), out=self.increment)
         total[:] = 0.0
         if share > 0.0:
-            self.apply(self.P, dt, total)
+            self.apply(self.increment, dt, total)
         tol = m.divergence_tolerance if divergence else m.density_tolerance
         least = self.MIN_DIVERGENCE_ITERATIONS if divergence else self.MIN_DENSITY_ITERATIONS
         it = 0
         while True:
-            e, worst = inc.errors(nl.off, nl.end, nl.nbr, nl.grad, st.v, self.solve, self.wsum, st.delta,
+            e, worst = inc.errors(nl.off, nl.end, nl.nbr, nl.grad, st.v, self.in_solve, self.wsum, st.delta,
                            self.inv_alpha, self.list.count, self.nmin, m.v0, dt,
                            divergence, min(self.COMPRESSION_CAP, self.COMPRESSION_RATE * dt),
-                           self.err, self.P)
+                           self.err, self.increment)
             if (it >= least and e <= tol and worst <= self.MAX_ERROR) or it >= m.max_iterations:
                 break
-            self.apply(self.P, dt, total)
+            self.apply(self.increment, dt, total)
             it += 1
         if not divergence:
-            inc.solved_pressure(self.solve, total, st.delta, st.p, st.pd)
+            inc.solved_pressure(self.in_solve, total, st.delta, st.p, st.pd)
         # kept as P dt^2 (P dt) for the next step's warm start
         total *= dt if divergence else dt * dt
         return it, e
@@ -197,9 +198,9 @@ class DFSPH:
         if not self.implicit:
             return 0
         m, st = self.ctx.model, self.ctx.state
-        it = self.viscosity.solve(st, self.list, self.ctx.walls, self.solve, m.h, m.v0,
+        it = self.viscosity.solve(st, self.list, self.ctx.walls, self.in_solve, m.h, m.v0,
                                   m.wall_friction, dt, self.react)
-        if self.bodies:
+        if self.moving_bodies:
             integrate.accelerate(st.v, self.react, dt, st.movable)  # v += dt a
             self.rigid.impulse(st, self.react, dt)
         return it
@@ -213,14 +214,14 @@ class DFSPH:
         nl, w = self.list, ctx.walls
         inc.non_pressure(st.x, st.v, nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bnbr, nl.bgrad,
                          w.x, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
-                         self.solve, m.h, m.v0, m.wall_friction, m.gravity, self.implicit, st.a)
+                         self.in_solve, m.h, m.v0, m.wall_friction, m.gravity, self.implicit, st.a)
         # the effects: surface tension and adhesion (Akinci 2013) where a material sets
         # them, the explicit elastic forces (left out while the solve below has them)
         ctx.effects.forces(ctx, st.a)
         if self.elastic_solve is not None and dt > 0.0:
             # elastic forces backward in time, the other forces as their load, with the
             # stiffness of the contact forces on elastic particles (implicit_contact.py)
-            self.contact.build(st, nl, self.solve, m.materials.gas_constant,
+            self.contact.build(st, nl, self.in_solve, m.materials.gas_constant,
                                int(Phase.ELASTIC))
             self.elastic_solve.step(st, dt, self.contact)
             self.last["elastic_iterations"] = self.elastic_solve.iterations
@@ -274,7 +275,7 @@ class DFSPH:
         # neighbours: cell sort, pair list, number density, the solves' factors
         self.neighbours()
         self.last["compression_mean"], self.last["compression_max"] = inc.compression(
-            self.solve, st.delta, m.v0)
+            self.in_solve, st.delta, m.v0)
         # divergence-free solve: D rho / Dt = 0 for the velocities at the new positions
         iv, ev = self.pressure_solve(dt, True, st.kappa_v)
         # non-pressure forces: gravity, viscosity, body contact, the effects', elastic

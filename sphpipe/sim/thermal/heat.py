@@ -176,7 +176,7 @@ class Heat(Effect):
         self._held_in = [state.pid[held & _inside(state.x, src)] for src in self.sources]
         self._where = np.empty(n, dtype=np.int64)
         self.rate = np.zeros(n)
-        self.kappa = laplacian_factor(model.spacing, model.h)
+        self.lattice_factor = laplacian_factor(model.spacing, model.h)
         self.interval = np.inf
         if self.enabled:
             if hs.diffusivity_max > 0:
@@ -246,6 +246,6 @@ class Heat(Effect):
         p = ctx.pair_list()
         heat_rates(state.x, p.off, p.end, p.nbr, p.boff, p.bend, p.bnbr, state.mass,
                    state.vol, state.temperature, state.inv_diffusivity, walls.x,
-                   walls.vol, self.btemp, self.bsource, m.h, self.kappa, self.rate)
+                   walls.vol, self.btemp, self.bsource, m.h, self.lattice_factor, self.rate)
         ctx.effects.heating(ctx, t, self.rate)
         euler(state.temperature, self.rate, dt)
