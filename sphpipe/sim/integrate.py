@@ -22,23 +22,18 @@ def kick_drift(x, v, a, dt, movable):
 
 
 @njit(cache=True, parallel=True)
-def kick(v, a, dt, movable):
-    """v += a dt/2, the closing half kick."""
-    hdt = 0.5 * dt
-    for i in prange(v.shape[1]):
-        if movable[i]:
-            for k in range(3):
-                v[k, i] += hdt * a[k, i]
-
-
-@njit(cache=True, parallel=True)
 def accelerate(v, a, dt, movable):
-    """v += a dt, a whole step's velocity change (the incompressible solver's
-    semi-implicit Euler and its bodies' reactions)."""
+    """v += a dt for particles with ``movable[i]``: a whole step's velocity change (the
+    incompressible solver's semi-implicit Euler and its bodies' reactions)."""
     for i in prange(v.shape[1]):
         if movable[i]:
             for k in range(3):
                 v[k, i] += dt * a[k, i]
+
+
+def kick(v, a, dt, movable):
+    """v += a dt/2, the closing half kick of a step ``dt``."""
+    accelerate(v, a, 0.5 * dt, movable)
 
 
 @njit(cache=True, parallel=True)
