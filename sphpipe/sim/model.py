@@ -280,6 +280,8 @@ class State:
     pid : (N,) int64, index of the particle in output order (stable over the run).
     movable : (N,) bool, False for particles the particle integrator must not move: held
         ones (fixed, clamped) and the particles of rigid bodies, which move with their body.
+    held : (N,) bool, fixed, clamped or not yet released particles (True until a release):
+        they stay put and out of rigid bodies; the one place this is kept.
     rigid_id : (N,) int32, index of the particle's rigid body (sim/solids/rigid.py), -1 for none.
     escaped : (N,) bool, True for splashes that went over the walls of an open tank
         (boundary.retire_escaped).
@@ -317,6 +319,7 @@ class State:
         "rigid_id": (1, np.int32, -1, "carried"),
         "pid": (1, np.int64, None, "carried"),
         "movable": (1, np.bool_, True, "carried"),
+        "held": (1, np.bool_, False, "carried"),
         "escaped": (1, np.bool_, False, "carried"),
         "waiting": (1, np.bool_, False, "carried"),
         "rest_rho": (1, np.float64, 0.0, "carried"),

@@ -11,11 +11,10 @@ class Releases(Effect):
 
     name = "releases"
 
-    def __init__(self, model, held):
+    def __init__(self, model):
         rel = model.object_release or ()
         self.pending = sorted((t, oid) for oid, t in enumerate(rel) if t > 0)
         self._velocity = model.object_velocity
-        self._held = held  # SolidBodies.held (by pid): a released particle is no longer held
 
     def before_step(self, ctx):
         """Release every object whose time has come by the start of this step."""
@@ -32,4 +31,4 @@ class Releases(Effect):
         vel = self._velocity[oid]
         state.v[:, sel] = object_motion(state.x[:, sel], vel[:3], vel[3:])
         state.movable[sel] = True
-        self._held[state.pid[sel]] = False
+        state.held[sel] = False

@@ -60,17 +60,19 @@ class Solver:
         self.walls = Walls(boundary_x, self.grid, model)
         # the solids: bonds from the initial (pid-ordered) state, their elastic forces,
         # the rigid bodies (recount sets state.body_id and the rigid bodies)
+        # held (fixed, clamped, waiting for release): what does not move now, before the
+        # rigid bodies' particles stop moving on their own (State.held)
+        state.held[:] = ~state.movable
         self.rigid = RigidBodies(state.n, model.spacing)
         self.bodies = SolidBodies(model, state, self.rigid)
         self.elastic = ElasticForces(model, state, self.bodies)
         self.bodies.recount(state)
-        self.emitters = Emitters(model.emitters, state, self.grid, self.bodies.held,
-                                 model.gravity)
+        self.emitters = Emitters(model.emitters, state, self.grid, model.gravity)
         self.heat = Heat(model, self.walls, state)
         self.cooling = AmbientCooling(model, state.n)
         self.phase_change = PhaseChange(model, state, self.bodies.bonds)
         self.surface_tension = SurfaceTension(model, state.n)
-        self.releases = Releases(model, self.bodies.held)
+        self.releases = Releases(model)
         self.splashes = Splashes(model)
         # the effects in the order their hooks run (sim/effect.py): releases before the
         # emitters; heat, then phase change from its temperatures, then the solids follow

@@ -120,7 +120,7 @@ class Emitters(Effect):
         """Layers due by the start of this step leave their outlets."""
         self.emit(ctx.state, ctx.t)
 
-    def __init__(self, em_model, state, grid, held, gravity):
+    def __init__(self, em_model, state, grid, gravity):
         self.model = em_model
         self._g = np.asarray(gravity, dtype=np.float64)
         self.next = 0  # emitted so far (in leaving order)
@@ -138,7 +138,6 @@ class Emitters(Effect):
         state.v[:, s] = 0.0
         state.movable[s] = False
         state.waiting[s] = True
-        self._held = held
         self._slots = np.empty(state.n, dtype=np.int64)
         self._range = np.arange(state.n, dtype=np.int64)
 
@@ -183,7 +182,7 @@ class Emitters(Effect):
         state.v[:, s] = em.velocity[:, sel] + self._g[:, None] * tau
         state.movable[s] = True
         state.waiting[s] = False
-        self._held[pids] = False
+        state.held[s] = False
         n = k - self.next
         self.next = k
         return n

@@ -26,8 +26,6 @@ class SolidBodies(Effect):
     --------------------------------------
     bonds : bonds.Bonds (CSR by pid, with free slots when phase change can add bonds).
     is_elastic, is_rigid, is_solid : (N,) bool by pid, from the particles' phases.
-    held : (N,) bool by pid, fixed or clamped (or not yet released) particles: they stay
-        put and out of rigid bodies.
     body : (N,) int32 body id per pid (-1 for liquid particles).
     where : (N,) int64, the solver index of each pid (refreshed by :meth:`locate`).
 
@@ -61,7 +59,6 @@ class SolidBodies(Effect):
         self.body = np.full(n, -1, dtype=np.int32)
         self._paths = model.object_paths
         self._object_of_pid = obj
-        self.held = ~state.in_output_order("movable")
 
     def set_masks(self, phase_by_pid):
         """Which particles are elastic, rigid, solid, from their phases (by pid)."""
@@ -92,7 +89,8 @@ class SolidBodies(Effect):
         self.body = elastic.components(b, self.is_solid)
         state.body_id[:] = self.body[state.pid]
         was_rigid = state.rigid_id >= 0
-        labels = elastic.components(b, self.is_rigid & ~self.held)
+        # held particles (State.held: fixed, clamped, not yet released) stay out of them
+        labels = elastic.components(b, self.is_rigid & ~state.in_output_order("held"))
         if not np.array_equal(labels, rigid.body_of_pid):
             paths = []
             for r in range(int(labels.max()) + 1 if labels.size else 0):
@@ -104,4 +102,4 @@ class SolidBodies(Effect):
         # rigid particles move with their body; particles that left one move on their own
         now_rigid = state.rigid_id >= 0
         state.movable[now_rigid] = False
-        state.movable[was_rigid & ~now_rigid & ~self.held[state.pid]] = True
+        state.movable[was_rigid & ~now_rigid & ~state.held] = True
