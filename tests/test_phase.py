@@ -247,6 +247,6 @@ def test_local_geometry_updates_equal_a_full_recomputation(tmp_path):
         rank = np.empty_like(order)
         rank[order] = np.arange(len(order))
         want[solid] = rank[np.searchsorted(np.unique(lab[solid]), lab[solid])]
-        assert np.array_equal(sol.bodies.body, want)
+        assert np.array_equal(sol.state.in_output_order("body_id"), want)
     print(f"\n{events} phase-change edits, each equal to a full recomputation")
     assert events >= 10

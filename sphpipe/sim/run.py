@@ -38,7 +38,7 @@ def frame_data(solver):
             data[name] = solver.state.in_output_order(attr)
         else:
             data[name] = getattr(getattr(solver.effects, owner), attr).copy()
-    data["bodies"] = solver.rigid.frame_data(solver.bodies.body)
+    data["bodies"] = solver.rigid.frame_data(data["body_id"])
     return solver.emitters.patch_output(data)
 
 

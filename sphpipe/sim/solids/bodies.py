@@ -7,9 +7,9 @@ the solver owns all three. Arrays are kept in output (pid) order, so the bond ta
 never follows the cell sort: ``where`` maps a pid to its current solver index.
 
 Bodies: every solid particle is bonded at the start to the solid particles of its own
-object (and of objects joined to it by ``bonded_to``) within h. ``body`` (the frames'
-``body_id``) is a connected component of the whole bond graph: a rigid core in an
-elastic shell is one body. Rigid bodies are the components over rigid-rigid bonds only.
+object (and of objects joined to it by ``bonded_to``) within h. A body (``State.body_id``,
+the frames' ``body_id``; kept there only) is a connected component of the whole bond
+graph: a rigid core in an elastic shell is one body. Rigid bodies are the components over rigid-rigid bonds only.
 """
 
 import numpy as np
@@ -26,7 +26,6 @@ class SolidBodies(Effect):
     --------------------------------------
     bonds : bonds.Bonds (CSR by pid, with free slots when phase change can add bonds).
     is_elastic, is_rigid, is_solid : (N,) bool by pid, from the particles' phases.
-    body : (N,) int32 body id per pid (-1 for liquid particles).
     where : (N,) int64, the solver index of each pid (refreshed by :meth:`locate`).
 
     As an effect (sim/effect.py): after any bond edit or release, the masks and the
@@ -56,7 +55,6 @@ class SolidBodies(Effect):
             capacity = np.where(mats.solid_kind[mat] > 0, self.CAPACITY, 0)
         self.bonds = elastic.bond_table(state.in_output_order("x").T, key, model.h, capacity)
         self.where = np.arange(n, dtype=np.int64)
-        self.body = np.full(n, -1, dtype=np.int32)
         self._paths = model.object_paths
         self._object_of_pid = obj
 
@@ -86,8 +84,7 @@ class SolidBodies(Effect):
         (mass, inertia and momenta from their particles' current state: a merge or split
         conserves P and L), else they go on as integrated."""
         b, rigid = self.bonds, self.rigid
-        self.body = elastic.components(b, self.is_solid)
-        state.body_id[:] = self.body[state.pid]
+        state.body_id[:] = elastic.components(b, self.is_solid)[state.pid]
         was_rigid = state.rigid_id >= 0
         # held particles (State.held: fixed, clamped, not yet released) stay out of them
         labels = elastic.components(b, self.is_rigid & ~state.in_output_order("held"))
