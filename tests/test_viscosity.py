@@ -32,7 +32,7 @@ def viscous_step(sol, dt):
     """One implicit viscous solve over dt; returns (iterations, the bodies' reaction)."""
     m, st, sc = sol.model, sol.state, sol.scheme
     react = np.zeros_like(st.v)
-    it = sc.viscosity.solve(st, sc.list, sol.walls, sc.solve, m.h, m.v0, m.wall_friction,
+    it = sc.viscosity.solve(st, sc.list, sol.walls, sc.in_solve, m.h, m.v0, m.wall_friction,
                             dt, react)
     return it, react
 
@@ -70,7 +70,7 @@ def test_a_short_step_gives_the_explicit_force(tmp_path):
     acc = np.zeros_like(st.v)
     inc.non_pressure(st.x, st.v, nl.off, nl.end, nl.nbr, nl.grad, nl.boff, nl.bend, nl.bnbr,
                      nl.bgrad, w.x, st.mass, st.vol, st.pd, st.mu, st.body_id, st.shield,
-                     sc.solve, m.h, m.v0, m.wall_friction, m.gravity, False, acc)
+                     sc.in_solve, m.h, m.v0, m.wall_friction, m.gravity, False, acc)
     dt = 0.01 * 0.125 * m.spacing**2 / m.nu_max
     v0 = st.v.copy()
     viscous_step(sol, dt)
