@@ -39,7 +39,7 @@ sv.step(sv.choose_dt())     # JIT
 t0, s0 = sv.time, sv.steps
 bounds = collections.Counter()
 w = time.perf_counter()
-sv.advance_to(until, on_step=lambda s: bounds.update([s.scheme.stats().get("bound", "sound")]))
+sv.advance_to(until, on_step=lambda s: bounds.update([s.bound]))
 wall = time.perf_counter() - w
 sim = sv.time - t0
 print("RESULT " + json.dumps({"n": st.n, "steps": sv.steps - s0, "sim": sim, "wall": wall,

@@ -92,7 +92,7 @@ def settled(gamma, beta, solver="dfsph", t=0.6):
     with tempfile.TemporaryDirectory() as d:
         sol = globals()["solver"](Path(d), gamma, beta, solver=solver)
         sol.advance_to(t)
-    return shape(sol.state) + (sol.scheme.stats().get("bound"), float(np.abs(sol.state.v).max()))
+    return shape(sol.state) + (sol.bound, float(np.abs(sol.state.v).max()))
 
 
 @pytest.mark.parametrize("solver_name", ["dfsph", "wcsph"])
