@@ -119,16 +119,7 @@ class Solver:
         """Bonds broken by fracture so far."""
         return self.elastic.broken_total
 
-    @property
-    def sorts(self):
-        """Cell sorts so far."""
-        return self.sort.count
-
     # -- pieces every time step shares ------------------------------------------------
-    def sort_particles(self):
-        """Neighbours: the cell sort of every carried array (neighbours.ParticleSort)."""
-        self.sort()
-
     def prime(self):
         """Forces of the initial state, needed by the first step."""
         self.scheme.prime()
