@@ -1,4 +1,4 @@
-"""Checks of the uniform-grid neighbour search (``sphpipe.sim.neighbours.grid``) and of the
+"""Checks of the uniform-grid neighbour search (``sphpipe.grid``) and of the
 pair list built on it (``sphpipe.sim.neighbours.pair_list``), the one traversal the step's
 passes read.
 
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from sphpipe.sim.neighbours.pair_list import neighbour_pairs
-from sphpipe.sim.neighbours.grid import Grid, counting_sort
+from sphpipe.grid import Grid, counting_sort
 
 
 def brute_pairs(x, h):

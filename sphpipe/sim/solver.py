@@ -22,7 +22,8 @@ from .effect import Effects, StepContext
 from .solids.elastic_forces import ElasticForces
 from .fluid.emitter import Emitters, parking_layers
 from .thermal.heat import Heat
-from .neighbours.grid import Grid, ParticleSort
+from ..grid import Grid
+from .neighbours.sort import ParticleSort
 from .thermal.phase import PhaseChange
 from .release import Releases
 from .solids.rigid import RigidBodies
@@ -64,11 +65,12 @@ class Solver:
         # rigid bodies' particles stop moving on their own (State.held)
         state.held[:] = ~state.movable
         self.rigid = RigidBodies(state.n, model.spacing)
-        self.bodies = SolidBodies(model, state, self.rigid)
+        self.bodies = SolidBodies(model, state, self.rigid, self.sort.where)
         self.elastic = ElasticForces(model, state, self.bodies)
         self.bodies.recount(state)
-        self.emitters = Emitters(model.emitters, state, self.grid, model.gravity)
-        self.heat = Heat(model, self.walls, state)
+        self.emitters = Emitters(model.emitters, state, self.grid, model.gravity,
+                                 self.sort.where)
+        self.heat = Heat(model, self.walls, state, self.sort.where)
         self.cooling = AmbientCooling(model, state.n)
         self.phase_change = PhaseChange(model, state, self.bodies.bonds)
         self.surface_tension = SurfaceTension(model, state.n)

@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..sim.neighbours.grid import ROWS, neighbour_row
+from ..grid import ROWS, neighbour_row
 
 
 @njit(cache=True, inline="always")
@@ -279,7 +279,7 @@ def evaluate_nodes(origin, dx, shape, px, py, pz, cell_start, gorigin, gcell, gd
 
 def jacobian_at(points, particles, ir):
     """rbar (M, 3), J (M, 3, 3) and EV_max (M,) at ``points`` (M, 3): a reference for tests."""
-    from ..sim.neighbours.grid import Grid, SortedGrid
+    from ..grid import Grid, SortedGrid
 
     particles = np.ascontiguousarray(particles, dtype=np.float64)
     pts = np.asarray(points, dtype=np.float64)

@@ -11,7 +11,7 @@ import dataclasses
 import numba
 import numpy as np
 
-from ..sim.neighbours.grid import Grid, SortedGrid
+from ..grid import Grid, SortedGrid
 from .blocks import BLOCK, active_blocks, block_mesh, evaluate_blocks
 from .implicit import NODE_GAP, evaluate_nodes
 from ..phases import Phase

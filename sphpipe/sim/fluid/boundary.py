@@ -30,7 +30,7 @@ from numba import njit, prange
 from ...phases import BOUNDARY
 from ..effect import Effect
 from ..kernels import wendland_c
-from ..neighbours.grid import ROWS, SortedGrid, cell_coords, neighbour_row
+from ...grid import ROWS, SortedGrid, cell_coords, neighbour_row
 
 
 def wall_layers(s, h):

@@ -120,15 +120,16 @@ class Emitters(Effect):
         """Layers due by the start of this step leave their outlets."""
         self.emit(ctx.state, ctx.t)
 
-    def __init__(self, em_model, state, grid, gravity):
+    def __init__(self, em_model, state, grid, gravity, where):
         self.model = em_model
         self._g = np.asarray(gravity, dtype=np.float64)
         self.next = 0  # emitted so far (in leaving order)
+        self.where = where  # solver index of each pid (the cell sort's, neighbours/sort.py)
         if em_model is None:
             return
         pids = em_model.first + np.arange(em_model.n)
         slots = np.empty(state.n, dtype=np.int64)
-        slots[state.pid] = np.arange(state.n)
+        slots[state.pid] = np.arange(state.n)  # before the first sort
         per_layer = int(grid.dims[0] * grid.dims[1])
         k = np.arange(em_model.n)
         cx, cy, cz = k % grid.dims[0], (k // grid.dims[0]) % grid.dims[1], k // per_layer
@@ -138,8 +139,6 @@ class Emitters(Effect):
         state.v[:, s] = 0.0
         state.movable[s] = False
         state.waiting[s] = True
-        self._slots = np.empty(state.n, dtype=np.int64)
-        self._range = np.arange(state.n, dtype=np.int64)
 
     @property
     def count(self):
@@ -173,8 +172,7 @@ class Emitters(Effect):
         em = self.model
         sel = slice(self.next, k)
         pids = em.first + np.arange(self.next, k)
-        self._slots[state.pid] = self._range  # slot of each pid (buffers made once)
-        s = self._slots[pids]
+        s = self.where[pids]
         # the part of a step the layer has flown since it left: a free fall (its
         # acceleration, from the last force pass where it was alone, is gravity)
         tau = t - em.time[sel]

@@ -59,7 +59,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import viscosity_lap_c, wendland_c, wendland_gf_c
-from ..neighbours.grid import CELLS, ROWS, cell_coords, neighbour_cell, neighbour_row
+from ...grid import CELLS, ROWS, cell_coords, neighbour_cell, neighbour_row
 from .viscosity import pair_coefficient, wall_coefficient
 
 

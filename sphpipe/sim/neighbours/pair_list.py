@@ -6,7 +6,7 @@ and the bonds of freezing particles all read it; the bond table at the start
 The weakly compressible step keeps its own cell walks for density and forces
 (solvers/wcsph.py) and builds the list for surface tension, heat and freezing bonds.
 
-Built from the cell walk of :mod:`sphpipe.sim.neighbours.grid` (the cell-sorted particles, the
+Built from the cell walk of :mod:`sphpipe.grid` (the cell-sorted particles, the
 9 contiguous x-rows of the 27 cells around a particle) in one parallel pass into rows of
 a fixed stride: particle i's neighbours are ``nbr[off[i]:end[i]]`` (i itself excluded),
 wall neighbours ``bnbr[boff[i]:bend[i]]`` likewise (a count-then-fill CSR build took
@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import wendland, wendland_gf
-from .grid import ROWS, cell_coords, neighbour_row
+from ...grid import ROWS, cell_coords, neighbour_row
 
 
 @njit(cache=True, inline="always")
@@ -168,7 +168,7 @@ def points_list(x, h, lo, hi):
     """The pair list of points ``x`` (3, N) alone, on their own grid over [lo, hi]:
     returns (list, order) where row k belongs to point order[k] and its entries are
     sorted slots (point order[nbr[e]]), in the cell walk's order."""
-    from .grid import Grid, SortedGrid
+    from ...grid import Grid, SortedGrid
 
     n = x.shape[1]
     g = Grid(lo, hi, h)

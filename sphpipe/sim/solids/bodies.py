@@ -4,7 +4,8 @@ bodies as connected components of the bond graph. A peer of the elastic forces
 (:mod:`sphpipe.sim.solids.elastic_forces`, which read the same bond table) and of the rigid
 bodies (:mod:`sphpipe.sim.solids.rigid`, whose membership :meth:`SolidBodies.recount` sets);
 the solver owns all three. Arrays are kept in output (pid) order, so the bond table
-never follows the cell sort: ``where`` maps a pid to its current solver index.
+never follows the cell sort: ``where`` (the sort's) maps a pid to its current solver
+index.
 
 Bodies: every solid particle is bonded at the start to the solid particles of its own
 object (and of objects joined to it by ``bonded_to``) within h. A body (``State.body_id``,
@@ -26,7 +27,9 @@ class SolidBodies(Effect):
     --------------------------------------
     bonds : bonds.Bonds (CSR by pid, with free slots when phase change can add bonds).
     is_elastic, is_rigid, is_solid : (N,) bool by pid, from the particles' phases.
-    where : (N,) int64, the solver index of each pid (refreshed by :meth:`locate`).
+    where : (N,) int64, the solver index of each pid: the cell sort's own
+        (neighbours.sort.ParticleSort.where, refreshed in place by every sort), identity
+        where there is no sort.
 
     As an effect (sim/effect.py): after any bond edit or release, the masks and the
     bodies follow (:meth:`on_bonds_changed`, :meth:`on_membership_changed`).
@@ -38,7 +41,7 @@ class SolidBodies(Effect):
     # neighbours on the lattice, about 34 in a disordered liquid at rest density
     CAPACITY = 44
 
-    def __init__(self, model, state, rigid):
+    def __init__(self, model, state, rigid, where=None):
         mats = model.materials
         self.rigid = rigid  # the rigid bodies whose membership recount sets
         n = state.n
@@ -54,7 +57,7 @@ class SolidBodies(Effect):
         if mats.changes_phase:
             capacity = np.where(mats.solid_kind[mat] > 0, self.CAPACITY, 0)
         self.bonds = elastic.bond_table(state.in_output_order("x").T, key, model.h, capacity)
-        self.where = np.arange(n, dtype=np.int64)
+        self.where = np.arange(n, dtype=np.int64) if where is None else where
         self._paths = model.object_paths
         self._object_of_pid = obj
 
@@ -73,10 +76,6 @@ class SolidBodies(Effect):
     def on_membership_changed(self, ctx):
         """Particles no longer held (a release) join their rigid bodies."""
         self.recount(ctx.state)
-
-    def locate(self, state):
-        """``where`` from the current sort."""
-        self.where[state.pid] = np.arange(state.n)
 
     def recount(self, state):
         """Bodies from the current bonds (after a bond change) into ``state.body_id``; the

@@ -171,7 +171,6 @@ class ElasticForces(Effect):
         if not self.n:
             return
         acc = state.a if acc is None else acc
-        self.solids.locate(state)
         b, where = self.bonds, self.solids.where
         elastic.strain_stress(state.x, where, self.pids, b.offsets, b.nbr, b.x0, b.d,
                               b.active, self.lam, self.shear, self.yield_strain,
@@ -185,7 +184,6 @@ class ElasticForces(Effect):
         number of bonds broken (each counted once). The caller refreshes and recounts."""
         if not (self.n and self.can_break):
             return 0
-        self.solids.locate(state)
         b = self.bonds
         elastic.stretched_bonds(state.x, self.solids.where, self.pids, b.offsets, b.nbr,
                                 b.x0, b.active, self.fracture_limit, self.broken)

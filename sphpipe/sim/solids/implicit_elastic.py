@@ -426,7 +426,6 @@ class ImplicitElasticity:
         el = self.el
         if self.version != el.version:
             self._geometry()
-        el.solids.locate(state)
         b, where, recv = el.bonds, el.solids.where, el.force_pids
         # strain, plastic flow, stress at x (the damping is in the implicit system)
         elastic.strain_stress(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d,

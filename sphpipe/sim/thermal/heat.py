@@ -161,7 +161,7 @@ class Heat(Effect):
 
     name = "heat"
 
-    def __init__(self, model, walls, state):
+    def __init__(self, model, walls, state, where):
         n = state.n
         self.model = model
         hs = model.heat
@@ -174,7 +174,7 @@ class Heat(Effect):
         # held particles (they never move) inside each source box, by pid
         held = ~state.movable & (state.rigid_id < 0) & ~state.waiting  # rigid ones move
         self._held_in = [state.pid[held & _inside(state.x, src)] for src in self.sources]
-        self._where = np.empty(n, dtype=np.int64)
+        self.where = where  # solver index of each pid (the cell sort's, neighbours/sort.py)
         self.rate = np.zeros(n)
         self.lattice_factor = laplacian_factor(model.spacing, model.h)
         self.interval = np.inf
@@ -202,8 +202,6 @@ class Heat(Effect):
     def apply_sources(self, state, t):
         """Mark the walls of active sources and set the held particles inside them."""
         self.bsource[:] = 0.0
-        if any(len(h) for h in self._held_in):
-            self._where[state.pid] = np.arange(state.n)
         for src, inside, held in zip(self.sources, self._wall_in, self._held_in):
             if scheduled(src.intervals, t):
                 np.copyto(self.bsource, 1.0, where=inside)
@@ -211,7 +209,7 @@ class Heat(Effect):
                 if len(held):
                     # only while they are still held: an object hanging until its
                     # release_time, or matter that later joined a rigid body, moves on
-                    idx = self._where[held]
+                    idx = self.where[held]
                     idx = idx[~state.movable[idx] & (state.rigid_id[idx] < 0)]
                     state.temperature[idx] = src.temperature
 

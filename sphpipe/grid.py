@@ -1,4 +1,5 @@
-"""Uniform-grid neighbour search (cell size = support radius h), O(N) and parallel.
+"""Uniform-grid neighbour search (cell size = support radius h), O(N) and parallel: the
+grid both the simulation (sim/) and the surface (surface/) walk; the layer below both.
 
 Particles are sorted by cell every step with a counting sort, so the particles of
 one cell are contiguous and, because cells are numbered x-fastest, so are the three
@@ -140,33 +141,6 @@ def gather_vec(src, order, dst):
 def gather(src, order, dst):
     for i in prange(order.shape[0]):
         dst[i] = src[order[i]]
-
-
-class ParticleSort:
-    """The cell sort of a state: ``sort()`` bins the particles into the grid's cells and
-    reorders every carried array of the state registry (State.VEC and State.SCALAR) by
-    cell, into buffers allocated once; State.DERIVED arrays are recomputed by the force
-    pass that always follows. ``count``: sorts so far."""
-
-    def __init__(self, grid, state):
-        self.state = state
-        self.sorter = SortedGrid(grid, state.n)
-        self.scratch = {name: np.empty_like(getattr(state, name))
-                        for name in state.VEC + state.SCALAR}
-        self.count = 0
-
-    def __call__(self):
-        st, sg = self.state, self.sorter
-        sg.sort(st.x)
-        order = sg.order
-        for name in st.VEC + st.SCALAR:
-            src = getattr(st, name)
-            dst = self.scratch[name]
-            (gather_vec if src.ndim == 2 else gather)(src, order, dst)
-            setattr(st, name, dst)
-            self.scratch[name] = src
-        gather(sg.cells, order, st.cells)
-        self.count += 1
 
 
 class SortedGrid:
