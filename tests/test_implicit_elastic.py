@@ -18,8 +18,12 @@ from test_elastic_sim import IMPLICIT, run, solver_for
 CUBE = (("cube", [0.12, 0.12, 0.12], [0.18, 0.18, 0.18]),)
 
 
-def implicit_solver(tmp_path, **kw):
-    return solver_for(tmp_path, sim=IMPLICIT + kw.pop("sim", ""), **kw)
+PATHS = ["implicit", "corotated"]  # the two implicit strategies (corotated.py: issue 30)
+
+
+def implicit_solver(tmp_path, path="implicit", **kw):
+    sim = IMPLICIT.replace('"implicit"', f'"{path}"')
+    return solver_for(tmp_path, sim=sim + kw.pop("sim", ""), **kw)
 
 
 def zero_energy_forces(sol, x):
@@ -93,7 +97,8 @@ def test_zero_energy_term_leaves_affine_deformations_alone(tmp_path):
     assert np.abs(torque).max() < 1e-9 * big * 0.1  # 0.1 m: the body's size
 
 
-def test_a_bar_hanging_under_its_weight_stretches_by_rho_g_L2_over_2E(tmp_path):
+@pytest.mark.parametrize("path", PATHS)
+def test_a_bar_hanging_under_its_weight_stretches_by_rho_g_L2_over_2E(tmp_path, path):
     """A 16 x 4 x 4 cm bar clamped at x = 0 with gravity along +x (pulling it away from
     the clamp): the tip of a bar stretched by its own weight moves rho g L^2 / (2 E)
     (uniaxial stress rho g (L - x)). Damped to rest, the tip displacement must be within
@@ -101,7 +106,7 @@ def test_a_bar_hanging_under_its_weight_stretches_by_rho_g_L2_over_2E(tmp_path):
     from the clamp's last layer (x = 0.015 m) to the tip layer (0.155 m) plus half a
     spacing at the free end (the particles' volume reaches there)."""
     young = 5e4
-    sol = implicit_solver(tmp_path, young=young, gravity="[9.81, 0.0, 0.0]", damping=500.0,
+    sol = implicit_solver(tmp_path, path=path, young=young, gravity="[9.81, 0.0, 0.0]", damping=500.0,
                           cubes=(("bar", [0.0, 0.13, 0.13], [0.16, 0.17, 0.17]),),
                           extra='clamp = [[0.0, 0.0, 0.0], [0.015, 0.3, 0.3]]\n')
     st = sol.state
@@ -143,7 +148,8 @@ def test_a_clamped_cantilever_settles_near_euler_bernoulli(tmp_path):
     assert results[0.0] / beam > 1.25, "the control must be what stiffens the bending"
 
 
-def test_a_spinning_body_stores_no_strain_and_keeps_its_momenta(tmp_path):
+@pytest.mark.parametrize("path", PATHS)
+def test_a_spinning_body_stores_no_strain_and_keeps_its_momenta(tmp_path, path):
     """A cube spun at 5 rad/s in zero gravity (a rigid rotation, which the Green strain
     does not see: objectivity). Over 0.5 s (0.4 turns, 500 steps) on the implicit path:
     the linear momentum stays 0 to round-off (the step's forces are antisymmetric pair
@@ -152,7 +158,7 @@ def test_a_spinning_body_stores_no_strain_and_keeps_its_momenta(tmp_path):
     measured), the kinetic energy within 5e-4 (backward Euler damps strain, and a
     rotation is none: -1.5e-4 measured), and the strain energy below 3e-4 of the kinetic
     (9e-5 measured)."""
-    sol = implicit_solver(tmp_path, young=1e5)
+    sol = implicit_solver(tmp_path, path=path, young=1e5)
     st = sol.state
     c = st.x.mean(axis=1, keepdims=True)
     w = np.array([0.0, 0.0, 5.0])
@@ -206,19 +212,22 @@ velocity = [2.0, 0.0, 0.0]
     assert np.abs(p1 - p0).max() < 1e-12 * float(st.mass.sum()) * 2.0
 
 
-def test_a_stiff_block_rests_on_the_floor_at_the_flow_step(tmp_path):
+@pytest.mark.parametrize("path", PATHS)
+def test_a_stiff_block_rests_on_the_floor_at_the_flow_step(tmp_path, path):
     """A 6^3 block of E = 1e7 Pa (P-wave speed 116 m/s) dropped 2 cm onto the floor. The
     explicit path's step is bound by cfl s / c_p = 34 us, and its contact with the floor
     (the equation of state's, sqrt(k) = 10 m/s) by 400 us; on the implicit path both are
     in the elastic solve, and the block must land and come to rest (every particle under
-    1 cm/s after 0.5 s: measured, at rest from about 0.35 s) with no blow-up, at a mean
+    1 cm/s after 0.5 s: measured, at rest from about 0.35 s; on the corotated path after
+    1 s: it bounces on for longer, at rest from about 0.9 s, since its splitting damps
+    less than the implicit path's backward Euler about x) with no blow-up, at a mean
     step at least 20x the explicit bound (issue: about ten times; measured 29x: dt_max,
     1 ms, bounds the step), with no particle below the floor's surface layer."""
-    sol = implicit_solver(tmp_path, young=1e7, gravity="[0.0, 0.0, -9.81]", damping=0.0,
+    sol = implicit_solver(tmp_path, path=path, young=1e7, gravity="[0.0, 0.0, -9.81]", damping=0.0,
                           cubes=(("block", [0.12, 0.12, 0.02], [0.18, 0.18, 0.08]),))
     bounds = set()
     sol.prime()
-    while sol.time < 0.5:
+    while sol.time < (0.5 if path == "implicit" else 1.0):
         sol.step(sol.choose_dt())
         bounds.add(sol.bound)
     m = sol.model
@@ -236,7 +245,8 @@ def test_a_stiff_block_rests_on_the_floor_at_the_flow_step(tmp_path):
     assert zmin > 0.25 * m.spacing
 
 
-def test_two_cubes_collide_implicitly_and_keep_their_momentum(tmp_path):
+@pytest.mark.parametrize("path", PATHS)
+def test_two_cubes_collide_implicitly_and_keep_their_momentum(tmp_path, path):
     """Two 6^3 cubes (E = 1e5 Pa) meet head-on at 1 m/s each in zero gravity. On the
     implicit path their contact (the equation of state's) is in the elastic solve too
     (implicit_contact.py), as D^T kappa D: pairs exchange equal and opposite forces, so
@@ -255,7 +265,7 @@ min = [0.125, 0.13, 0.13]
 max = [0.185, 0.19, 0.19]
 velocity = [-1.0, 0.0, 0.0]
 """
-    sol = implicit_solver(tmp_path, young=1e5, extra=extra,
+    sol = implicit_solver(tmp_path, path=path, young=1e5, extra=extra,
                           cubes=(("a", [0.06, 0.13, 0.13], [0.12, 0.19, 0.19]),))
     st = sol.state
     mass = float(st.mass.sum())
@@ -284,7 +294,8 @@ velocity = [-1.0, 0.0, 0.0]
     assert sol.time / sol.steps > 2.5 * explicit_dt
 
 
-def test_a_kinematic_block_pushes_a_cube_without_bounding_the_step(tmp_path):
+@pytest.mark.parametrize("path", PATHS)
+def test_a_kinematic_block_pushes_a_cube_without_bounding_the_step(tmp_path, path):
     """A kinematic steel block (a `path`, 0.2 m/s) slides on the floor into a 6^3 cube
     (E = 1e5 Pa) and pushes it 7 cm. A kinematic body follows its path whatever pushes
     it, so its contact with the floor and with the cube bounds no step: the cube's side
@@ -310,7 +321,7 @@ min = [0.02, 0.12, 0.0]
 max = [0.08, 0.18, 0.06]
 path = [[0.0, 0.0, 0.0, 0.0], [0.55, 0.11, 0.0, 0.0]]
 """
-    sol = implicit_solver(tmp_path, young=1e5, gravity="[0.0, 0.0, -9.81]", extra=extra,
+    sol = implicit_solver(tmp_path, path=path, young=1e5, gravity="[0.0, 0.0, -9.81]", extra=extra,
                           cubes=(("cube", [0.12, 0.12, 0.0], [0.18, 0.18, 0.06]),))
     st = sol.state
     x0 = st.x[0, st.object_id == 0].mean()
@@ -336,7 +347,8 @@ path = [[0.0, 0.0, 0.0, 0.0], [0.55, 0.11, 0.0, 0.0]]
     assert vmax < 3.0 * 0.2
 
 
-def test_a_checkpointed_implicit_run_goes_on_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("path", PATHS)
+def test_a_checkpointed_implicit_run_goes_on_bit_for_bit(tmp_path, path):
     """The implicit solve's state (last step's velocity change, the CG's warm start, the
     zero-energy residuals' plastic part, the contact list) travels in the checkpoint
     (sim/checkpoint.py, plain HDF5): a solver read back from one written mid-run and
@@ -344,7 +356,7 @@ def test_a_checkpointed_implicit_run_goes_on_bit_for_bit(tmp_path):
     from sphpipe.sim import checkpoint
     from sphpipe.sim.frame_stats import FrameStats
 
-    sol = implicit_solver(tmp_path, young=1e6, gravity="[0.0, 0.0, -9.81]",
+    sol = implicit_solver(tmp_path, path=path, young=1e6, gravity="[0.0, 0.0, -9.81]",
                           cubes=(("block", [0.12, 0.12, 0.02], [0.18, 0.18, 0.08]),))
     sol.elastic.yield_strain[:] = 0.001  # plastic flow of strain and residuals too
     run(sol, 0.1)

@@ -28,6 +28,7 @@ Encoding of a group's members
   tree's method is bound to the object read there (no name from the file is looked up).
 - a frozen dataclass (the frozen model: materials, constants, scene) -> attribute
   ``model:<name>`` only: it is rebuilt from the scene, and the fresh tree's is kept.
+- an attribute the object's class lists in ``TRANSIENT`` -> nothing (rebuilt on use).
 """
 
 import dataclasses
@@ -52,12 +53,16 @@ def is_model(value):
 
 
 def fields(obj):
-    """An object's attributes by name: its ``__dict__`` and every ``__slots__`` entry set."""
+    """An object's attributes by name: its ``__dict__`` and every ``__slots__`` entry set,
+    less those its class names ``TRANSIENT`` (a handle to a library's object, such as a
+    sparse factor, that the object rebuilds from its stored data when it needs it)."""
     out = dict(getattr(obj, "__dict__", {}))
     for cls in type(obj).__mro__:
         for name in getattr(cls, "__slots__", ()):
             if name not in out and hasattr(obj, name):
                 out[name] = getattr(obj, name)
+    for name in getattr(type(obj), "TRANSIENT", ()):
+        out.pop(name, None)
     return out
 
 

@@ -214,10 +214,17 @@ def _cross_check(scene, path):
     if not sim.dt_min < sim.dt_max:
         raise SceneError(f"{path}: simulation.dt_min: expected less than dt_max ({sim.dt_max}), "
                          f"got {sim.dt_min}")
-    if sim.elasticity == "implicit" and sim.solver == "wcsph":
-        raise SceneError(f"{path}: simulation.elasticity: \"implicit\" is a part of the "
-                         f"dfsph step; expected solver = \"dfsph\" or \"auto\" with it, "
+    if sim.elasticity in ("implicit", "corotated") and sim.solver == "wcsph":
+        raise SceneError(f"{path}: simulation.elasticity: \"{sim.elasticity}\" is a part of "
+                         f"the dfsph step; expected solver = \"dfsph\" or \"auto\" with it, "
                          f"got solver = \"wcsph\"")
+    if sim.elasticity == "corotated":
+        for name, m in scene.materials.items():
+            if m.elastic_limit != float("inf"):
+                raise SceneError(f"{path}: materials.{name}.elastic_limit: corotated "
+                                 f"elasticity models no plasticity; expected no "
+                                 f"elastic_limit with simulation.elasticity = \"corotated\", "
+                                 f"got {m.elastic_limit}")
     seen = set()
     for i, obj in enumerate(scene.objects):
         mat = _check_name_and_material(scene, f"{path}: objects[{i}]", obj, seen)

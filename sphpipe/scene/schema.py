@@ -77,7 +77,7 @@ class Simulation(_Strict):
         100, ge=1, le=10000,
         description="`dfsph`: most iterations of either solve in one step (-); a solve that "
                     "stops there leaves its error in the frame attributes.")
-    elasticity: Literal["explicit", "implicit"] = Field(
+    elasticity: Literal["explicit", "implicit", "corotated"] = Field(
         "explicit",
         description="Elastic forces. `explicit`: evaluated at the start of each step "
                     "(Solenthaler 2007), so elastic bodies bound the step by their P-wave "
@@ -86,9 +86,12 @@ class Simulation(_Strict):
                     "with the materials' `zero_energy_control`, and the stiffness of elastic "
                     "bodies' contact with walls and other bodies in the same solve: neither "
                     "the P-wave nor the contact speed then bounds the step (rigid bodies' "
-                    "contact still does). Needs `solver = \"dfsph\"` or `auto`, which then "
-                    "picks it. Measured slower than `explicit` on the paper's scenes at "
-                    "dt_max = 1 ms (docs/physics.md).")
+                    "contact still does). `corotated`: the corotated energy with Kugelstadt "
+                    "et al. 2021's splitting: the stretch part solved with a sparse Cholesky "
+                    "factor per body made once and reused, the volume part and the contact "
+                    "stiffness by conjugate gradients, the `zero_energy_control` inside the "
+                    "factor; no plasticity (no finite `elastic_limit`). `implicit` and "
+                    "`corotated` need `solver = \"dfsph\"` or `auto`, which then picks it.")
     elastic_tolerance: Float = Field(
         1e-3, gt=0, le=0.1,
         description="`implicit` elasticity: relative residual the conjugate-gradient solve "

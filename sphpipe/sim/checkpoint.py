@@ -43,6 +43,7 @@ from ..scene.load import SceneError, load_scene_text
 from .frame_stats import FrameStats
 from .model import build
 from .neighbours.pair_list import NeighbourList
+from .solids.stretch_system import Factor
 from .solver import Solver
 
 FORMAT = "sphpipe-checkpoint"
@@ -130,8 +131,10 @@ def load(path):
     fresh = Solver(model, state, bx)
     fresh_stats = FrameStats(fresh)
     allowed = tree.classes_in([fresh, fresh_stats])
-    # built on demand by a step (a time step's pair list)
-    allowed[tree.class_name(NeighbourList)] = NeighbourList
+    # built on demand by a step (a time step's pair list, the stretch factors of
+    # corotated elasticity)
+    for cls in (NeighbourList, Factor):
+        allowed[tree.class_name(cls)] = cls
     try:
         with h5py.File(path, "r") as f:
             solver = tree.read_into(f, "solver", fresh, allowed)

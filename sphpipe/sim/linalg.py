@@ -215,9 +215,19 @@ class CG:
         res = math.sqrt(rr[0] + rr[1] + rr[2])
         return res / self.ref if self.ref > 0.0 else 0.0
 
+    def _precondition(self, rows, inv_diag, out):
+        """z = P^-1 r and out = r.z: Jacobi for an array ``inv_diag``, else the callable
+        ``inv_diag(r, z)`` (an SPD approximate inverse: a sparse factor, say)."""
+        if callable(inv_diag):
+            inv_diag(self.r, self.z)
+            dots(rows, self.r, self.z, self.part, out)
+        else:
+            precondition(rows, inv_diag, self.r, self.z, self.part, out)
+
     def solve(self, apply, rows, inv_diag, ref, x, follow=()):
         """Iterate x towards A x = b from the residual b - A x in ``self.r`` (on ``rows``),
-        ``apply(p, q)`` writing q = A p and ``inv_diag`` the Jacobi preconditioner.
+        ``apply(p, q)`` writing q = A p and ``inv_diag`` the preconditioner (the inverse
+        diagonal, Jacobi, or a callable writing z = P^-1 r: :meth:`_precondition`).
         ``follow``: pairs (u, w) of fields with w += alpha u at each update of x (a field
         the operator leaves beside q, e.g. a force that follows x linearly). Returns the
         iterations."""
@@ -227,7 +237,7 @@ class CG:
         self._reference(rows, ref)
         it = 0
         if not self._done():
-            precondition(rows, inv_diag, r, z, part, self.rz)
+            self._precondition(rows, inv_diag, self.rz)
             p[:] = z
             while it < self.max_iterations:
                 apply(p, q)
@@ -240,7 +250,7 @@ class CG:
                 it += 1
                 if self._done():
                     break
-                precondition(rows, inv_diag, r, z, part, self.rz_new)
+                self._precondition(rows, inv_diag, self.rz_new)
                 ratios(self.rz_new, self.rz, pc, self.beta)
                 search_update(rows, self.beta, z, p)
                 self.rz, self.rz_new = self.rz_new, self.rz

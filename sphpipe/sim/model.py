@@ -200,8 +200,9 @@ class Model:
     density_tolerance, divergence_tolerance : float, the incompressible solves' error
         bounds (-), see the scene keys of the same names.
     max_iterations : int, most iterations of either incompressible solve in one step.
-    elasticity : str, "explicit" (sim/solids/elastic_forces.py) or "implicit"
-        (sim/solids/implicit_elastic.py, with ``dfsph``).
+    elasticity : str, "explicit" (sim/solids/elastic_forces.py), "implicit"
+        (sim/solids/implicit_elastic.py) or "corotated" (sim/solids/corotated.py), the
+        last two with ``dfsph``.
     elastic_tolerance : float, relative residual of the implicit elastic solve (-).
     elastic_iterations : int, most CG iterations of the implicit elastic solve.
     """
@@ -386,7 +387,7 @@ def resolve_solver(name, materials, elasticity="explicit"):
     step is the cheaper one); implicit elasticity is a part of ``dfsph``'s step."""
     if name != "auto":
         return name
-    if elasticity == "implicit":
+    if elasticity in ("implicit", "corotated"):
         return "dfsph"
     # can_be_elastic: elastic materials, and solids that soften (elastic while they do)
     return "wcsph" if bool(np.any(materials.can_be_elastic)) else "dfsph"

@@ -260,12 +260,13 @@ def compression(solve, delta, v0):
 
 
 @njit(cache=True, parallel=True)
-def free_acceleration(a, rigid_id):
+def free_acceleration(a, movable):
     """max |a_i| over the particles that move on their own (not those of rigid bodies,
-    whose pair forces inside the body cancel: RigidBodies.max_acceleration bounds them)."""
+    whose pair forces inside the body cancel: RigidBodies.max_acceleration bounds them,
+    nor held ones, whose reactions move nothing)."""
     worst = 0.0
     for i in prange(a.shape[1]):
-        if rigid_id[i] < 0:
+        if movable[i]:
             worst = max(worst, a[0, i] ** 2 + a[1, i] ** 2 + a[2, i] ** 2)
     return np.sqrt(worst)
 

@@ -26,6 +26,7 @@ from ..fluid import equation_of_state as fluid
 from ..fluid import incompressible as inc
 from ..model import lattice_distances
 from ..solids.implicit_contact import ImplicitContact
+from ..solids.corotated import CorotatedElasticity
 from ..solids.implicit_elastic import ImplicitElasticity
 from ..neighbours.pair_list import NeighbourList
 from ...phases import Phase
@@ -69,13 +70,14 @@ class DFSPH:
         self.rigid, self.elastic = fx.rigid, fx.elastic
         # implicit elasticity: the backward-Euler solve of the elastic forces, this step's
         self.elastic_solve = None
-        if m.elasticity == "implicit":
+        if m.elasticity in ("implicit", "corotated"):
             mats = m.materials
             gamma = (np.zeros(n) if mats.zero_energy_control is None
                      else mats.zero_energy_control[self.elastic.solids.material])
-            self.elastic_solve = ImplicitElasticity(self.elastic, gamma,
-                                                    m.elastic_tolerance,
-                                                    m.elastic_iterations)
+            strategy = (CorotatedElasticity if m.elasticity == "corotated"
+                        else ImplicitElasticity)
+            self.elastic_solve = strategy(self.elastic, gamma, m.elastic_tolerance,
+                                          m.elastic_iterations)
             self.elastic.solved = True
         self.list = NeighbourList(n)
         self.viscosity = ImplicitViscosity(n)
@@ -253,7 +255,7 @@ class DFSPH:
             c, signal = self.contact_speed, "contact"
         if c == 0.0 and vmax == 0.0:
             vmax = 1e-300
-        amax = max(inc.free_acceleration(st.a, st.rigid_id), self.rigid.max_acceleration(st))
+        amax = max(inc.free_acceleration(st.a, st.movable), self.rigid.max_acceleration(st))
         bounds = {signal: m.cfl * m.spacing / (c + vmax), "dt_max": m.dt_max}
         if amax > 0.0:
             bounds["force"] = 0.25 * math.sqrt(m.spacing / amax)

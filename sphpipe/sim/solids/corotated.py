@@ -1,0 +1,461 @@
+"""Corotated elastic solids at the liquid's step: Kugelstadt, Bender, Fernandez-Fernandez,
+Jeske, Loeschner, Longva 2021, "Fast Corotated Elastic SPH Solids with Implicit
+Zero-Energy Mode Control" (Proc. ACM Comput. Graph. Interact. Tech. 4(3)).
+
+The energy per elastic particle is the corotated one, psi = G |F - R|^2 + lam/2 (tr(R^T F)
+- 3)^2 (R the rotation of F's polar decomposition; the same E and nu as the Saint-Venant-
+Kirchhoff energy of sim/solids/elastic.py at small strain), plus the zero-energy-mode term
+U_z of implicit_elastic.py (the materials' ``zero_energy_control``). Per step, after the
+other non-pressure forces (state.a, the step's known load):
+
+1. the prediction v* = v + dt a, x~ = x + dt v*, and the rotations R_i of F_i(x~)
+   (Newton's method on the rotation, warm-started from the last step's quaternion);
+2. with R held the energy is quadratic in the positions; backward Euler over the free
+   particles is (M + dt D + dt^2 (K_s + K_lam + K_c)) dv = dt f(x~) - dt D v*, with
+   K_s the Hessian of the stretch and zero-energy terms (one N x N matrix for x, y and z,
+   constant while the bonds and moduli are: the paper's operator splitting), K_lam the
+   volume term's, K_c the contact stiffness of the elastic particles (implicit_contact.py),
+   D the Kelvin-Voigt damping (the pattern of K_s).
+
+The paper solves the stretch part with a sparse Cholesky factor of M + dt^2 K_s made once
+(one substitution a step) and the volume part after it by unpreconditioned conjugate
+gradients, whose iterations grow with sqrt(E) dt / h. Here the factor (stretch_system.py,
+with D) preconditions conjugate gradients on the whole system instead: M + dt D + dt^2 K_s
+<= A <= (1 + 3 lam / (2 G)) (M + dt D + dt^2 K_s) away from contact, so the iterations
+stay bounded whatever E and dt (measured in docs/physics.md), one substitution each. A
+factor made for another step, other moduli or bonds (a melt in progress) still
+preconditions the current system; the bodies that changed are refactored when a solve
+takes more than ``refactor_iterations``.
+
+The step's elastic force handed to the integrator is f(x~) - dt D v* plus the system's
+increments at the solved dv: antisymmetric pair terms (momentum is exact whatever the
+solve's residual), which gives v* + dv on the free rows. Held, clamped and rigid particles
+bonded to a body are Dirichlet rows that move with their own velocity and take the
+reaction. Plasticity is not modelled on this path (the scene loader refuses it).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .implicit_elastic import (ImplicitElasticity, deformation, effective_forces,
+                               free_rows, jacobi_diagonal, pair_forces,
+                               zero_energy_coefficients)
+from .bonds import components
+from .stretch_system import Factor, assemble
+
+
+# ------------------------------------------------------------------------- kernels
+
+@njit(cache=True, parallel=True)
+def predict(recv, where, free, x, v, a, dt, vstar, xt):
+    """v* = v + dt a on the free rows (v on the others), x~ = x + dt v*, by pid."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        for c in range(3):
+            w = v[c, i] + dt * a[c, i] if free[k] else v[c, i]
+            vstar[c, k] = w
+            xt[c, k] = x[c, i] + dt * w
+
+
+@njit(cache=True, inline="always")
+def _quat_matrix(q0, q1, q2, q3):
+    """Rotation matrix of the unit quaternion (w, x, y, z), row-major."""
+    return (1.0 - 2.0 * (q2 * q2 + q3 * q3), 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2),
+            2.0 * (q1 * q2 + q0 * q3), 1.0 - 2.0 * (q1 * q1 + q3 * q3), 2.0 * (q2 * q3 - q0 * q1),
+            2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
+
+
+@njit(cache=True, parallel=True)
+def rotations(pids, F, quat, iterations, R):
+    """R (N, 9) of each F (N, 9) by pid, the rotation that maximises tr(R^T F) (that of
+    the polar decomposition F = R S for det F > 0; the nearest one for an inverted F):
+    Newton's method on the rotation (Kugelstadt et al. 2018, "Fast Corotated FEM using
+    Operator Splitting", the analytic polar decomposition), from the quaternions ``quat``
+    (N, 4: w, x, y, z), which it updates (the next call's warm start): with B = R^T F, the
+    gradient of tr(R^T F) in a turn theta about R's own axes is -g, g = (B12 - B21, B20 -
+    B02, B01 - B10), its Hessian -H, H = tr(B) I - sym(B), and the step theta = -H^-1 g
+    (Mueller et al. 2016's gradient step -g / |tr B| where H is not positive definite,
+    far from the maximum)."""
+    for e in prange(pids.shape[0]):
+        p = pids[e]
+        q0, q1, q2, q3 = quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3]
+        for _ in range(iterations):
+            r = _quat_matrix(q0, q1, q2, q3)
+            # B = R^T F
+            b00 = r[0] * F[p, 0] + r[3] * F[p, 3] + r[6] * F[p, 6]
+            b01 = r[0] * F[p, 1] + r[3] * F[p, 4] + r[6] * F[p, 7]
+            b02 = r[0] * F[p, 2] + r[3] * F[p, 5] + r[6] * F[p, 8]
+            b10 = r[1] * F[p, 0] + r[4] * F[p, 3] + r[7] * F[p, 6]
+            b11 = r[1] * F[p, 1] + r[4] * F[p, 4] + r[7] * F[p, 7]
+            b12 = r[1] * F[p, 2] + r[4] * F[p, 5] + r[7] * F[p, 8]
+            b20 = r[2] * F[p, 0] + r[5] * F[p, 3] + r[8] * F[p, 6]
+            b21 = r[2] * F[p, 1] + r[5] * F[p, 4] + r[8] * F[p, 7]
+            b22 = r[2] * F[p, 2] + r[5] * F[p, 5] + r[8] * F[p, 8]
+            g0, g1, g2 = b12 - b21, b20 - b02, b01 - b10
+            h00, h11, h22 = b11 + b22, b00 + b22, b00 + b11
+            h01, h02, h12 = -0.5 * (b01 + b10), -0.5 * (b02 + b20), -0.5 * (b12 + b21)
+            # adj(H) g / det H
+            a00 = h11 * h22 - h12 * h12
+            a01 = h02 * h12 - h01 * h22
+            a02 = h01 * h12 - h02 * h11
+            a11 = h00 * h22 - h02 * h02
+            a12 = h01 * h02 - h00 * h12
+            a22 = h00 * h11 - h01 * h01
+            det = h00 * a00 + h01 * a01 + h02 * a02
+            if h00 > 0.0 and a22 > 0.0 and det > 1e-12:  # H positive definite: Newton
+                t0 = -(a00 * g0 + a01 * g1 + a02 * g2) / det
+                t1 = -(a01 * g0 + a11 * g1 + a12 * g2) / det
+                t2 = -(a02 * g0 + a12 * g1 + a22 * g2) / det
+            else:  # far from the maximum: Mueller et al. 2016's gradient step
+                c = 1.0 / (abs(b00 + b11 + b22) + 1e-9)
+                t0, t1, t2 = -c * g0, -c * g1, -c * g2
+            ang = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            if ang < 1e-15:
+                break
+            if ang > 1.0:  # at most a radian a step
+                t0, t1, t2, ang = t0 / ang, t1 / ang, t2 / ang, 1.0
+            sh = math.sin(0.5 * ang) / ang
+            c0, c1, c2, c3 = math.cos(0.5 * ang), t0 * sh, t1 * sh, t2 * sh
+            # q <- q (turn theta about R's own axes)
+            n0 = q0 * c0 - q1 * c1 - q2 * c2 - q3 * c3
+            n1 = q0 * c1 + q1 * c0 + q2 * c3 - q3 * c2
+            n2 = q0 * c2 - q1 * c3 + q2 * c0 + q3 * c1
+            n3 = q0 * c3 + q1 * c2 - q2 * c1 + q3 * c0
+            nn = 1.0 / math.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
+            q0, q1, q2, q3 = n0 * nn, n1 * nn, n2 * nn, n3 * nn
+        quat[p, 0], quat[p, 1], quat[p, 2], quat[p, 3] = q0, q1, q2, q3
+        r = _quat_matrix(q0, q1, q2, q3)
+        for k in range(9):
+            R[p, k] = r[k]
+
+
+@njit(cache=True, parallel=True)
+def corotated_stress(pids, F, R, shear, lam, P):
+    """P = 2 G (F - R) + lam (tr(R^T F) - 3) R per pid: the corotated first Piola-Kirchhoff
+    stress at F with the rotation R."""
+    for e in prange(pids.shape[0]):
+        p = pids[e]
+        t = 0.0
+        for k in range(9):
+            t += R[p, k] * F[p, k]
+        s = lam[p] * (t - 3.0)
+        g = 2.0 * shear[p]
+        for k in range(9):
+            P[p, k] = g * (F[p, k] - R[p, k]) + s * R[p, k]
+
+
+@njit(cache=True, parallel=True)
+def strain_energy(pids, F, R, shear, lam, strain, energy):
+    """The frames' von Mises equivalent of the Green strain (F^T F - I) / 2, as the
+    explicit path's (elastic.strain_stress), and the corotated energy density G |F - R|^2
+    + lam / 2 (tr(R^T F) - 3)^2 (J/m^3), per pid."""
+    for e in prange(pids.shape[0]):
+        p = pids[e]
+        f = F[p]
+        exx = 0.5 * (f[0] * f[0] + f[3] * f[3] + f[6] * f[6] - 1.0)
+        eyy = 0.5 * (f[1] * f[1] + f[4] * f[4] + f[7] * f[7] - 1.0)
+        ezz = 0.5 * (f[2] * f[2] + f[5] * f[5] + f[8] * f[8] - 1.0)
+        exy = 0.5 * (f[0] * f[1] + f[3] * f[4] + f[6] * f[7])
+        eyz = 0.5 * (f[1] * f[2] + f[4] * f[5] + f[7] * f[8])
+        ezx = 0.5 * (f[2] * f[0] + f[5] * f[3] + f[8] * f[6])
+        tr = (exx + eyy + ezz) / 3.0
+        strain[p] = math.sqrt(2.0 / 3.0 * ((exx - tr) ** 2 + (eyy - tr) ** 2 + (ezz - tr) ** 2
+                                           + 2.0 * (exy * exy + eyz * eyz + ezx * ezx)))
+        d2 = 0.0
+        t = 0.0
+        for k in range(9):
+            d2 += (f[k] - R[p, k]) ** 2
+            t += R[p, k] * f[k]
+        energy[p] = shear[p] * d2 + 0.5 * lam[p] * (t - 3.0) ** 2
+
+
+@njit(cache=True, parallel=True)
+def corotated_increment(pids, dF, R, modulus, lam, a, dP):
+    """dP = a (2 G' dF + lam tr(R^T dF) R) per pid, R held: the stress increment of dF
+    (G' = ``modulus``, G + eta / dt in the step's system; a = dt^2)."""
+    for e in prange(pids.shape[0]):
+        p = pids[e]
+        t = 0.0
+        for k in range(9):
+            t += R[p, k] * dF[p, k]
+        s = a * lam[p] * t
+        g = 2.0 * a * modulus[p]
+        for k in range(9):
+            dP[p, k] = g * dF[p, k] + s * R[p, k]
+
+
+@njit(cache=True)
+def remove_torque(recv, where, body_id, x, mass, f, kf, dt, sums, acc):
+    """acc -= alpha_b x (x - c_b) per body b of the receivers, alpha_b = I_b^-1 tau_b, tau_b
+    the torque of the elastic forces f + kf / dt about the body's centre of mass c_b at
+    the step's start, I_b its inertia tensor there. The forces are those of the
+    corotated energy at the predicted positions x~ = x + dt v*, where their torque
+    vanishes (P F^T is symmetric), and of its increments with R held; about x they
+    exert a torque of order dt^2 |v| |f| that no internal force may (it took 1.2% of a
+    spinning cube's angular momentum in 500 steps). The correction is a rigid
+    rotation's field: it changes no momentum and leaves every body's angular momentum
+    to the external forces alone."""
+    nb = 0
+    for e in range(recv.shape[0]):
+        nb = max(nb, body_id[where[recv[e]]] + 1)
+    for b in range(nb):
+        for k in range(16):
+            sums[b, k] = 0.0
+    for e in range(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        b = body_id[i]
+        m = mass[k]
+        sums[b, 0] += m
+        for c in range(3):
+            sums[b, 1 + c] += m * x[c, i]
+    for e in range(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        b = body_id[i]
+        m = mass[k]
+        r0 = x[0, i] - sums[b, 1] / sums[b, 0]
+        r1 = x[1, i] - sums[b, 2] / sums[b, 0]
+        r2 = x[2, i] - sums[b, 3] / sums[b, 0]
+        f0 = f[0, k] + kf[0, k] / dt
+        f1 = f[1, k] + kf[1, k] / dt
+        f2 = f[2, k] + kf[2, k] / dt
+        sums[b, 4] += r1 * f2 - r2 * f1
+        sums[b, 5] += r2 * f0 - r0 * f2
+        sums[b, 6] += r0 * f1 - r1 * f0
+        rr = r0 * r0 + r1 * r1 + r2 * r2
+        sums[b, 7] += m * (rr - r0 * r0)
+        sums[b, 8] += m * (rr - r1 * r1)
+        sums[b, 9] += m * (rr - r2 * r2)
+        sums[b, 10] -= m * r0 * r1
+        sums[b, 11] -= m * r0 * r2
+        sums[b, 12] -= m * r1 * r2
+    for b in range(nb):
+        i00, i11, i22 = sums[b, 7], sums[b, 8], sums[b, 9]
+        i01, i02, i12 = sums[b, 10], sums[b, 11], sums[b, 12]
+        a00 = i11 * i22 - i12 * i12
+        a01 = i02 * i12 - i01 * i22
+        a02 = i01 * i12 - i02 * i11
+        a11 = i00 * i22 - i02 * i02
+        a12 = i01 * i02 - i00 * i12
+        a22 = i00 * i11 - i01 * i01
+        det = i00 * a00 + i01 * a01 + i02 * a02
+        t0, t1, t2 = sums[b, 4], sums[b, 5], sums[b, 6]
+        if det > 1e-30 * (i00 + i11 + i22) ** 3:
+            sums[b, 13] = (a00 * t0 + a01 * t1 + a02 * t2) / det
+            sums[b, 14] = (a01 * t0 + a11 * t1 + a12 * t2) / det
+            sums[b, 15] = (a02 * t0 + a12 * t1 + a22 * t2) / det
+        else:  # a single particle or a line: no torque to speak of
+            sums[b, 13] = sums[b, 14] = sums[b, 15] = 0.0
+    for e in range(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        b = body_id[i]
+        r0 = x[0, i] - sums[b, 1] / sums[b, 0]
+        r1 = x[1, i] - sums[b, 2] / sums[b, 0]
+        r2 = x[2, i] - sums[b, 3] / sums[b, 0]
+        w0, w1, w2 = sums[b, 13], sums[b, 14], sums[b, 15]
+        acc[0, i] -= w1 * r2 - w2 * r1
+        acc[1, i] -= w2 * r0 - w0 * r2
+        acc[2, i] -= w0 * r1 - w1 * r0
+
+
+@njit(cache=True, parallel=True)
+def keep_free(recv, free, covered, inv_diag, r, z):
+    """z = 0 off the free rows, inv_diag r on free rows not ``covered`` by a factor."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        if not free[k]:
+            z[0, k] = 0.0
+            z[1, k] = 0.0
+            z[2, k] = 0.0
+        elif not covered[k]:
+            for c in range(3):
+                z[c, k] = inv_diag[k] * r[c, k]
+
+
+# -------------------------------------------------------------------------- solver
+
+class CorotatedElasticity(ImplicitElasticity):
+    """The corotated elastic step of one run (see the module) over its ElasticForces, in
+    pid order; a strategy beside ImplicitElasticity (``step(state, dt, contact)``, the
+    same seam in solvers/dfsph.py).
+
+    ``iterations``: the last solve's; ``factors``: one stretch_system.Factor per elastic
+    body; ``factorisations`` and ``factor_seconds``: made so far and the time they took
+    (s); ``refactor``: the bodies whose stamp moved on are refactored at the next step.
+    """
+
+    # Newton iterations of the rotations per step, warm-started from the last step's:
+    # quadratic, two reach round-off for a turn of 0.05 rad (tests/test_corotated.py)
+    ROTATION_ITERATIONS = 2
+
+    def __init__(self, forces, zero_energy, tolerance=1e-3, max_iterations=200,
+                 refactor_iterations=8):
+        super().__init__(forces, zero_energy, tolerance, max_iterations)
+        n = len(forces.mass)
+        z3 = lambda: np.zeros((3, n))  # noqa: E731
+        self.xt, self.vstar = z3(), z3()
+        self.quat = np.zeros((n, 4))
+        self.quat[:, 0] = 1.0
+        self.R = np.zeros((n, 9))
+        self.P = np.zeros((n, 9))
+        self.no_coef = np.zeros(n)
+        self.dF_contact = np.zeros((3, n))
+        self.body_sums = np.zeros((n, 16))  # remove_torque's, per body
+        self.modulus = np.zeros(n)  # G + eta / dt: the system's shear modulus
+        self.covered = np.zeros(n, dtype=np.bool_)  # free pids that a factor holds
+        self.refactor_iterations = int(refactor_iterations)
+        self.factors = []
+        self.refactor = True
+        self.factorisations = 0
+        self.factor_seconds = 0.0
+
+    # -- the stretch system's factors ------------------------------------------------
+    def _stamp(self, pids, dt):
+        """What a body's A depends on: the step, its moduli and its bonds (their count
+        and gradients)."""
+        el, b = self.el, self.el.bonds
+        slots = _slots(b, pids)
+        return (dt, float(np.sum(self.modulus[pids] * b.vol[pids])),
+                float(np.sum(self.coef[pids])), len(slots), float(np.abs(b.d[:, slots]).sum()))
+
+    def _factorise(self, dt):
+        """A factor per elastic body (components of the free elastic particles over their
+        bonds), keeping those whose particles and stamp have not changed."""
+        el, b = self.el, self.el.bonds
+        labels = components(b, self.free & el.solids.is_elastic)
+        old = {(f.pids.tobytes(), f.stamp): f for f in self.factors}
+        fresh = []
+        count = int(labels.max()) + 1 if labels.size else 0
+        order = np.argsort(labels, kind="stable")
+        cuts = np.searchsorted(labels[order], np.arange(count + 1))
+        for r in range(count):
+            pids = np.ascontiguousarray(order[cuts[r]:cuts[r + 1]], dtype=np.int64)
+            stamp = self._stamp(pids, dt)
+            f = old.get((pids.tobytes(), stamp))
+            if f is None:
+                # the elastic particles whose F sees a free one: the body's and its
+                # held or clamped elastic partners
+                ks = np.unique(np.concatenate([pids, b.nbr[_slots(b, pids)]]))
+                ks = np.ascontiguousarray(ks[el.solids.is_elastic[ks]])
+                a = assemble(ks, pids, b, self.modulus, self.coef, self.wgt, el.mass, dt)
+                f = Factor(pids, a, dt, stamp)
+                self.factorisations += 1
+                self.factor_seconds += f.seconds
+            fresh.append(f)
+        self.factors = fresh
+        self.covered[:] = False
+        for f in fresh:
+            self.covered[f.pids] = True
+        self.refactor = False
+
+    def _precondition(self, r, z):
+        """z = A_f^-1 r per body (the factors), Jacobi on free rows no factor holds (a
+        particle frozen since), 0 off the free rows."""
+        recv = self.el.force_pids
+        z[:, recv] = 0.0
+        for f in self.factors:
+            f.solve(r, z)
+        keep_free(recv, self.free, self.covered, self.inv_diag, r, z)
+
+    # -- the step --------------------------------------------------------------------
+    def step(self, state, dt, contact=None):
+        """acc += the step's elastic force / m (see the module)."""
+        self.contact = contact
+        el = self.el
+        if not el.n:
+            return
+        if self.version != el.version:
+            self._geometry()  # the factors stay: preconditioners until refactored
+        b, where, recv, pids = el.bonds, el.solids.where, el.force_pids, el.pids
+        free_rows(recv, where, el.solids.is_elastic, state.movable, state.waiting, self.free)
+        zero_energy_coefficients(self.gamma, el.lam, el.shear, b.vol, self.fitted,
+                                 el.solids.is_elastic, self.coef)
+        np.divide(el.damping, dt, out=self.modulus)
+        self.modulus += el.shear
+        # the prediction x~ = x + dt (v + dt a) and the rotations of F(x~)
+        predict(recv, where, self.free, state.x, state.v, state.a, dt, self.vstar, self.xt)
+        deformation(self.xt, self.ident, pids, b.offsets, b.nbr, b.x0, b.d, b.active, True,
+                    self.F)
+        rotations(pids, self.F, self.quat, self.ROTATION_ITERATIONS, self.R)
+        # the strain energy's forces there (corotated stress, zero-energy term)
+        corotated_stress(pids, self.F, self.R, el.shear, el.lam, self.P)
+        strain_energy(pids, self.F, self.R, el.shear, el.lam, el.strain, el.energy)
+        pair_forces(self.xt, self.ident, recv, b.offsets, b.nbr, b.rev, b.x0, b.active, b.vd,
+                    b.vd_rev, self.P, self.F, b.vol, self.wgt, self.ak, self.coef, 1.0, False,
+                    self.rot, self.ep, self.f)
+        # the damping's load -dt D v* (its change over the step is in the system)
+        deformation(self.vstar, self.ident, pids, b.offsets, b.nbr, self.zero_x0, b.d,
+                    b.active, False, self.dF)
+        corotated_increment(pids, self.dF, self.R, el.damping, self.no_coef, dt, self.dP)
+        pair_forces(self.vstar, self.ident, recv, b.offsets, b.nbr, b.rev, b.x0, b.active,
+                    b.vd, b.vd_rev, self.dP, self.dF, b.vol, self.wgt, self.ak, self.no_coef,
+                    0.0, False, self.rot, self.ep, self.kv)
+        # the contact's stiffness acts on the whole step's motion: -dt^2 K_c v* too
+        if self.contact is not None:
+            self.contact.increment(self.vstar, dt * dt, self.kv)
+        # A dv = dt f(x~) - dt D v* - dt^2 K_c v*, preconditioned by the stretch factors
+        if self.refactor:
+            self._factorise(dt)
+        jacobi_diagonal(recv, self.free, self.gd, self.gw, el.lam, el.shear, el.damping,
+                        self.coef, el.mass, dt * dt, dt, self.inv_diag)
+        cg = self.cg
+        self.dv[:, recv] = 0.0
+        _load(recv, self.free, self.f, self.kv, dt, cg.r)
+        self.rhs[:, recv] = cg.r[:, recv]
+        self.dt = dt
+        cg.solve(self._apply, recv, self._precondition, self.rhs, self.dv,
+                 ((self.kw, self.kv),))
+        self.iterations = cg.iterations
+        self.residual = cg.residual
+        if cg.iterations > self.refactor_iterations:
+            self.refactor = True  # the bodies whose stamps moved on, at the next step
+        # the step's force f(x~) + kv / dt (kv = -dt D v* - dt^2 K_c v* - (dt^2 K + dt D)
+        # dv), less the
+        # torque the forces at x~ exert about x (see remove_torque)
+        self.kw[:, recv] = self.kv[:, recv]
+        if self.contact is not None:  # the contact's increments are no internal force
+            self.dF_contact[:, recv] = 0.0
+            self.contact.increment(self.vstar, dt * dt, self.dF_contact)
+            self.contact.increment(self.dv, dt * dt, self.dF_contact)
+            self.kw[:, recv] -= self.dF_contact[:, recv]
+        effective_forces(recv, where, el.mass, self.f, self.kv, dt, state.a)
+        remove_torque(recv, where, state.body_id, state.x, el.mass, self.f, self.kw, dt,
+                      self.body_sums, state.a)
+
+    def force_increment(self, w, dt, out):
+        """out = -(dt^2 K + dt D) w: the elastic and contact forces' change under the
+        velocity field w over dt (R held; K the corotated Hessian with the zero-energy
+        term, D the Kelvin-Voigt damping)."""
+        el, b = self.el, self.el.bonds
+        a = dt * dt
+        deformation(w, self.ident, el.pids, b.offsets, b.nbr, self.zero_x0, b.d, b.active,
+                    False, self.dF)
+        corotated_increment(el.pids, self.dF, self.R, self.modulus, el.lam, a, self.dP)
+        pair_forces(w, self.ident, el.force_pids, b.offsets, b.nbr, b.rev, b.x0, b.active,
+                    b.vd, b.vd_rev, self.dP, self.dF, b.vol, self.wgt, self.ak, self.coef, a,
+                    False, self.rot, self.ep, out)
+        if self.contact is not None:
+            self.contact.increment(w, a, out)
+
+
+@njit(cache=True, parallel=True)
+def _load(recv, free, f, kf, dt, r):
+    """r = dt f + kf on the free rows, 0 on the others."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        for c in range(3):
+            r[c, k] = dt * f[c, k] + kf[c, k] if free[k] else 0.0
+
+
+def _slots(bonds, pids):
+    """The active bond slots of the particles ``pids``."""
+    b = bonds
+    starts, ends = b.offsets[pids], b.offsets[pids + 1]
+    idx = np.concatenate([np.arange(s, e) for s, e in zip(starts, ends)]) if len(pids) else \
+        np.zeros(0, dtype=np.int64)
+    return idx[b.active[idx]]
