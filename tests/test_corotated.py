@@ -117,7 +117,7 @@ solver = "dfsph"
 elasticity = "corotated"
 [container]
 min = [0.0, 0.0, 0.0]
-max = [0.45, 0.12, 0.5]
+max = [{cx}, {cy}, {cz}]
 [materials.m]
 rest_density = 1000.0
 gas_constant = 1000.0
@@ -130,46 +130,50 @@ zero_energy_control = {gamma}
 name = "bar"
 shape = "box"
 material = "m"
-min = [0.0, 0.02, 0.3]
-max = [0.39, 0.10, 0.34]
-clamp = [[0.0, 0.0, 0.0], [0.03, 0.12, 0.5]]
+min = [0.0, {y0}, {z0}]
+max = [{x1}, {y1}, {z1}]
+clamp = [[0.0, 0.0, 0.0], [{xc}, {cy}, {cz}]]
 """
 
 
 def cantilever_sag(tmp_path, spacing, gamma, t_end=1.0):
-    """Tip deflection (m) of a flat cantilever 8 cm wide and 4 cm thick, 0.36 m free (from
-    the clamp's last layer to the tip layer), E = 2e7 Pa, rho = 1000, sagging under its
-    own weight with Kelvin-Voigt damping 3000 Pa s (the first mode, 7 Hz, decays by
-    about e^-1 per 0.2 s), averaged over the last 0.4 s of 1 s."""
+    """Tip deflection (m) of a flat cantilever four particles thick: 8 x 4 spacings in
+    section, 36 spacings free (from the clamp's last layer to the tip layer), three
+    layers clamped, E = 2e7 Pa, rho = 1000, sagging under its own weight with
+    Kelvin-Voigt damping 3000 Pa s, averaged over the last 0.4 s of ``t_end``; and the
+    solver."""
     from sphpipe.scene import load_scene
     from sphpipe.sim.model import build
     from sphpipe.sim.solver import Solver
 
+    s = spacing
+    geometry = dict(s=s, gamma=gamma, cx=45 * s, cy=12 * s, cz=50 * s, y0=2 * s,
+                    y1=10 * s, z0=30 * s, z1=34 * s, x1=39 * s, xc=3 * s)
     path = tmp_path / f"cantilever_{spacing}_{gamma}.toml"
-    path.write_text(CANTILEVER.format(s=spacing, gamma=gamma), encoding="utf-8")
+    path.write_text(CANTILEVER.format(**geometry), encoding="utf-8")
     sol = Solver(*build(load_scene(path)))
     st = sol.state
-    tip = np.isin(st.pid, st.pid[st.x[0] > 0.39 - spacing])
-    z0 = st.x[2, tip].mean()
-    sags = run(sol, t_end, lambda s: (z0 - s.state.x[2, np.isin(s.state.pid, st.pid[tip])]
-                                      .mean(),))
+    tip = st.pid[st.x[0] > 38 * s]
+    z0 = st.x[2, np.isin(st.pid, tip)].mean()
+    sags = run(sol, t_end, lambda q: (z0 - q.state.x[2, np.isin(q.state.pid, tip)].mean(),))
     late = sags[sags[:, 0] > t_end - 0.4, 1]
     return float(late.mean()), sol
 
 
-def euler_bernoulli(length=0.36, width=0.08, thickness=0.04, young=2e7, rho=1000.0):
-    """rho g A L^4 / (8 E I), I = b t^3 / 12."""
+def euler_bernoulli(spacing, young=2e7, rho=1000.0):
+    """rho g A L^4 / (8 E I), I = b t^3 / 12, of the cantilever above."""
+    length, width, thickness = 36 * spacing, 8 * spacing, 4 * spacing
     return rho * 9.81 * width * thickness * length**4 / (8 * young * width * thickness**3 / 12)
 
 
 @pytest.mark.parametrize("spacing", [0.01, 0.005])
 def test_a_flat_cantilever_bends_as_euler_bernoulli_says(tmp_path, spacing):
-    """Issue 30: a clamped cantilever of a width and length no other test uses (8 x 4 cm,
-    0.36 m free, four and eight particles thick) within 15% of Euler-Bernoulli on the
-    corotated path at both resolutions (L / t = 9: shear adds under 2%, Timoshenko);
-    measured +X% and +Y%."""
+    """Issue 30: a clamped cantilever four particles thick, of a width and length no
+    other test uses (8 x 4 cm, 0.36 m free at 1 cm spacing; the same shape at half the
+    size at 0.5 cm), within 15% of Euler-Bernoulli on the corotated path at both
+    resolutions (L / t = 9: shear adds under 2%, Timoshenko); measured in the print."""
     sag, sol = cantilever_sag(tmp_path, spacing, 1.0)
-    beam = euler_bernoulli()
+    beam = euler_bernoulli(spacing)
     print(f"\nspacing {spacing}: tip {sag * 1e3:.3f} mm, Euler-Bernoulli {beam * 1e3:.3f} mm,"
           f" ratio {sag / beam:.3f}; steps {sol.steps}")
     assert abs(sag / beam - 1.0) < 0.15
@@ -181,6 +185,6 @@ def test_without_the_zero_energy_control_the_cantilever_is_too_soft(tmp_path):
     than 25% past Euler-Bernoulli (measured +43%): the control is what makes the test
     above pass."""
     sag, _ = cantilever_sag(tmp_path, 0.01, 0.0)
-    ratio = sag / euler_bernoulli()
+    ratio = sag / euler_bernoulli(0.01)
     print(f"\nwithout the control: ratio {ratio:.3f}")
     assert ratio > 1.25

@@ -25,7 +25,8 @@ with D) preconditions conjugate gradients on the whole system instead: M + dt D 
 stay bounded whatever E and dt (measured in docs/physics.md), one substitution each. A
 factor made for another step, other moduli or bonds (a melt in progress) still
 preconditions the current system; the bodies that changed are refactored when a solve
-takes more than ``refactor_iterations``.
+takes more than ``refactor_iterations`` and the solves since the last factorisation have
+taken as long as it did. Soft bodies (``FACTOR_STIFFNESS``) take Jacobi instead.
 
 The step's elastic force handed to the integrator is f(x~) - dt D v* plus the system's
 increments at the solved dv: antisymmetric pair terms (momentum is exact whatever the
@@ -35,6 +36,7 @@ reaction. Plasticity is not modelled on this path (the scene loader refuses it).
 """
 
 import math
+import time
 
 import numpy as np
 from numba import njit, prange
@@ -188,7 +190,7 @@ def corotated_increment(pids, dF, R, modulus, lam, a, dP):
 
 
 @njit(cache=True)
-def remove_torque(recv, where, body_id, x, mass, f, kf, dt, sums, acc):
+def remove_torque(recv, where, body_id, held, x, mass, f, kf, dt, sums, acc):
     """acc -= alpha_b x (x - c_b) per body b of the receivers, alpha_b = I_b^-1 tau_b, tau_b
     the torque of the elastic forces f + kf / dt about the body's centre of mass c_b at
     the step's start, I_b its inertia tensor there. The forces are those of the
@@ -197,7 +199,9 @@ def remove_torque(recv, where, body_id, x, mass, f, kf, dt, sums, acc):
     exert a torque of order dt^2 |v| |f| that no internal force may (it took 1.2% of a
     spinning cube's angular momentum in 500 steps). The correction is a rigid
     rotation's field: it changes no momentum and leaves every body's angular momentum
-    to the external forces alone."""
+    to the external forces alone. A body with held (clamped, fixed) particles is left
+    as it is: the hold takes any torque, and a rotation field on the particles that do
+    move would be one more."""
     nb = 0
     for e in range(recv.shape[0]):
         nb = max(nb, body_id[where[recv[e]]] + 1)
@@ -209,6 +213,8 @@ def remove_torque(recv, where, body_id, x, mass, f, kf, dt, sums, acc):
         i = where[k]
         b = body_id[i]
         m = mass[k]
+        if held[i]:
+            sums[b, 7] = -1.0  # marks the body: no correction
         sums[b, 0] += m
         for c in range(3):
             sums[b, 1 + c] += m * x[c, i]
@@ -217,6 +223,8 @@ def remove_torque(recv, where, body_id, x, mass, f, kf, dt, sums, acc):
         i = where[k]
         b = body_id[i]
         m = mass[k]
+        if sums[b, 7] < 0.0:
+            continue
         r0 = x[0, i] - sums[b, 1] / sums[b, 0]
         r1 = x[1, i] - sums[b, 2] / sums[b, 0]
         r2 = x[2, i] - sums[b, 3] / sums[b, 0]
@@ -244,7 +252,7 @@ def remove_torque(recv, where, body_id, x, mass, f, kf, dt, sums, acc):
         a22 = i00 * i11 - i01 * i01
         det = i00 * a00 + i01 * a01 + i02 * a02
         t0, t1, t2 = sums[b, 4], sums[b, 5], sums[b, 6]
-        if det > 1e-30 * (i00 + i11 + i22) ** 3:
+        if i00 >= 0.0 and det > 1e-30 * (i00 + i11 + i22) ** 3:
             sums[b, 13] = (a00 * t0 + a01 * t1 + a02 * t2) / det
             sums[b, 14] = (a01 * t0 + a11 * t1 + a12 * t2) / det
             sums[b, 15] = (a02 * t0 + a12 * t1 + a22 * t2) / det
@@ -289,6 +297,9 @@ class CorotatedElasticity(ImplicitElasticity):
     (s); ``refactor``: the bodies whose stamp moved on are refactored at the next step.
     """
 
+    # bodies whose largest diagonal of dt^2 K + dt D is below this many times the mass
+    # go without a factor (Jacobi): soft ones, whose system is near M
+    FACTOR_STIFFNESS = 30.0
     # Newton iterations of the rotations per step, warm-started from the last step's:
     # quadratic, two reach round-off for a turn of 0.05 rad (tests/test_corotated.py)
     ROTATION_ITERATIONS = 2
@@ -313,6 +324,8 @@ class CorotatedElasticity(ImplicitElasticity):
         self.refactor = True
         self.factorisations = 0
         self.factor_seconds = 0.0
+        self.last_factor_seconds = 0.0  # the last factorisations' time (s)
+        self.since_factor = 0.0  # the solves' time since (s)
 
     # -- the stretch system's factors ------------------------------------------------
     def _stamp(self, pids, dt):
@@ -330,11 +343,17 @@ class CorotatedElasticity(ImplicitElasticity):
         labels = components(b, self.free & el.solids.is_elastic)
         old = {(f.pids.tobytes(), f.stamp): f for f in self.factors}
         fresh = []
+        spent = 0.0
         count = int(labels.max()) + 1 if labels.size else 0
         order = np.argsort(labels, kind="stable")
         cuts = np.searchsorted(labels[order], np.arange(count + 1))
         for r in range(count):
             pids = np.ascontiguousarray(order[cuts[r]:cuts[r + 1]], dtype=np.int64)
+            # a soft body's system is near M: Jacobi needs few iterations, and each of
+            # them costs a fraction of a substitution (docs/physics.md)
+            stiffness = float(np.max(1.0 / (self.inv_diag[pids] * el.mass[pids]))) - 1.0
+            if stiffness < self.FACTOR_STIFFNESS:
+                continue
             stamp = self._stamp(pids, dt)
             f = old.get((pids.tobytes(), stamp))
             if f is None:
@@ -346,12 +365,15 @@ class CorotatedElasticity(ImplicitElasticity):
                 f = Factor(pids, a, dt, stamp)
                 self.factorisations += 1
                 self.factor_seconds += f.seconds
+                spent += f.seconds
             fresh.append(f)
         self.factors = fresh
         self.covered[:] = False
         for f in fresh:
             self.covered[f.pids] = True
         self.refactor = False
+        self.since_factor = 0.0
+        self.last_factor_seconds = spent
 
     def _precondition(self, r, z):
         """z = A_f^-1 r per body (the factors), Jacobi on free rows no factor holds (a
@@ -399,21 +421,27 @@ class CorotatedElasticity(ImplicitElasticity):
         if self.contact is not None:
             self.contact.increment(self.vstar, dt * dt, self.kv)
         # A dv = dt f(x~) - dt D v* - dt^2 K_c v*, preconditioned by the stretch factors
-        if self.refactor:
-            self._factorise(dt)
         jacobi_diagonal(recv, self.free, self.gd, self.gw, el.lam, el.shear, el.damping,
                         self.coef, el.mass, dt * dt, dt, self.inv_diag)
+        if self.refactor:
+            self._factorise(dt)
         cg = self.cg
         self.dv[:, recv] = 0.0
         _load(recv, self.free, self.f, self.kv, dt, cg.r)
         self.rhs[:, recv] = cg.r[:, recv]
         self.dt = dt
+        t0 = time.perf_counter()
         cg.solve(self._apply, recv, self._precondition, self.rhs, self.dv,
                  ((self.kw, self.kv),))
+        self.since_factor += time.perf_counter() - t0
         self.iterations = cg.iterations
         self.residual = cg.residual
-        if cg.iterations > self.refactor_iterations:
-            self.refactor = True  # the bodies whose stamps moved on, at the next step
+        # the bodies whose stamps moved on are refactored at the next step once the solves
+        # take more than refactor_iterations, and have taken as long since the last
+        # factorisation as it did (the factorisations then cost at most half the time)
+        if (cg.iterations > self.refactor_iterations
+                and self.since_factor > self.last_factor_seconds):
+            self.refactor = True
         # the step's force f(x~) + kv / dt (kv = -dt D v* - dt^2 K_c v* - (dt^2 K + dt D)
         # dv), less the
         # torque the forces at x~ exert about x (see remove_torque)
@@ -424,8 +452,8 @@ class CorotatedElasticity(ImplicitElasticity):
             self.contact.increment(self.dv, dt * dt, self.dF_contact)
             self.kw[:, recv] -= self.dF_contact[:, recv]
         effective_forces(recv, where, el.mass, self.f, self.kv, dt, state.a)
-        remove_torque(recv, where, state.body_id, state.x, el.mass, self.f, self.kw, dt,
-                      self.body_sums, state.a)
+        remove_torque(recv, where, state.body_id, state.held, state.x, el.mass, self.f,
+                      self.kw, dt, self.body_sums, state.a)
 
     def force_increment(self, w, dt, out):
         """out = -(dt^2 K + dt D) w: the elastic and contact forces' change under the
