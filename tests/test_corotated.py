@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from sphpipe.sim.solids import elastic
-from sphpipe.sim.solids.corotated import rotations
+from sphpipe.sim.solids.corotated import (corotated_increment, corotated_stress,
+                                          rotation_sensitivity, rotations)
 from sphpipe.sim.solids.stretch_system import assemble
 
 from test_elastic_sim import run, solver_for
@@ -75,11 +76,76 @@ def test_rotation_extraction_finds_the_polar_rotation():
     assert err2 < 1e-12
 
 
+def random_deformations(rng, n, lo, hi):
+    """n deformation gradients R V diag(s) V^T (N, 9), stretches s in [lo, hi]."""
+    F = np.zeros((n, 9))
+    for k in range(n):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        q *= np.sign(np.linalg.det(q))
+        v, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        F[k] = (q @ v @ np.diag(rng.uniform(lo, hi, 3)) @ v.T).ravel()
+    return F
+
+
+def stress_increment(F, dF, shear, lam):
+    """corotated_increment of dF at F (a = 1), the rotations found from the identity."""
+    n = len(F)
+    pids = np.arange(n, dtype=np.int64)
+    quat = np.zeros((n, 4))
+    quat[:, 0] = 1.0
+    R, B, dP = np.zeros((n, 9)), np.zeros((n, 9)), np.zeros((n, 9))
+    rotations(pids, F, quat, 30, R)
+    rotation_sensitivity(pids, F, R, B)
+    corotated_increment(pids, dF, R, B, np.full(n, shear), np.full(n, lam), 1.0, dP)
+    return dP
+
+
+def stress(F, shear, lam):
+    n = len(F)
+    pids = np.arange(n, dtype=np.int64)
+    quat = np.zeros((n, 4))
+    quat[:, 0] = 1.0
+    R, P = np.zeros((n, 9)), np.zeros((n, 9))
+    rotations(pids, F, quat, 30, R)
+    corotated_stress(pids, F, R, np.full(n, shear), np.full(n, lam), P)
+    return P
+
+
+def test_the_stress_increment_is_the_derivative_of_the_corotated_stress():
+    """The solve's stress increment (corotated_increment with R's own turn,
+    rotation_sensitivity) against the central difference of the corotated stress P(F) =
+    2 G (F - R(F)) (lam = 0: the volume term's lam (tr S - 3) dR is left out by design)
+    at stretched F (stretches 1.0 to 1.4, every pair's sum above 2: nothing is clamped),
+    step 1e-6: equal to 1e-6 relative (the difference's truncation, measured 1e-9). At
+    compressed F (stretches 0.6 to 1.0) the clamped increment keeps the energy's
+    curvature dF : dP >= 0 for every dF (positive semi-definite, as conjugate gradients
+    need), where the exact one has negative curvature (checked: it does)."""
+    rng = np.random.default_rng(5)
+    n, G, eps = 100, 1.0, 1e-6
+    F = random_deformations(rng, n, 1.0, 1.4)
+    dF = rng.normal(size=(n, 9))
+    fd = (stress(F + eps * dF, G, 0.0) - stress(F - eps * dF, G, 0.0)) / (2 * eps)
+    inc = stress_increment(F, dF, G, 0.0)
+    err = np.abs(inc - fd).max() / np.abs(fd).max()
+    Fc = random_deformations(rng, n, 0.6, 1.0)
+    curv, exact = [], []
+    for _ in range(20):
+        d = rng.normal(size=(n, 9))
+        curv.append(np.sum(d * stress_increment(Fc, d, G, 0.0), axis=1).min())
+        e = (stress(Fc + eps * d, G, 0.0) - stress(Fc - eps * d, G, 0.0)) / (2 * eps)
+        exact.append(np.sum(d * e, axis=1).min())
+    print(f"\nstretched: relative difference {err:.1e}; compressed: least curvature "
+          f"{min(curv):.2e} clamped, {min(exact):.2e} exact")
+    assert err < 1e-6
+    assert min(curv) > -1e-12
+    assert min(exact) < -1e-3, "the compressed F's exact curvature is negative somewhere"
+
+
 def test_the_assembled_stretch_matrix_is_the_operator_it_preconditions(tmp_path):
     """The stretch system's matrix (stretch_system.assemble: M + dt^2 K_s, K_s the Hessian
     of G |F - R|^2 and of the zero-energy term) applied to a random velocity field must
     equal the solve's matrix-free operator with lam = 0 (corotated.force_increment: the
-    same energy's increments, R held) on the free rows, to round-off (1e-10 relative): the
+    same energy's increments, with R's own turn left out) on the free rows, to round-off (1e-10 relative): the
     factor then is the exact inverse of the stretch part of the system."""
     sol = corotated_solver(tmp_path, young=1e6, damping=0.0,
                            cubes=(("bar", [0.0, 0.13, 0.13], [0.08, 0.17, 0.17]),),
@@ -96,6 +162,7 @@ def test_the_assembled_stretch_matrix_is_the_operator_it_preconditions(tmp_path)
     lam = el.lam.copy()
     el.lam[:] = 0.0
     cor.modulus[:] = el.shear
+    cor.B[:] = 0.0  # R held, as in the factor's matrix
     cor.contact = None
     kw = np.zeros_like(w)
     cor.force_increment(w, dt, kw)
@@ -124,7 +191,7 @@ gas_constant = 1000.0
 phase = "elastic"
 youngs_modulus = 2e7
 poisson_ratio = 0.3
-damping = 3000.0
+damping = {damping}
 zero_energy_control = {gamma}
 [[objects]]
 name = "bar"
@@ -136,28 +203,44 @@ clamp = [[0.0, 0.0, 0.0], [{xc}, {cy}, {cz}]]
 """
 
 
-def cantilever_sag(tmp_path, spacing, gamma, t_end=1.0):
-    """Tip deflection (m) of a flat cantilever four particles thick: 8 x 4 spacings in
+def cantilever_series(tmp_path, spacing, gamma, t_end=1.0, damping=3000.0):
+    """Tip deflection (m) against time (t, sag rows) of a flat cantilever four particles thick: 8 x 4 spacings in
     section, 36 spacings free (from the clamp's last layer to the tip layer), three
     layers clamped, E = 2e7 Pa, rho = 1000, sagging under its own weight with
-    Kelvin-Voigt damping 3000 Pa s, averaged over the last 0.4 s of ``t_end``; and the
-    solver."""
+    Kelvin-Voigt damping ``damping`` (Pa s; 3000 barely touches the bending: Kelvin-Voigt's damping
+    ratio is eta omega / (2 E), 0.3% here), released straight at t = 0; and the solver."""
     from sphpipe.scene import load_scene
     from sphpipe.sim.model import build
     from sphpipe.sim.solver import Solver
 
     s = spacing
-    geometry = dict(s=s, gamma=gamma, cx=45 * s, cy=12 * s, cz=50 * s, y0=2 * s,
+    geometry = dict(s=s, gamma=gamma, damping=damping, cx=45 * s, cy=12 * s, cz=50 * s, y0=2 * s,
                     y1=10 * s, z0=30 * s, z1=34 * s, x1=39 * s, xc=3 * s)
-    path = tmp_path / f"cantilever_{spacing}_{gamma}.toml"
+    path = tmp_path / f"cantilever_{spacing}_{gamma}_{damping}.toml"
     path.write_text(CANTILEVER.format(**geometry), encoding="utf-8")
     sol = Solver(*build(load_scene(path)))
     st = sol.state
     tip = st.pid[st.x[0] > 38 * s]
     z0 = st.x[2, np.isin(st.pid, tip)].mean()
     sags = run(sol, t_end, lambda q: (z0 - q.state.x[2, np.isin(q.state.pid, tip)].mean(),))
-    late = sags[sags[:, 0] > t_end - 0.4, 1]
-    return float(late.mean()), sol
+    return sags, sol
+
+
+def cantilever_sag(tmp_path, spacing, gamma, t_end=1.0):
+    """The tip's mean deflection (m) over the whole periods after 0.2 s, and the solver."""
+    sags, sol = cantilever_series(tmp_path, spacing, gamma, t_end)
+    return whole_periods_mean(sags[sags[:, 0] > 0.2]), sol
+
+
+def whole_periods_mean(series):
+    """Mean of a swinging signal (t, y) over its whole periods: from its first to its last
+    upward crossing of its mean (a partial period would bias it by up to its amplitude
+    over the number of periods)."""
+    t, y = series[:, 0], series[:, 1]
+    d = y - y.mean()
+    up = np.flatnonzero((d[:-1] < 0) & (d[1:] >= 0))
+    assert len(up) >= 3, "fewer than two whole periods"
+    return float(y[up[0]:up[-1]].mean())
 
 
 def euler_bernoulli(spacing, young=2e7, rho=1000.0):
@@ -182,9 +265,39 @@ def test_a_flat_cantilever_bends_as_euler_bernoulli_says(tmp_path, spacing):
 def test_without_the_zero_energy_control_the_cantilever_is_too_soft(tmp_path):
     """The same cantilever (four particles thick) without the zero-energy-mode term: the
     SPH strain does not see the bending modes' non-affine part, and the bar sags more
-    than 25% past Euler-Bernoulli (measured +43%): the control is what makes the test
+    than 25% past Euler-Bernoulli (measured +67%): the control is what makes the test
     above pass."""
     sag, _ = cantilever_sag(tmp_path, 0.01, 0.0)
     ratio = sag / euler_bernoulli(0.01)
     print(f"\nwithout the control: ratio {ratio:.3f}")
     assert ratio > 1.25
+
+
+def euler_bernoulli_period(spacing, young=2e7, rho=1000.0):
+    """The cantilever's first bending period (s): 2 pi L^2 / (1.875^2 sqrt(E I / (rho A)))."""
+    length, thickness = 36 * spacing, 4 * spacing
+    return 2 * np.pi * length**2 / (1.8751**2 * np.sqrt(young * thickness**2 / (12 * rho)))
+
+
+def test_the_cantilever_swings_at_its_euler_bernoulli_frequency(tmp_path, monkeypatch):
+    """Dynamics, not only the rest shape: the same cantilever at 1 cm swings with the
+    period of Euler-Bernoulli's first mode within 10% (Timoshenko's shear and rotary
+    inertia lengthen it by under 1% at L / t = 9; measured in the print). It does so
+    because the solve's operator includes R's own turn (corotated_increment): with R held
+    in the whole solve (the factor's matrix, the paper's splitting) the local turns of the
+    bending are resisted by the stretch stiffness dt^2 G / (rho h^2) (50 times the mass
+    here) and the period is more than 25% too long (measured 1.5 times, undamped)."""
+    from sphpipe.sim.solids import corotated
+    from test_elastic_sim import period_of
+
+    beam = euler_bernoulli_period(0.01)
+    series, _ = cantilever_series(tmp_path, 0.01, 1.0, 0.6)
+    period = period_of(series[series[:, 0] > 0.05])
+    monkeypatch.setattr(corotated, "rotation_sensitivity", lambda pids, F, R, B: None)
+    # undamped: with R held the damping would resist the turns too, and the bar creeps
+    held, _ = cantilever_series(tmp_path, 0.01, 1.0, 0.6, damping=0.0)
+    period_held = period_of(held[held[:, 0] > 0.05])
+    print(f"\nperiod {period:.4f} s, Euler-Bernoulli {beam:.4f} s, ratio {period / beam:.3f};"
+          f" R held: {period_held / beam:.3f}")
+    assert abs(period / beam - 1.0) < 0.10
+    assert period_held / beam > 1.25

@@ -22,6 +22,9 @@ LIMIT = 1e6
 # zero-energy-mode control of implicit elasticity (sim/solids/implicit_elastic.py), measured on
 # the clamped cantilever of tests/test_implicit_elastic.py
 ZERO_ENERGY_CONTROL = 0.5
+# the elastic solves' relative residual by `elasticity` where the scene names none
+# (Simulation.elastic_tolerance says what was measured)
+ELASTIC_TOLERANCE = {"implicit": 1e-3, "corotated": 1e-4}
 Float = Annotated[float, Strict()]
 Coord = Annotated[float, Strict(), Field(ge=-LIMIT, le=LIMIT)]
 Vec3 = tuple[Coord, Coord, Coord]
@@ -92,12 +95,14 @@ class Simulation(_Strict):
                     "stiffness by conjugate gradients, the `zero_energy_control` inside the "
                     "factor; no plasticity (no finite `elastic_limit`). `implicit` and "
                     "`corotated` need `solver = \"dfsph\"` or `auto`, which then picks it.")
-    elastic_tolerance: Float = Field(
-        1e-3, gt=0, le=0.1,
-        description="`implicit` elasticity: relative residual the conjugate-gradient solve "
-                    "leaves, against the step's load (-). Measured: 1e-2 took 40% fewer "
-                    "iterations on fig01_merge but let a dropped E = 1e7 Pa block bounce "
-                    "off the floor at 2 m/s.")
+    elastic_tolerance: Union[Float, None] = Field(
+        None, gt=0, le=0.1,
+        description="`implicit` and `corotated` elasticity: relative residual the "
+                    "conjugate-gradient solve leaves, against the step's load (-). Default "
+                    "1e-3 with `implicit` (measured: 1e-2 took 40% fewer iterations on "
+                    "fig01_merge but let a dropped E = 1e7 Pa block bounce off the floor "
+                    "at 2 m/s), 1e-4 with `corotated` (measured: 1e-3 left a cantilever's "
+                    "accelerations noisy enough to halve its step, and took longer).")
     elastic_iterations: Annotated[int, Strict()] = Field(
         200, ge=1, le=10000,
         description="`implicit` elasticity: most conjugate-gradient iterations in one step (-).")

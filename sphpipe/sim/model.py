@@ -502,7 +502,8 @@ def build(loaded):
                   dt_min=sim.dt_min, dt_max=sim.dt_max, materials=mats,
                   solver=resolve_solver(sim.solver, mats, sim.elasticity),
                   elasticity=sim.elasticity,
-                  elastic_tolerance=sim.elastic_tolerance,
+                  elastic_tolerance=(sim.elastic_tolerance if sim.elastic_tolerance is not None
+                                     else schema.ELASTIC_TOLERANCE.get(sim.elasticity, 1e-3)),
                   elastic_iterations=sim.elastic_iterations,
                   density_tolerance=sim.density_tolerance,
                   divergence_tolerance=sim.divergence_tolerance,

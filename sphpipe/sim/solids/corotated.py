@@ -10,19 +10,22 @@ other non-pressure forces (state.a, the step's known load):
 
 1. the prediction v* = v + dt a, x~ = x + dt v*, and the rotations R_i of F_i(x~)
    (Newton's method on the rotation, warm-started from the last step's quaternion);
-2. with R held the energy is quadratic in the positions; backward Euler over the free
-   particles is (M + dt D + dt^2 (K_s + K_lam + K_c)) dv = dt f(x~) - dt D v*, with
-   K_s the Hessian of the stretch and zero-energy terms (one N x N matrix for x, y and z,
-   constant while the bonds and moduli are: the paper's operator splitting), K_lam the
-   volume term's, K_c the contact stiffness of the elastic particles (implicit_contact.py),
-   D the Kelvin-Voigt damping (the pattern of K_s).
+2. backward Euler over the free particles, linearised at x~: (M + dt D + dt^2 (K_s - K_r
+   + K_lam + K_c)) dv = dt f(x~) - dt D v*, with K_s the Hessian of the stretch and
+   zero-energy terms with R held (one N x N matrix for x, y and z, constant while the
+   bonds and moduli are: the paper's operator splitting), K_r the share of R's own turn
+   in the stretch term's Hessian (corotated_increment: without it local turns, a bending
+   bar's, are resisted as stretches), K_lam the volume term's, K_c the contact stiffness
+   of the elastic particles (implicit_contact.py), D the Kelvin-Voigt damping (the
+   pattern of K_s - K_r: turns are not damped).
 
 The paper solves the stretch part with a sparse Cholesky factor of M + dt^2 K_s made once
 (one substitution a step) and the volume part after it by unpreconditioned conjugate
 gradients, whose iterations grow with sqrt(E) dt / h. Here the factor (stretch_system.py,
-with D) preconditions conjugate gradients on the whole system instead: M + dt D + dt^2 K_s
-<= A <= (1 + 3 lam / (2 G)) (M + dt D + dt^2 K_s) away from contact, so the iterations
-stay bounded whatever E and dt (measured in docs/physics.md), one substitution each. A
+with D, R held) preconditions conjugate gradients on the whole system instead: A <= (1 + 3
+lam / (2 G)) (M + dt D + dt^2 K_s) away from contact, and A is below the factor's matrix
+only in the local turns, so the iterations stay bounded whatever E and dt (measured in
+docs/physics.md), one substitution each. A
 factor made for another step, other moduli or bonds (a melt in progress) still
 preconditions the current system; the bodies that changed are refactored when a solve
 takes more than ``refactor_iterations`` and the solves since the last factorisation have
@@ -174,19 +177,106 @@ def strain_energy(pids, F, R, shear, lam, strain, energy):
         energy[p] = shear[p] * d2 + 0.5 * lam[p] * (t - 3.0) ** 2
 
 
+@njit(cache=True, inline="always")
+def _sym3_eigen(m, vecs):
+    """Eigenvalues of the symmetric 3 x 3 ``m`` (overwritten: its diagonal holds them on
+    return) and their eigenvectors as the columns of ``vecs``: cyclic Jacobi rotations,
+    to round-off in a few sweeps."""
+    for i in range(3):
+        for j in range(3):
+            vecs[i, j] = 1.0 if i == j else 0.0
+    for _ in range(12):
+        off = m[0, 1] ** 2 + m[0, 2] ** 2 + m[1, 2] ** 2
+        if off < 1e-30 * (m[0, 0] ** 2 + m[1, 1] ** 2 + m[2, 2] ** 2) + 1e-300:
+            break
+        for p, q in ((0, 1), (0, 2), (1, 2)):
+            if m[p, q] == 0.0:
+                continue
+            theta = (m[q, q] - m[p, p]) / (2.0 * m[p, q])
+            t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+            c = 1.0 / math.sqrt(t * t + 1.0)
+            sn = t * c
+            for k in range(3):  # m <- m J
+                mkp, mkq = m[k, p], m[k, q]
+                m[k, p], m[k, q] = c * mkp - sn * mkq, sn * mkp + c * mkq
+            for k in range(3):  # m <- J^T m
+                mpk, mqk = m[p, k], m[q, k]
+                m[p, k], m[q, k] = c * mpk - sn * mqk, sn * mpk + c * mqk
+            for k in range(3):
+                vkp, vkq = vecs[k, p], vecs[k, q]
+                vecs[k, p], vecs[k, q] = c * vkp - sn * vkq, sn * vkp + c * vkq
+
+
 @njit(cache=True, parallel=True)
-def corotated_increment(pids, dF, R, modulus, lam, a, dP):
-    """dP = a (2 G' dF + lam tr(R^T dF) R) per pid, R held: the stress increment of dF
-    (G' = ``modulus``, G + eta / dt in the step's system; a = dt^2)."""
+def rotation_sensitivity(pids, F, R, B):
+    """B (N, 9) per pid: the map from a = axial(R^T dF - dF^T R) to the turn omega of R
+    under dF (dR = R [omega]x). From F = R S: (tr(S) I - S) omega = a (McAdams et al.
+    2011, "Efficient elasticity for character skinning with contact and collisions",
+    Sifakis & Barbic 2012 notes), so B = (tr(S) I - S)^-1, whose eigenvalues are
+    1 / (s_j + s_k) over the pairs of S's eigenvalues. In the stiffness 2 G (dF - dR) the
+    twist modes then have the eigenvalues 2 G (1 - 2 / (s_j + s_k)), negative where a
+    pair is compressed (s_j + s_k < 2): those are clamped to 0 (B's eigenvalue 1 / 2;
+    Smith et al. 2019, "Analytic eigensystems for isotropic distortion energies"), so the
+    system stays positive semi-definite for conjugate gradients."""
+    for e in prange(pids.shape[0]):
+        p = pids[e]
+        m = np.empty((3, 3))
+        vecs = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):  # S = R^T F, symmetrised
+                sij = 0.0
+                sji = 0.0
+                for k in range(3):
+                    sij += R[p, 3 * k + i] * F[p, 3 * k + j]
+                    sji += R[p, 3 * k + j] * F[p, 3 * k + i]
+                m[i, j] = 0.5 * (sij + sji)
+        _sym3_eigen(m, vecs)
+        tr = m[0, 0] + m[1, 1] + m[2, 2]
+        inv = (1.0 / max(tr - m[0, 0], 2.0), 1.0 / max(tr - m[1, 1], 2.0),
+               1.0 / max(tr - m[2, 2], 2.0))
+        for i in range(3):
+            for j in range(3):
+                B[p, 3 * i + j] = (vecs[i, 0] * inv[0] * vecs[j, 0] + vecs[i, 1] * inv[1]
+                                   * vecs[j, 1] + vecs[i, 2] * inv[2] * vecs[j, 2])
+
+
+@njit(cache=True, parallel=True)
+def corotated_increment(pids, dF, R, B, modulus, lam, a, dP):
+    """dP = a (2 G' (dF - dR) + lam tr(R^T dF) R) per pid (G' = ``modulus``, G + eta / dt
+    in the step's system; a = dt^2): the corotated stress's change under dF, with R's
+    own change dR = R [B axial(R^T dF - dF^T R)]x (rotation_sensitivity). A turn of the
+    particle's neighbourhood then costs nothing, as in the energy; with R held instead
+    (B = 0, the stretch factor's matrix) local turns, a bending bar's, are resisted by
+    the stretch stiffness: measured, a cantilever swung at 0.66 of its frequency.
+    lam (tr S - 3) dR, the volume term's own share of dR, is left out (Gauss-Newton: it
+    is of the order of the volume strain and may be negative)."""
     for e in prange(pids.shape[0]):
         p = pids[e]
         t = 0.0
         for k in range(9):
             t += R[p, k] * dF[p, k]
+        # W = R^T dF; a = axial(W - W^T) = (W21 - W12, W02 - W20, W10 - W01)
+        w01 = R[p, 0] * dF[p, 1] + R[p, 3] * dF[p, 4] + R[p, 6] * dF[p, 7]
+        w10 = R[p, 1] * dF[p, 0] + R[p, 4] * dF[p, 3] + R[p, 7] * dF[p, 6]
+        w02 = R[p, 0] * dF[p, 2] + R[p, 3] * dF[p, 5] + R[p, 6] * dF[p, 8]
+        w20 = R[p, 2] * dF[p, 0] + R[p, 5] * dF[p, 3] + R[p, 8] * dF[p, 6]
+        w12 = R[p, 1] * dF[p, 2] + R[p, 4] * dF[p, 5] + R[p, 7] * dF[p, 8]
+        w21 = R[p, 2] * dF[p, 1] + R[p, 5] * dF[p, 4] + R[p, 8] * dF[p, 7]
+        a0, a1, a2 = w21 - w12, w02 - w20, w10 - w01
+        o0 = B[p, 0] * a0 + B[p, 1] * a1 + B[p, 2] * a2
+        o1 = B[p, 3] * a0 + B[p, 4] * a1 + B[p, 5] * a2
+        o2 = B[p, 6] * a0 + B[p, 7] * a1 + B[p, 8] * a2
         s = a * lam[p] * t
         g = 2.0 * a * modulus[p]
-        for k in range(9):
-            dP[p, k] = g * dF[p, k] + s * R[p, k]
+        for i in range(3):
+            # dR = R [o]x: row i of R times the skew matrix of o
+            r0, r1, r2 = R[p, 3 * i], R[p, 3 * i + 1], R[p, 3 * i + 2]
+            d0 = r1 * o2 - r2 * o1
+            d1 = r2 * o0 - r0 * o2
+            d2 = r0 * o1 - r1 * o0
+            dP[p, 3 * i] = g * (dF[p, 3 * i] - d0) + s * r0
+            dP[p, 3 * i + 1] = g * (dF[p, 3 * i + 1] - d1) + s * r1
+            dP[p, 3 * i + 2] = g * (dF[p, 3 * i + 2] - d2) + s * r2
 
 
 @njit(cache=True)
@@ -313,6 +403,7 @@ class CorotatedElasticity(ImplicitElasticity):
         self.quat = np.zeros((n, 4))
         self.quat[:, 0] = 1.0
         self.R = np.zeros((n, 9))
+        self.B = np.zeros((n, 9))  # rotation_sensitivity's, per pid
         self.P = np.zeros((n, 9))
         self.no_coef = np.zeros(n)
         self.dF_contact = np.zeros((3, n))
@@ -404,6 +495,7 @@ class CorotatedElasticity(ImplicitElasticity):
         deformation(self.xt, self.ident, pids, b.offsets, b.nbr, b.x0, b.d, b.active, True,
                     self.F)
         rotations(pids, self.F, self.quat, self.ROTATION_ITERATIONS, self.R)
+        rotation_sensitivity(pids, self.F, self.R, self.B)
         # the strain energy's forces there (corotated stress, zero-energy term)
         corotated_stress(pids, self.F, self.R, el.shear, el.lam, self.P)
         strain_energy(pids, self.F, self.R, el.shear, el.lam, el.strain, el.energy)
@@ -413,7 +505,7 @@ class CorotatedElasticity(ImplicitElasticity):
         # the damping's load -dt D v* (its change over the step is in the system)
         deformation(self.vstar, self.ident, pids, b.offsets, b.nbr, self.zero_x0, b.d,
                     b.active, False, self.dF)
-        corotated_increment(pids, self.dF, self.R, el.damping, self.no_coef, dt, self.dP)
+        corotated_increment(pids, self.dF, self.R, self.B, el.damping, self.no_coef, dt, self.dP)
         pair_forces(self.vstar, self.ident, recv, b.offsets, b.nbr, b.rev, b.x0, b.active,
                     b.vd, b.vd_rev, self.dP, self.dF, b.vol, self.wgt, self.ak, self.no_coef,
                     0.0, False, self.rot, self.ep, self.kv)
@@ -457,13 +549,14 @@ class CorotatedElasticity(ImplicitElasticity):
 
     def force_increment(self, w, dt, out):
         """out = -(dt^2 K + dt D) w: the elastic and contact forces' change under the
-        velocity field w over dt (R held; K the corotated Hessian with the zero-energy
-        term, D the Kelvin-Voigt damping)."""
+        velocity field w over dt (K the corotated Hessian with R's turn, the zero-energy
+        term and the contact, D the Kelvin-Voigt damping)."""
         el, b = self.el, self.el.bonds
         a = dt * dt
         deformation(w, self.ident, el.pids, b.offsets, b.nbr, self.zero_x0, b.d, b.active,
                     False, self.dF)
-        corotated_increment(el.pids, self.dF, self.R, self.modulus, el.lam, a, self.dP)
+        corotated_increment(el.pids, self.dF, self.R, self.B, self.modulus, el.lam, a,
+                            self.dP)
         pair_forces(w, self.ident, el.force_pids, b.offsets, b.nbr, b.rev, b.x0, b.active,
                     b.vd, b.vd_rev, self.dP, self.dF, b.vol, self.wgt, self.ak, self.coef, a,
                     False, self.rot, self.ep, out)
