@@ -97,6 +97,7 @@ class Simulation(_Strict):
                     "`corotated` need `solver = \"dfsph\"` or `auto`, which then picks it.")
     elastic_tolerance: Union[Float, None] = Field(
         None, gt=0, le=0.1,
+        json_schema_extra={"default_text": "1e-3 (`implicit`), 1e-4 (`corotated`)"},
         description="`implicit` and `corotated` elasticity: relative residual the "
                     "conjugate-gradient solve leaves, against the step's load (-). Default "
                     "1e-3 with `implicit` (measured: 1e-2 took 40% fewer iterations on "
