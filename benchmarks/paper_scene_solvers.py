@@ -1,6 +1,6 @@
-"""The paper's scenes on both pressure solvers, side by side in one invocation (issue 12),
-and on ``dfsph`` with implicit elasticity (``dfsph+implicit``, issue 13) where a scene
-has elastic materials.
+"""The paper's scenes on the shipped defaults (``auto``; the path it takes is printed)
+against ``wcsph`` (explicit elasticity) side by side in one invocation, and on any further ``--paths`` (``dfsph``,
+``dfsph+implicit``, ``dfsph+corotated``...: solver+elasticity).
 
 Each scene runs in a child process per solver (2 Numba threads) from t = 0 to ``--until``
 seconds (the whole scene by default; the full-scale outcomes are checked by
@@ -8,7 +8,7 @@ benchmarks/paper_scenes.py on finished runs), and prints particles, steps, mean 
 bounded the step (dfsph), wall seconds, seconds per 30 fps frame and the ratio.
 
     .venv/bin/python benchmarks/paper_scene_solvers.py fig11_bunny_melt fig14_chocolate_bunny \\
-        [--until 0.3] [--scale 1] [--threads 2]
+        [--until 0.3] [--scale 1] [--threads 2] [--paths dfsph+implicit]
 """
 
 import argparse
@@ -38,12 +38,19 @@ sv.prime()
 sv.step(sv.choose_dt())     # JIT
 t0, s0 = sv.time, sv.steps
 bounds = collections.Counter()
+iters = []
+es = getattr(sv.scheme, "elastic_solve", None)
+def on_step(s):
+    bounds.update([s.bound])
+    if es is not None:
+        iters.append(es.iterations)
 w = time.perf_counter()
-sv.advance_to(until, on_step=lambda s: bounds.update([s.bound]))
+sv.advance_to(until, on_step=on_step)
 wall = time.perf_counter() - w
 sim = sv.time - t0
 print("RESULT " + json.dumps({"n": st.n, "steps": sv.steps - s0, "sim": sim, "wall": wall,
-                              "bounds": dict(bounds)}))
+                              "bounds": dict(bounds), "path": f"{model.solver}+{model.elasticity}",
+                              "cg": sum(iters) / max(len(iters), 1)}))
 """
 
 
@@ -53,14 +60,15 @@ def main():
     ap.add_argument("--until", type=float, default=0.0)
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--paths", nargs="*", default=[],
+                    help="further solver[+elasticity] paths to run beside auto and wcsph")
     args = ap.parse_args()
     env = dict(os.environ, NUMBA_NUM_THREADS=str(args.threads))
     print(f"{'scene':<22} {'solver':<14} {'particles':>9} {'steps':>7} {'mean dt':>9} "
-          f"{'wall s':>8} {'s/frame':>8}  bound")
+          f"{'wall s':>8} {'s/frame':>8} {'CG/step':>7}  bound (auto: the path it took)")
     for name in args.scenes:
         res = {}
-        text = (SCENES / f"{name}.toml").read_text(encoding="utf-8")
-        configs = ["wcsph", "dfsph"] + (["dfsph+implicit"] if '"elastic"' in text else [])
+        configs = ["wcsph", "auto"] + list(args.paths)
         for solver in configs:
             out = subprocess.run([sys.executable, "-c", CHILD, str(SCENES / f"{name}.toml"),
                                   solver, str(args.scale), str(args.until)], env=env,
@@ -73,8 +81,9 @@ def main():
             per_frame = r["wall"] / (r["sim"] * 30.0)
             bound = ", ".join(f"{k} {v / r['steps']:.0%}" for k, v in sorted(
                 r["bounds"].items(), key=lambda kv: -kv[1]))
+            path = f" ({r['path']})" if solver == "auto" else ""
             print(f"{name:<22} {solver:<14} {r['n']:>9} {r['steps']:>7} {r['sim'] / r['steps']:>9.2e} "
-                  f"{r['wall']:>8.1f} {per_frame:>8.2f}  {bound}", flush=True)
+                  f"{r['wall']:>8.1f} {per_frame:>8.2f} {r['cg']:>7.1f}  {bound}{path}", flush=True)
         for other in configs[1:]:
             if other in res and "wcsph" in res:
                 print(f"{name:<22} {other} / wcsph wall time: "
