@@ -28,8 +28,8 @@ only in the local turns, so the iterations stay bounded whatever E and dt (measu
 docs/physics.md), one substitution each. A
 factor made for another step, other moduli or bonds (a melt in progress) still
 preconditions the current system; the bodies that changed are refactored when a solve
-takes more than ``refactor_iterations`` and the solves since the last factorisation have
-taken as long as it did. Soft bodies (``FACTOR_STIFFNESS``) take Jacobi instead.
+takes more than ``refactor_iterations`` and the iterations since the last
+factorisation are worth one (``FACTOR_WORTH``, counted so that runs repeat bit for bit). Soft bodies (``FACTOR_STIFFNESS``) take Jacobi instead.
 
 The step's elastic force handed to the integrator is f(x~) - dt D v* plus the system's
 increments at the solved dv: antisymmetric pair terms (momentum is exact whatever the
@@ -39,7 +39,6 @@ reaction. Plasticity is not modelled on this path (the scene loader refuses it).
 """
 
 import math
-import time
 
 import numpy as np
 from numba import njit, prange
@@ -390,6 +389,10 @@ class CorotatedElasticity(ImplicitElasticity):
     # bodies whose largest diagonal of dt^2 K + dt D is below this many times the mass
     # go without a factor (Jacobi): soft ones, whose system is near M
     FACTOR_STIFFNESS = 30.0
+    # a factorisation of the stiff bodies costs about this many CG iterations per free
+    # elastic particle (measured, cholespy, 1 cm cubes: 1,000 particles 0.09 s against
+    # 1.1 ms an iteration, 8,000 7.4 s against 30 ms, 27,000 92 s against 150 ms)
+    FACTOR_WORTH = 0.03
     # Newton iterations of the rotations per step, warm-started from the last step's:
     # quadratic, two reach round-off for a turn of 0.05 rad (tests/test_corotated.py)
     ROTATION_ITERATIONS = 2
@@ -415,8 +418,8 @@ class CorotatedElasticity(ImplicitElasticity):
         self.refactor = True
         self.factorisations = 0
         self.factor_seconds = 0.0
-        self.last_factor_seconds = 0.0  # the last factorisations' time (s)
-        self.since_factor = 0.0  # the solves' time since (s)
+        self.since_factor = 0  # CG iterations since the last factorisation
+        self.elastic_count = 0  # free elastic particles at the last factorisation
 
     # -- the stretch system's factors ------------------------------------------------
     def _stamp(self, pids, dt):
@@ -432,9 +435,9 @@ class CorotatedElasticity(ImplicitElasticity):
         bonds), keeping those whose particles and stamp have not changed."""
         el, b = self.el, self.el.bonds
         labels = components(b, self.free & el.solids.is_elastic)
+        self.elastic_count = int(np.count_nonzero(self.free & el.solids.is_elastic))
         old = {(f.pids.tobytes(), f.stamp): f for f in self.factors}
         fresh = []
-        spent = 0.0
         count = int(labels.max()) + 1 if labels.size else 0
         order = np.argsort(labels, kind="stable")
         cuts = np.searchsorted(labels[order], np.arange(count + 1))
@@ -456,15 +459,13 @@ class CorotatedElasticity(ImplicitElasticity):
                 f = Factor(pids, a, dt, stamp)
                 self.factorisations += 1
                 self.factor_seconds += f.seconds
-                spent += f.seconds
             fresh.append(f)
         self.factors = fresh
         self.covered[:] = False
         for f in fresh:
             self.covered[f.pids] = True
         self.refactor = False
-        self.since_factor = 0.0
-        self.last_factor_seconds = spent
+        self.since_factor = 0
 
     def _precondition(self, r, z):
         """z = A_f^-1 r per body (the factors), Jacobi on free rows no factor holds (a
@@ -522,17 +523,17 @@ class CorotatedElasticity(ImplicitElasticity):
         _load(recv, self.free, self.f, self.kv, dt, cg.r)
         self.rhs[:, recv] = cg.r[:, recv]
         self.dt = dt
-        t0 = time.perf_counter()
         cg.solve(self._apply, recv, self._precondition, self.rhs, self.dv,
                  ((self.kw, self.kv),))
-        self.since_factor += time.perf_counter() - t0
+        self.since_factor += cg.iterations
         self.iterations = cg.iterations
         self.residual = cg.residual
         # the bodies whose stamps moved on are refactored at the next step once the solves
-        # take more than refactor_iterations, and have taken as long since the last
-        # factorisation as it did (the factorisations then cost at most half the time)
+        # take more than refactor_iterations and the iterations since the last
+        # factorisation are worth one (FACTOR_WORTH: counted, not timed, so that a run
+        # repeats itself bit for bit on any machine)
         if (cg.iterations > self.refactor_iterations
-                and self.since_factor > self.last_factor_seconds):
+                and self.since_factor > self.FACTOR_WORTH * self.elastic_count):
             self.refactor = True
         # the step's force f(x~) + kv / dt (kv = -dt D v* - dt^2 K_c v* - (dt^2 K + dt D)
         # dv), less the
