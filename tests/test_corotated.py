@@ -301,3 +301,77 @@ def test_the_cantilever_swings_at_its_euler_bernoulli_frequency(tmp_path, monkey
           f" R held: {period_held / beam:.3f}")
     assert abs(period / beam - 1.0) < 0.10
     assert period_held / beam > 1.25
+
+
+
+MIXED = """
+[materials.steel]
+rest_density = 1000.0
+gas_constant = 100.0
+phase = "rigid"
+
+[[objects]]
+name = "core"
+shape = "box"
+material = "steel"
+min = [0.14, 0.14, 0.14]
+max = [0.16, 0.16, 0.16]
+velocity = [0.2, 0.0, 0.0]
+angular_velocity = [0.0, 0.0, 5.0]
+
+[[objects]]
+name = "shell"
+shape = "box"
+material = "jelly"
+min = [0.11, 0.11, 0.11]
+max = [0.19, 0.19, 0.19]
+velocity = [0.2, 0.0, 0.0]
+angular_velocity = [0.0, 0.0, 5.0]
+bonded_to = ["core"]
+"""
+
+
+def momenta(st):
+    m, x, v = st.mass, st.x, st.v
+    c = (m * x).sum(axis=1) / m.sum()
+    return (m * v).sum(axis=1), np.cross((x - c[:, None]).T, (m * v).T).sum(axis=0), c
+
+
+def test_a_light_rigid_core_moves_with_its_stiff_shell(tmp_path):
+    """A rigid core of 8 particles (2^3) bonded inside an elastic cube of E = 1e7 Pa (8^3,
+    1 cm, zero gravity), the whole spinning at 5 rad/s and moving at 0.2 m/s, for
+    0.3 s at the corotated path's 1 ms steps. The core is in the solve as its velocity
+    and turn rate (corotated.rigid_frames); as a Dirichlet row that only takes the
+    reaction (the implicit path's way) the bonds' stiffness over the core's small mass,
+    dt^2 k / m of about 300 here, makes that coupling explicit, and unstable. Asserted:
+    the kinetic energy never rises past 1.001 of the start (backward Euler only takes
+    energy out), momentum kept to 1e-10 of M v (round-off of the internal forces, which
+    are 1e3 times the momentum's change per step here) and angular momentum to 1e-6
+    (measured in the print), and the core turns with the shell: its particles' speed about the
+    centre of mass within 10% of r omega."""
+    sol = corotated_solver(tmp_path, young=1e7, damping=0.0, cubes=(), extra=MIXED)
+    st = sol.state
+    core = st.phase == 2
+    assert core.sum() == 8, "the core is 2^3 rigid particles"
+    sol.prime()
+    p0, l0, _ = momenta(st)
+    k0 = 0.5 * float(np.sum(st.mass * (st.v ** 2).sum(axis=0)))
+    most = 0.0
+    while sol.time < 0.3:
+        sol.step(sol.choose_dt())
+        most = max(most, 0.5 * float(np.sum(st.mass * (st.v ** 2).sum(axis=0))) / k0)
+    p1, l1, c = momenta(st)
+    core = st.phase == 2
+    r = st.x[:, core] - c[:, None]
+    rel = st.v[:, core] - (st.mass * st.v).sum(axis=1)[:, None] / st.mass.sum()
+    ratio = np.linalg.norm(rel, axis=0) / (5.0 * np.linalg.norm(r[:2], axis=0))
+    dp = np.linalg.norm(p1 - p0) / (st.mass.sum() * 0.2)
+    dl = np.linalg.norm(l1 - l0) / np.linalg.norm(l0)
+    print(f"\nsteps {sol.steps}, most kinetic energy / start {most:.6f}, |dP| / (M v) "
+          f"{dp:.1e}, |dL| / L {dl:.1e}, core speed / (r omega) {ratio.min():.3f}-"
+          f"{ratio.max():.3f}")
+    assert sol.steps <= 310, "the step stays at dt_max"
+    assert most < 1.001
+    assert dp < 1e-10
+    assert dl < 1e-6
+    assert np.all(np.abs(ratio - 1.0) < 0.10)

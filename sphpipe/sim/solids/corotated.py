@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit, prange
 
 from .implicit_elastic import (ImplicitElasticity, deformation, effective_forces,
-                               free_rows, jacobi_diagonal, pair_forces,
+                               free_rows, jacobi_diagonal, pair_forces, system_apply,
                                zero_energy_coefficients)
 from .bonds import components
 from .stretch_system import Factor, assemble
@@ -279,7 +279,7 @@ def corotated_increment(pids, dF, R, B, modulus, lam, a, dP):
 
 
 @njit(cache=True)
-def remove_torque(recv, where, body_id, held, x, mass, f, kf, dt, sums, acc):
+def remove_torque(recv, where, body_id, anchored, x, mass, f, kf, dt, sums, acc):
     """acc -= alpha_b x (x - c_b) per body b of the receivers, alpha_b = I_b^-1 tau_b, tau_b
     the torque of the elastic forces f + kf / dt about the body's centre of mass c_b at
     the step's start, I_b its inertia tensor there. The forces are those of the
@@ -288,9 +288,10 @@ def remove_torque(recv, where, body_id, held, x, mass, f, kf, dt, sums, acc):
     exert a torque of order dt^2 |v| |f| that no internal force may (it took 1.2% of a
     spinning cube's angular momentum in 500 steps). The correction is a rigid
     rotation's field: it changes no momentum and leaves every body's angular momentum
-    to the external forces alone. A body with held (clamped, fixed) particles is left
-    as it is: the hold takes any torque, and a rotation field on the particles that do
-    move would be one more."""
+    to the external forces alone (a rigid body bonded to the body and in the solve
+    takes its share through its bonded particles). A body with ``anchored`` particles
+    (held: clamped, fixed; or on a path) is left as it is: the anchor takes any torque,
+    and a rotation field on the particles that do move would be one more."""
     nb = 0
     for e in range(recv.shape[0]):
         nb = max(nb, body_id[where[recv[e]]] + 1)
@@ -302,7 +303,7 @@ def remove_torque(recv, where, body_id, held, x, mass, f, kf, dt, sums, acc):
         i = where[k]
         b = body_id[i]
         m = mass[k]
-        if held[i]:
+        if anchored[k]:
             sums[b, 7] = -1.0  # marks the body: no correction
         sums[b, 0] += m
         for c in range(3):
@@ -374,6 +375,141 @@ def keep_free(recv, free, covered, inv_diag, r, z):
                 z[c, k] = inv_diag[k] * r[c, k]
 
 
+# ------------------------------------------------------------ rigid bodies in the solve
+# A rigid body bonded to an elastic one joins the solve as six unknowns, its velocity V
+# and turn rate W, held in its particles' rows as the rigid field V + W x r (r = x - c).
+# J^T u = (sum u, sum r x u) of a field over a body's rows; M_b, I_b its mass and inertia
+# (all of its particles, about its centre of mass c). The solve's field on those rows is
+# always rigid; a force field there is replaced by the representative m (V' + W' x r) of
+# its J^T (the only part a rigid field sees), so that the residual's norm means what it
+# does on the other rows.
+
+@njit(cache=True)
+def rigid_frames(rows, where, x, mass, lab, sums):
+    """Per body of the rows (``lab`` per pid: its index, -1 none): sums[b] = M, c (3), the
+    inertia about c (6: xx, xy, xz, yy, yz, zz) and its inverse (6; 0 for a lone
+    particle; a line of particles is regularised along itself, where no torque acts)."""
+    nb = sums.shape[0]
+    for b in range(nb):
+        for q in range(16):
+            sums[b, q] = 0.0
+    for e in range(rows.shape[0]):
+        k = rows[e]
+        b = lab[k]
+        i = where[k]
+        sums[b, 0] += mass[k]
+        for c in range(3):
+            sums[b, 1 + c] += mass[k] * x[c, i]
+    for b in range(nb):
+        for c in range(3):
+            sums[b, 1 + c] /= sums[b, 0]
+    for e in range(rows.shape[0]):
+        k = rows[e]
+        b = lab[k]
+        i = where[k]
+        m = mass[k]
+        r0, r1, r2 = x[0, i] - sums[b, 1], x[1, i] - sums[b, 2], x[2, i] - sums[b, 3]
+        sums[b, 4] += m * (r1 * r1 + r2 * r2)
+        sums[b, 5] -= m * r0 * r1
+        sums[b, 6] -= m * r0 * r2
+        sums[b, 7] += m * (r0 * r0 + r2 * r2)
+        sums[b, 8] -= m * r1 * r2
+        sums[b, 9] += m * (r0 * r0 + r1 * r1)
+    for b in range(nb):
+        tr = sums[b, 4] + sums[b, 7] + sums[b, 9]
+        if tr <= 0.0:
+            continue  # a lone particle: no turn
+        eps = 1e-9 * tr
+        i00, i01, i02 = sums[b, 4] + eps, sums[b, 5], sums[b, 6]
+        i11, i12, i22 = sums[b, 7] + eps, sums[b, 8], sums[b, 9] + eps
+        a00 = i11 * i22 - i12 * i12
+        a01 = i02 * i12 - i01 * i22
+        a02 = i01 * i12 - i02 * i11
+        a11 = i00 * i22 - i02 * i02
+        a12 = i01 * i02 - i00 * i12
+        a22 = i00 * i11 - i01 * i01
+        det = i00 * a00 + i01 * a01 + i02 * a02
+        sums[b, 10], sums[b, 11], sums[b, 12] = a00 / det, a01 / det, a02 / det
+        sums[b, 13], sums[b, 14], sums[b, 15] = a11 / det, a12 / det, a22 / det
+
+
+@njit(cache=True)
+def rigid_project(rows, where, x, lab, sums, mass, u, weigh, acc, out):
+    """out = (m if ``weigh``) (V + W x r) on the rows, (V, W) = (J^T u / M_b, I_b^-1 of the
+    torque of u): the rigid field of the force field u (the preconditioner, weigh False;
+    the representative, weigh True). ``acc`` (B, 6) scratch; u may be out."""
+    nb = sums.shape[0]
+    for b in range(nb):
+        for q in range(6):
+            acc[b, q] = 0.0
+    for e in range(rows.shape[0]):
+        k = rows[e]
+        b = lab[k]
+        i = where[k]
+        r0, r1, r2 = x[0, i] - sums[b, 1], x[1, i] - sums[b, 2], x[2, i] - sums[b, 3]
+        u0, u1, u2 = u[0, k], u[1, k], u[2, k]
+        acc[b, 0] += u0
+        acc[b, 1] += u1
+        acc[b, 2] += u2
+        acc[b, 3] += r1 * u2 - r2 * u1
+        acc[b, 4] += r2 * u0 - r0 * u2
+        acc[b, 5] += r0 * u1 - r1 * u0
+    for b in range(nb):
+        t0, t1, t2 = acc[b, 3], acc[b, 4], acc[b, 5]
+        for c in range(3):
+            acc[b, c] /= sums[b, 0]
+        acc[b, 3] = sums[b, 10] * t0 + sums[b, 11] * t1 + sums[b, 12] * t2
+        acc[b, 4] = sums[b, 11] * t0 + sums[b, 13] * t1 + sums[b, 14] * t2
+        acc[b, 5] = sums[b, 12] * t0 + sums[b, 14] * t1 + sums[b, 15] * t2
+    for e in range(rows.shape[0]):
+        k = rows[e]
+        b = lab[k]
+        i = where[k]
+        r0, r1, r2 = x[0, i] - sums[b, 1], x[1, i] - sums[b, 2], x[2, i] - sums[b, 3]
+        w0, w1, w2 = acc[b, 3], acc[b, 4], acc[b, 5]
+        s = mass[k] if weigh else 1.0
+        out[0, k] = s * (acc[b, 0] + w1 * r2 - w2 * r1)
+        out[1, k] = s * (acc[b, 1] + w2 * r0 - w0 * r2)
+        out[2, k] = s * (acc[b, 2] + w0 * r1 - w1 * r0)
+
+
+@njit(cache=True)
+def rigid_predict(rows, where, x, v, a, dt, lab, sums, mass, acc, momenta, vstar, xt):
+    """v* = the rigid field of the momenta m (v + dt a) of each body's particles (its
+    velocity and turn rate after the step's known forces), x~ = x + dt v*, on the rows
+    (``momenta`` (3, N by pid) scratch)."""
+    for e in range(rows.shape[0]):
+        k = rows[e]
+        i = where[k]
+        for c in range(3):
+            momenta[c, k] = mass[k] * (v[c, i] + dt * a[c, i])
+    rigid_project(rows, where, x, lab, sums, mass, momenta, False, acc, vstar)
+    # momenta are m-weighted: J^T of them over M_b and I_b is the body's motion
+    for e in range(rows.shape[0]):
+        k = rows[e]
+        i = where[k]
+        for c in range(3):
+            xt[c, k] = x[c, i] + dt * vstar[c, k]
+
+
+@njit(cache=True, parallel=True)
+def rigid_rows_apply(rows, mass, w, kw, out):
+    """out = M w - kw on the rigid rows (kw: the force increments, 0 off the receivers)."""
+    for e in prange(rows.shape[0]):
+        k = rows[e]
+        for c in range(3):
+            out[c, k] = mass[k] * w[c, k] - kw[c, k]
+
+
+@njit(cache=True, parallel=True)
+def rigid_load(rows, f, kf, dt, r):
+    """r = dt f + kf on the rigid rows (0 off the receivers: f and kf are)."""
+    for e in prange(rows.shape[0]):
+        k = rows[e]
+        for c in range(3):
+            r[c, k] = dt * f[c, k] + kf[c, k]
+
+
 # -------------------------------------------------------------------------- solver
 
 class CorotatedElasticity(ImplicitElasticity):
@@ -419,6 +555,14 @@ class CorotatedElasticity(ImplicitElasticity):
         self.factorisations = 0
         self.factor_seconds = 0.0
         self.since_factor = 0  # CG iterations since the last factorisation
+        # rigid bodies bonded to the elastic ones, in the solve (rigid_frames)
+        self.rigid_rows = np.zeros(0, dtype=np.int64)  # their particles' pids
+        self.rigid_lab = np.full(n, -1, dtype=np.int64)  # per pid: their body's index
+        self.rigid_sums = np.zeros((0, 16))
+        self.rigid_acc = np.zeros((0, 6))
+        self.momenta = z3()
+        self.anchored = np.zeros(n, dtype=np.bool_)  # remove_torque's
+        self.rows = np.zeros(0, dtype=np.int64)  # the solve's rows: receivers and those
         self.elastic_count = 0  # free elastic particles at the last factorisation
 
     # -- the stretch system's factors ------------------------------------------------
@@ -475,11 +619,53 @@ class CorotatedElasticity(ImplicitElasticity):
         for f in self.factors:
             f.solve(r, z)
         keep_free(recv, self.free, self.covered, self.inv_diag, r, z)
+        if len(self.rigid_rows):  # the rigid bodies: their mass and inertia
+            rigid_project(self.rigid_rows, self.el.solids.where, self._x, self.rigid_lab,
+                          self.rigid_sums, self.el.mass, r, False, self.rigid_acc, z)
+
+    def _apply(self, w, out):
+        """out = (M + dt D + dt^2 K) w on the solve's rows (the CG operator), the rigid
+        rows' as their representative; self.kw = Kf(w)."""
+        self.force_increment(w, self.dt, self.kw)
+        system_apply(self.el.force_pids, self.free, self.el.mass, w, self.kw, out)
+        if len(self.rigid_rows):
+            rr = self.rigid_rows
+            rigid_rows_apply(rr, self.el.mass, w, self.kw, out)
+            rigid_project(rr, self.el.solids.where, self._x, self.rigid_lab, self.rigid_sums,
+                          self.el.mass, out, True, self.rigid_acc, out)
+
+    def _rigid_bodies(self, state, bodies, recv):
+        """The rows of the free rigid bodies (``bodies``: per pid, the index of a particle's
+        rigid body that is neither driven nor fixed, -1 for none) that have receivers:
+        each joins the solve with its mass and inertia (rigid_frames)."""
+        self.rigid_lab[self.rigid_rows] = -1
+        if bodies is None:
+            self.rigid_rows = np.zeros(0, dtype=np.int64)
+            return
+        rec = bodies[recv]
+        touched = np.unique(rec[rec >= 0])
+        if not len(touched):
+            self.rigid_rows = np.zeros(0, dtype=np.int64)
+            return
+        rows = np.flatnonzero(np.isin(bodies, touched)).astype(np.int64)
+        self.rigid_rows = rows
+        self.rigid_lab[rows] = np.searchsorted(touched, bodies[rows])
+        self.rigid_sums = np.zeros((len(touched), 16))
+        self.rigid_acc = np.zeros((len(touched), 6))
+        rigid_frames(rows, self.el.solids.where, state.x, self.el.mass, self.rigid_lab,
+                     self.rigid_sums)
+        # the rows off the receivers carry no force of their own
+        extra = rows[~np.isin(rows, recv)]
+        for a in (self.f, self.kv, self.kw, self.dF_contact):
+            a[:, extra] = 0.0
 
     # -- the step --------------------------------------------------------------------
-    def step(self, state, dt, contact=None):
-        """acc += the step's elastic force / m (see the module)."""
+    def step(self, state, dt, contact=None, rigid_bodies=None):
+        """acc += the step's elastic force / m (see the module); ``rigid_bodies``: per
+        pid, the index of the free rigid body a particle belongs to (-1 none), the bodies
+        that join the solve where they are bonded to elastic ones."""
         self.contact = contact
+        self._x = state.x
         el = self.el
         if not el.n:
             return
@@ -493,6 +679,14 @@ class CorotatedElasticity(ImplicitElasticity):
         self.modulus += el.shear
         # the prediction x~ = x + dt (v + dt a) and the rotations of F(x~)
         predict(recv, where, self.free, state.x, state.v, state.a, dt, self.vstar, self.xt)
+        self._rigid_bodies(state, rigid_bodies, recv)
+        rows = recv
+        if len(self.rigid_rows):  # the bonded rigid bodies' motion under the known forces
+            rigid_predict(self.rigid_rows, where, state.x, state.v, state.a, dt,
+                          self.rigid_lab, self.rigid_sums, el.mass, self.rigid_acc,
+                          self.momenta, self.vstar, self.xt)
+            rows = np.union1d(recv, self.rigid_rows)
+        self.rows = rows
         deformation(self.xt, self.ident, pids, b.offsets, b.nbr, b.x0, b.d, b.active, True,
                     self.F)
         rotations(pids, self.F, self.quat, self.ROTATION_ITERATIONS, self.R)
@@ -519,11 +713,16 @@ class CorotatedElasticity(ImplicitElasticity):
         if self.refactor:
             self._factorise(dt)
         cg = self.cg
-        self.dv[:, recv] = 0.0
+        self.dv[:, rows] = 0.0
         _load(recv, self.free, self.f, self.kv, dt, cg.r)
-        self.rhs[:, recv] = cg.r[:, recv]
+        if len(self.rigid_rows):
+            rr = self.rigid_rows
+            rigid_load(rr, self.f, self.kv, dt, cg.r)
+            rigid_project(rr, where, state.x, self.rigid_lab, self.rigid_sums, el.mass, cg.r,
+                          True, self.rigid_acc, cg.r)
+        self.rhs[:, rows] = cg.r[:, rows]
         self.dt = dt
-        cg.solve(self._apply, recv, self._precondition, self.rhs, self.dv,
+        cg.solve(self._apply, rows, self._precondition, self.rhs, self.dv,
                  ((self.kw, self.kv),))
         self.since_factor += cg.iterations
         self.iterations = cg.iterations
@@ -545,7 +744,10 @@ class CorotatedElasticity(ImplicitElasticity):
             self.contact.increment(self.dv, dt * dt, self.dF_contact)
             self.kw[:, recv] -= self.dF_contact[:, recv]
         effective_forces(recv, where, el.mass, self.f, self.kv, dt, state.a)
-        remove_torque(recv, where, state.body_id, state.held, state.x, el.mass, self.f,
+        # anchored: the receivers neither free nor of a rigid body in the solve
+        np.logical_not(self.free, out=self.anchored)
+        self.anchored[self.rigid_rows] = False
+        remove_torque(recv, where, state.body_id, self.anchored, state.x, el.mass, self.f,
                       self.kw, dt, self.body_sums, state.a)
 
     def force_increment(self, w, dt, out):

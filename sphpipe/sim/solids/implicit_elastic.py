@@ -390,12 +390,13 @@ class ImplicitElasticity:
         self.force_increment(w, self.dt, self.kw)
         system_apply(self.el.force_pids, self.free, self.el.mass, w, self.kw, out)
 
-    def step(self, state, dt, contact=None):
+    def step(self, state, dt, contact=None, rigid_bodies=None):
         """acc += the step's elastic force / m, backward Euler over dt (state.a holds the
         other non-pressure forces, the solve's known load). ``contact``: an
         implicit_contact.ImplicitContact of this step, or None: the stiffness of the
         contact forces in state.a, taken implicitly too (their change over the step
-        joins the elastic forces')."""
+        joins the elastic forces'). ``rigid_bodies`` is the corotated path's (here rigid
+        particles are Dirichlet rows that take the reaction)."""
         self.contact = contact
         if not self.el.n:
             return

@@ -225,8 +225,22 @@ class DFSPH:
             # stiffness of the contact forces on elastic particles (implicit_contact.py)
             self.contact.build(st, nl, self.in_solve, m.materials.gas_constant,
                                int(Phase.ELASTIC))
-            self.elastic_solve.step(st, dt, self.contact)
+            self.elastic_solve.step(st, dt, self.contact, self._free_rigid_bodies())
             self.last["elastic_iterations"] = self.elastic_solve.iterations
+
+    def _free_rigid_bodies(self):
+        """Per pid, the index of the rigid body a particle belongs to where that body
+        moves freely (not on a path), else -1: the bodies an elastic solve may take in."""
+        rb = self.rigid
+        if not rb.count:
+            return None
+        lab = rb.body_of_pid
+        if not rb.driven.any():
+            return lab
+        out = lab.copy()
+        sel = out >= 0
+        out[sel] = np.where(rb.driven[out[sel]], -1, out[sel])
+        return out
 
     # -- the strategy ------------------------------------------------------------------
     def prime(self):
