@@ -41,8 +41,9 @@ def run(name, t_end, overrides=(), heat_end=None):
 @pytest.mark.parametrize("heated,solver", [
     (True, "auto"), (False, "auto"), (True, "dfsph"),
     # 10-40 s: kept for `make test-slow` (make test stays under 10 minutes from cold)
-    pytest.param(True, "implicit", marks=pytest.mark.slow)],
-    ids=["heated", "not_heated", "heated_dfsph", "heated_implicit"])
+    pytest.param(True, "implicit", marks=pytest.mark.slow),
+    pytest.param(True, "corotated", marks=pytest.mark.slow)],  # issue 30
+    ids=["heated", "not_heated", "heated_dfsph", "heated_implicit", "heated_corotated"])
 def test_fig01_merge(heated, solver):
     """Two touching blocks, the floor under one heated (0-0.25 s) then the floor cooled:
     one body at 2.5 s, nothing liquid. Heated, the left block melts at its foot and keeps
@@ -69,7 +70,8 @@ def test_fig01_merge(heated, solver):
         assert top >= 0.75 and front.front(0) <= 0.5 and front.melted(0) >= 0.1
 
 
-@pytest.mark.parametrize("solver", ["auto", "implicit"])
+@pytest.mark.parametrize("solver", ["auto", "implicit",
+                                    pytest.param("corotated", marks=pytest.mark.slow)])
 def test_fig01_split(solver):
     """A block hanging from a heated clamp drops when the wax in the clamp melts; after
     cooling, the clamp's wax and the fallen block are two bodies (also with implicit

@@ -19,7 +19,8 @@ SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig10_moving_block.tom
 # the incompressible solver, in make test-slow (issue 12: every outcome on both solvers),
 # and dfsph with implicit elasticity (issue 13: each scene's outcome on the implicit path)
 SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow),
-           pytest.param("implicit", marks=pytest.mark.slow)]
+           pytest.param("implicit", marks=pytest.mark.slow),
+           pytest.param("corotated", marks=pytest.mark.slow)]  # issue 30
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

@@ -18,7 +18,8 @@ SCENES = Path(__file__).resolve().parents[1] / "scenes"
 # the scene's solver (auto: wcsph, the scene has elastic materials) in make test; dfsph,
 # the incompressible solver, in make test-slow (issue 12: every outcome on both solvers)
 SOLVERS = ["auto", pytest.param("dfsph", marks=pytest.mark.slow),
-           pytest.param("implicit", marks=pytest.mark.slow)]   # issue 13: implicit elasticity
+           pytest.param("implicit", marks=pytest.mark.slow),
+           pytest.param("corotated", marks=pytest.mark.slow)]  # issue 30   # issue 13: implicit elasticity
 
 
 def run_to_end(name, solver="auto"):

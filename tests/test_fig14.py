@@ -14,6 +14,8 @@ from sphpipe.scene import load_scene
 from sphpipe.sim.model import build
 from sphpipe.sim.solver import Solver
 
+from solver_paths import solver_overrides
+
 SCENE = Path(__file__).resolve().parents[1] / "scenes" / "fig14_chocolate_bunny.toml"
 LONG = ("objects.bunny.path=[[0,0,0,0],[0.3,0,0,-0.09],[3.3,0,0,-0.09],[3.6,0,0,0]]",
         "simulation.duration=4.0")
@@ -33,13 +35,17 @@ def dip(overrides=(), scale=0.35):
 
 
 @pytest.mark.parametrize("solver,scale", [
-    ("auto", 0.35), pytest.param("dfsph", 0.5, marks=pytest.mark.slow)])
+    ("auto", 0.35), pytest.param("dfsph", 0.5, marks=pytest.mark.slow),
+    # issue 30; at --scale 0.35 every dfsph path coats under 3% (measured: explicit 3,
+    # implicit 4, corotated 4 of 148), a resolution effect of the liquid solver
+    pytest.param("corotated", 0.5, marks=pytest.mark.slow)])
 def test_a_short_dip_coats_the_bunny(solver, scale):
     """0.2 s in the chocolate: almost all of the bunny is still solid (90% at least) and
     chocolate has frozen onto it and come out with it on the path, 3% of the bunny's at
     least (measured: wcsph at --scale 0.35, 144 of 148 solid, a coating of 8, 5.4%; dfsph
-    at --scale 0.5, 414 of 423 solid, a coating of 26, 6.1%)."""
-    n, solid, coat = dip((f'simulation.solver="{solver}"',), scale)
+    at --scale 0.5, 414 of 423 solid, a coating of 26, 6.1%; corotated at --scale 0.5,
+    414 solid, 37, 8.7%)."""
+    n, solid, coat = dip(solver_overrides(solver), scale)
     print(f"\nshort dip: {solid}/{n} of the bunny solid, coating of {coat} particles")
     assert solid >= 0.9 * n
     assert coat >= 0.03 * n
