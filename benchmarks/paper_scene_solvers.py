@@ -60,6 +60,8 @@ def main():
     ap.add_argument("--until", type=float, default=0.0)
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--skip-auto", action="store_true",
+                    help="leave out auto (where it is known to take wcsph's path)")
     ap.add_argument("--paths", nargs="*", default=[],
                     help="further solver[+elasticity] paths to run beside auto and wcsph")
     args = ap.parse_args()
@@ -68,7 +70,7 @@ def main():
           f"{'wall s':>8} {'s/frame':>8} {'CG/step':>7}  bound (auto: the path it took)")
     for name in args.scenes:
         res = {}
-        configs = ["wcsph", "auto"] + list(args.paths)
+        configs = ["wcsph"] + ([] if args.skip_auto else ["auto"]) + list(args.paths)
         for solver in configs:
             out = subprocess.run([sys.executable, "-c", CHILD, str(SCENES / f"{name}.toml"),
                                   solver, str(args.scale), str(args.until)], env=env,

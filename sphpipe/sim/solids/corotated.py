@@ -29,7 +29,9 @@ docs/physics.md), one substitution each. A
 factor made for another step, other moduli or bonds (a melt in progress) still
 preconditions the current system; the bodies that changed are refactored when a solve
 takes more than ``refactor_iterations`` and the iterations since the last
-factorisation are worth one (``FACTOR_WORTH``, counted so that runs repeat bit for bit). Soft bodies (``FACTOR_STIFFNESS``) take Jacobi instead.
+factorisation are worth one (``FACTOR_WORTH``, counted so that runs repeat bit for
+bit). Soft bodies (``FACTOR_STIFFNESS``) and large ones (``FACTOR_PARTICLES``) take
+Jacobi instead.
 
 The step's elastic force handed to the integrator is f(x~) - dt D v* plus the system's
 increments at the solved dv: antisymmetric pair terms (momentum is exact whatever the
@@ -525,6 +527,11 @@ class CorotatedElasticity(ImplicitElasticity):
     # bodies whose largest diagonal of dt^2 K + dt D is below this many times the mass
     # go without a factor (Jacobi): soft ones, whose system is near M
     FACTOR_STIFFNESS = 30.0
+    # and bodies of more particles than this: a substitution costs more than the
+    # iterations it saves (measured, 2 threads: fig10's four bodies of 8,400-8,820
+    # particles 1.07 s a step with factors, 16 iterations, against 0.60 s on Jacobi,
+    # 35; a stiff cantilever of 1,152 particles 2.0-2.6x faster with its factor)
+    FACTOR_PARTICLES = 3000
     # a factorisation of the stiff bodies costs about this many CG iterations per free
     # elastic particle (measured, cholespy, 1 cm cubes: 1,000 particles 0.09 s against
     # 1.1 ms an iteration, 8,000 7.4 s against 30 ms, 27,000 92 s against 150 ms)
@@ -590,7 +597,7 @@ class CorotatedElasticity(ImplicitElasticity):
             # a soft body's system is near M: Jacobi needs few iterations, and each of
             # them costs a fraction of a substitution (docs/physics.md)
             stiffness = float(np.max(1.0 / (self.inv_diag[pids] * el.mass[pids]))) - 1.0
-            if stiffness < self.FACTOR_STIFFNESS:
+            if stiffness < self.FACTOR_STIFFNESS or len(pids) > self.FACTOR_PARTICLES:
                 continue
             stamp = self._stamp(pids, dt)
             f = old.get((pids.tobytes(), stamp))
