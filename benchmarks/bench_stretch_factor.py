@@ -4,7 +4,8 @@ particles (1 cm spacing, E = 2e7 Pa, resting on the floor) on the corotated path
 matrix's entries, the factorisation's time and the memory it takes (the process's
 resident size before and after, so the library's own allocations count), one
 substitution with three right-hand sides, and the mean wall time of a step over the
-steps after the first (2 threads), with its conjugate-gradient iterations; then the
+steps after the first (2 threads), with its conjugate-gradient iterations and its
+preconditioner (the factor up to FACTOR_PARTICLES, Jacobi above); then the
 exponents of factor time, memory and step time in the particle count (least squares on
 the logs).
 
@@ -65,7 +66,8 @@ def one(side, steps):
     # the factorisation alone: assembled and factorised outside the step, memory measured
     sol.step(sol.choose_dt())  # JIT, and the first factor
     el = cor.el
-    pids = cor.factors[0].pids
+    # the block's free particles (the step factors it only up to FACTOR_PARTICLES)
+    pids = np.flatnonzero(cor.free & el.solids.is_elastic).astype(np.int64)
     ks = el.pids
     a = stretch_system.assemble(ks, pids, el.bonds, cor.modulus, cor.coef, cor.wgt,
                                 el.mass, 1e-3)
@@ -89,7 +91,8 @@ def one(side, steps):
         walls.append(time.perf_counter() - t0)
         its.append(cor.iterations)
     return dict(n=len(pids), nnz=a.nnz, factor_s=factor_s, memory=memory, solve_s=solve_s,
-                step_s=float(np.median(walls)), its=float(np.mean(its)))
+                step_s=float(np.median(walls)), its=float(np.mean(its)),
+                factored=bool(cor.factors))
 
 
 def main():
@@ -98,14 +101,14 @@ def main():
     ap.add_argument("--steps", type=int, default=10)
     args = ap.parse_args()
     print(f"{'particles':>9} {'entries':>10} {'factor s':>9} {'memory MB':>10} "
-          f"{'subst ms':>9} {'step ms':>8} {'CG its':>7}", flush=True)
+          f"{'subst ms':>9} {'step ms':>8} {'CG its':>7}  step's preconditioner", flush=True)
     rows = []
     for side in args.sides:
         r = one(side, args.steps)
         rows.append(r)
         print(f"{r['n']:>9} {r['nnz']:>10} {r['factor_s']:>9.2f} {r['memory'] / 1e6:>10.1f} "
-              f"{r['solve_s'] * 1e3:>9.2f} {r['step_s'] * 1e3:>8.1f} {r['its']:>7.1f}",
-              flush=True)
+              f"{r['solve_s'] * 1e3:>9.2f} {r['step_s'] * 1e3:>8.1f} {r['its']:>7.1f}  "
+              f"{'factor' if r['factored'] else 'Jacobi'}", flush=True)
     if len(rows) > 1:
         for key in ("factor_s", "memory", "solve_s", "step_s"):
             # sizes whose growth the resident size does not resolve (a page pool the
