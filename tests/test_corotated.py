@@ -9,9 +9,8 @@ momenta of a spinning body. Sources and tolerances are given per test.
 import numpy as np
 import pytest
 
-from sphpipe.sim.solids import elastic
-from sphpipe.sim.solids.corotated import (corotated_increment, corotated_stress,
-                                          rotation_sensitivity, rotations)
+from sphpipe.sim.solids.corotated_stress import (corotated_increment, corotated_stress,
+                                                rotation_sensitivity, rotations)
 from sphpipe.sim.solids.stretch_system import assemble
 
 from test_elastic_sim import run, solver_for
@@ -87,27 +86,33 @@ def random_deformations(rng, n, lo, hi):
     return F
 
 
-def stress_increment(F, dF, shear, lam):
-    """corotated_increment of dF at F (a = 1), the rotations found from the identity."""
+def polar_rotations(F):
+    """R (N, 9) of each F (N, 9) by the extraction, from the identity."""
     n = len(F)
-    pids = np.arange(n, dtype=np.int64)
     quat = np.zeros((n, 4))
     quat[:, 0] = 1.0
-    R, B, dP = np.zeros((n, 9)), np.zeros((n, 9)), np.zeros((n, 9))
-    rotations(pids, F, quat, 30, R)
+    R = np.zeros((n, 9))
+    rotations(np.arange(n, dtype=np.int64), F, quat, 30, R)
+    return R
+
+
+def stress_increment(F, dF, shear, lam):
+    """corotated_increment of dF at F (a = 1)."""
+    n = len(F)
+    pids = np.arange(n, dtype=np.int64)
+    R = polar_rotations(F)
+    B, dP = np.zeros((n, 9)), np.zeros((n, 9))
     rotation_sensitivity(pids, F, R, B)
     corotated_increment(pids, dF, R, B, np.full(n, shear), np.full(n, lam), 1.0, dP)
     return dP
 
 
 def stress(F, shear, lam):
+    """The corotated stress P(F)."""
     n = len(F)
-    pids = np.arange(n, dtype=np.int64)
-    quat = np.zeros((n, 4))
-    quat[:, 0] = 1.0
-    R, P = np.zeros((n, 9)), np.zeros((n, 9))
-    rotations(pids, F, quat, 30, R)
-    corotated_stress(pids, F, R, np.full(n, shear), np.full(n, lam), P)
+    P = np.zeros((n, 9))
+    corotated_stress(np.arange(n, dtype=np.int64), F, polar_rotations(F), np.full(n, shear),
+                     np.full(n, lam), P)
     return P
 
 
@@ -236,7 +241,7 @@ def whole_periods_mean(series):
     """Mean of a swinging signal (t, y) over its whole periods: from its first to its last
     upward crossing of its mean (a partial period would bias it by up to its amplitude
     over the number of periods)."""
-    t, y = series[:, 0], series[:, 1]
+    y = series[:, 1]
     d = y - y.mean()
     up = np.flatnonzero((d[:-1] < 0) & (d[1:] >= 0))
     assert len(up) >= 3, "fewer than two whole periods"

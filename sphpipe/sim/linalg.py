@@ -257,3 +257,16 @@ class CG:
         self.iterations = it
         self.residual = self._residual()
         return it
+
+
+@njit(cache=True, inline="always")
+def sym3_adjugate(m00, m01, m02, m11, m12, m22):
+    """The adjugate (a00, a01, a02, a11, a12, a22) of the symmetric 3 x 3 matrix m and
+    its determinant: m^-1 = adj(m) / det."""
+    a00 = m11 * m22 - m12 * m12
+    a01 = m02 * m12 - m01 * m22
+    a02 = m01 * m12 - m02 * m11
+    a11 = m00 * m22 - m02 * m02
+    a12 = m01 * m02 - m00 * m12
+    a22 = m00 * m11 - m01 * m01
+    return a00, a01, a02, a11, a12, a22, m00 * a00 + m01 * a01 + m02 * a02
