@@ -102,8 +102,7 @@ class Simulation(_Strict):
                     "conjugate-gradient solve leaves, against the step's load (-). Default "
                     "1e-3 with `implicit` (measured: 1e-2 took 40% fewer iterations on "
                     "fig01_merge but let a dropped E = 1e7 Pa block bounce off the floor "
-                    "at 2 m/s), 1e-4 with `corotated` (measured: 1e-3 left a cantilever's "
-                    "accelerations noisy enough to halve its step, and took longer).")
+                    "at 2 m/s), 1e-4 with `corotated` (docs/physics.md says why).")
     elastic_iterations: Annotated[int, Strict()] = Field(
         200, ge=1, le=10000,
         description="`implicit` elasticity: most conjugate-gradient iterations in one step (-).")

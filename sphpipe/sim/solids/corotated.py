@@ -176,13 +176,11 @@ class CorotatedElasticity(ImplicitElasticity):
     # go without a factor (Jacobi): soft ones, whose system is near M
     FACTOR_STIFFNESS = 30.0
     # and bodies of more particles than this: a substitution costs more than the
-    # iterations it saves (measured, 2 threads: fig10's four bodies of 8,400-8,820
-    # particles 1.07 s a step with factors, 16 iterations, against 0.60 s on Jacobi,
-    # 35; a stiff cantilever of 1,152 particles 2.0-2.6x faster with its factor)
+    # iterations it saves (docs/physics.md, Corotated elasticity, gives the measurements)
     FACTOR_PARTICLES = 3000
     # a factorisation of the stiff bodies costs about this many CG iterations per free
-    # elastic particle (measured, cholespy, 1 cm cubes: 1,000 particles 0.09 s against
-    # 1.1 ms an iteration, 8,000 7.4 s against 30 ms, 27,000 92 s against 150 ms)
+    # elastic particle (benchmarks/bench_stretch_factor.py: 0.037 at 1,000 particles,
+    # 0.024 at 2,744, the sizes that are factored)
     FACTOR_WORTH = 0.03
     # Newton iterations of the rotations per step, warm-started from the last step's:
     # quadratic, two reach round-off for a turn of 0.05 rad (tests/test_corotated.py)

@@ -187,7 +187,8 @@ def corotated_increment(pids, dF, R, B, modulus, lam, a, dP):
     own change dR = R [B axial(R^T dF - dF^T R)]x (rotation_sensitivity). A turn of the
     particle's neighbourhood then costs nothing, as in the energy; with R held instead
     (B = 0, the stretch factor's matrix) local turns, a bending bar's, are resisted by
-    the stretch stiffness: measured, a cantilever swung at 0.66 of its frequency.
+    the stretch stiffness (tests/test_corotated.py: a cantilever's period 1.47 times
+    too long).
     lam (tr S - 3) dR, the volume term's own share of dR, is left out (Gauss-Newton: it
     is of the order of the volume strain and may be negative)."""
     for e in prange(pids.shape[0]):
