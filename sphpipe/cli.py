@@ -6,6 +6,7 @@ import click
 
 from . import __version__
 from .cli_batch import register as _register_batch
+from .cli_info import register as _register_info
 from .cli_common import (Progress, damaged, fail, parse_resolution, progress_option,
                          render_options, surface_kwargs, surface_options, workers_option)
 
@@ -98,29 +99,6 @@ def _stopped_line(result, output):
     return (f"stopped by {name} at t = {result.time:.4g} s (step {result.steps}, "
             f"{result.frames} of {result.total_frames} frames written); resume with: "
             f"sphpipe simulate --resume {output}")
-
-
-@main.command()
-@click.argument("frames", type=click.Path(dir_okay=False))
-def info(frames):
-    """Print a summary of a frame file.
-
-    \b
-    Example:
-      sphpipe info out/dam_break.h5"""
-    from .io.frames import FormatError, info as frame_info
-
-    try:
-        d = frame_info(frames)
-    except FormatError as e:
-        fail(str(e))
-    click.echo(f"file:       {d['path']}")
-    click.echo(f"scene:      {d['scene']}")
-    click.echo(f"frames:     {d['frames']}")
-    click.echo(f"particles:  {d['particles']} (+ {d['boundary_particles']} wall particles)")
-    click.echo(f"time:       {d['time']:.4f} s simulated")
-    click.echo(f"spacing:    {d['particle_spacing']:g} m")
-    click.echo(f"complete:   {'yes' if d['complete'] else 'no (run stopped early)'}")
 
 
 @main.command()
@@ -276,6 +254,7 @@ def run_command(scene, output, scale, overrides, workers, color_by, resolution, 
 
 
 _register_batch(main)  # sweep and batch (cli_batch.py)
+_register_info(main)  # info (cli_info.py)
 
 
 def run():
