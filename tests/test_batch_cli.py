@@ -78,8 +78,11 @@ def test_ctrl_c_stops_a_sweep_in_one_line_and_the_same_command_finishes_it(tmp_p
     again = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     outputs = [json.loads(ln)["output"] for ln in log.read_text().splitlines()]
-    # per point: frames, movie, and a PLY, a VTU and a PNG per frame
-    assert len(outputs) == len(set(outputs)) == 2 * (2 + 3 * g.SCENE_FRAMES)
+    # per point: frames, movie, and a mesh in each --format (its default) and a PNG per frame
+    from sphpipe.cli_batch import sweep
+
+    formats = next(p.default for p in sweep.params if p.name == "fmt").split(",")
+    assert len(outputs) == len(set(outputs)) == 2 * (2 + (len(formats) + 1) * g.SCENE_FRAMES)
 
 
 def _left_in(folder, grace=10.0):

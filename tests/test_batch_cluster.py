@@ -19,7 +19,7 @@ import pytest
 import golden_cases as g
 from sphpipe.batch import ClusterSpec, grid_points, open_client, outcome, run_batch
 from sphpipe.batch.index import read_journal
-from sphpipe.io.meshes import read_mesh
+from sphpipe.io.meshes import DEFAULT_FORMAT, read_mesh
 
 pytest.importorskip("pyvista")
 
@@ -28,6 +28,7 @@ GRID = [("objects.warm.temperature", [300.0, 330.0]),
 FRAMES = g.SCENE_FRAMES
 # a point's outputs: its frame file, a mesh and an image per frame, the movie
 OUTPUTS = 1 + 2 * FRAMES + 1
+MESH_FORMATS = DEFAULT_FORMAT.split(",")  # run_batch without ``surface``: the default
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +50,7 @@ def _outputs(folder, name):
     base = os.path.join(folder, name)
     return ([os.path.join(base, "warm_cold.h5")]
             + [os.path.join(base, "meshes", f"frame_{k:06d}.{ext}") for k in range(FRAMES)
-               for ext in ("ply", "vtu")]
+               for ext in MESH_FORMATS]
             + [os.path.join(base, "png", f"frame_{k:06d}.png") for k in range(FRAMES)]
             + [os.path.join(base, "png", "movie.mp4")])
 
@@ -172,9 +173,9 @@ def test_a_worker_killed_mid_batch_loses_only_its_task(cluster, swept, scene, tm
             for k in range(FRAMES):
                 assert np.array_equal(a["frames"][f"{k:06d}"]["position"][()],
                                       b["frames"][f"{k:06d}"]["position"][()])
-        meshes = slice(1, 1 + 2 * FRAMES)  # a PLY and a VTU per frame
+        meshes = slice(1, 1 + len(MESH_FORMATS) * FRAMES)  # the default format(s) per frame
         for a, b in zip(mine[meshes], theirs[meshes]):
-            # (read_mesh gives both formats' arrays one set of names; a PLY header has a date)
+            # (read_mesh gives every format's arrays one set of names; a header has a date)
             (pa, fa, da), (pb, fb, db) = read_mesh(a), read_mesh(b)
             assert np.array_equal(pa, pb) and np.array_equal(fa, fb), a
             assert sorted(da) == sorted(db) == [
@@ -183,7 +184,7 @@ def test_a_worker_killed_mid_batch_loses_only_its_task(cluster, swept, scene, tm
                 assert np.array_equal(da[name], db[name]), (a, name)
         import imageio.v3 as iio
 
-        for a, b in zip(mine[1 + 2 * FRAMES:-1], theirs[1 + 2 * FRAMES:-1]):
+        for a, b in zip(mine[meshes.stop:-1], theirs[meshes.stop:-1]):
             assert np.array_equal(iio.imread(a), iio.imread(b)), a
         assert len(list(iio.imiter(mine[-1]))) == FRAMES
 

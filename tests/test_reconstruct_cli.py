@@ -82,11 +82,11 @@ def _one_line_error(r):
     return lines[0]
 
 
-def _meshes(folder, ext=".ply"):
+def _meshes(folder, ext=".vtu"):
     return sorted(p for p in os.listdir(folder) if p.startswith("frame_") and p.endswith(ext))
 
 
-def _series(folder, fmt="ply"):
+def _series(folder, fmt="vtu"):
     with open(os.path.join(folder, f"surface.{fmt}.series")) as fh:
         doc = json.load(fh)
     assert doc["file-series-version"] == "1.0"
@@ -108,8 +108,9 @@ def frames(tmp_path_factory):
 
 
 def _content(path):
-    """Points, triangles and point data of a mesh file (the PLY header carries meshio's
-    write time, so bytes differ between two writes of the same mesh)."""
+    """Points, triangles and point data of a mesh file (meshio writes its version and,
+    in a PLY, the time into the file, so bytes may differ between two writes of the same
+    mesh)."""
     import meshio
 
     m = meshio.read(path)
@@ -143,22 +144,26 @@ def _check_mesh_and_sidecar(folder, name, frames_path, frame, params=None):
 
 
 def test_one_mesh_per_frame_and_a_series(frames, tmp_path):
+    # the library's default format (the command line's --format passes its own): one
+    # VTU per frame and its series, nothing else
+    from sphpipe.render.images import mesh_sequence, read_mesh
+    from sphpipe.surface.run import reconstruct_file
+
     out = tmp_path / "mesh"
-    written, skipped = _run(frames, out, tmp_path)
-    assert (written, skipped) == (N_FRAMES, 0)
-    # the default --format ply,vtu: PLY (Blender) and VTU (ParaView) side by side
+    r = reconstruct_file(frames, out)
+    assert (r["written"], r["skipped"]) == (N_FRAMES, 0)
     names = _meshes(out)
-    assert names == [f"frame_{k:06d}.ply" for k in range(N_FRAMES)]
-    vtus = _meshes(out, ".vtu")
-    assert vtus == [f"frame_{k:06d}.vtu" for k in range(N_FRAMES)]
+    assert names == [f"frame_{k:06d}.vtu" for k in range(N_FRAMES)] == r["files"]
     assert sorted(os.listdir(out)) == sorted(
-        names + vtus + [n + ".json" for n in names + vtus]
-        + ["surface.ply.series", "surface.vtu.series"]), "no stray files"
+        names + [n + ".json" for n in names] + ["surface.vtu.series"]), "no stray files"
     series = _series(out)
     assert sorted(n for n, _ in series) == names, "the series lists every mesh file"
-    with open(out / "surface.vtu.series") as fh:
-        assert sorted(e["name"] for e in json.load(fh)["files"]) == vtus
     assert all((out / n).is_file() for n, _ in series)
+    # the renderer takes a folder of VTUs alone, with every vertex array
+    assert mesh_sequence(str(out)) == {k: [str(out / n)] for k, n in enumerate(names)}
+    points, faces, data = read_mesh(str(out / names[0]))
+    assert sorted(data) == ["normals", "object_id", "phase", "temperature", "velocity"]
+    assert data["normals"].shape == data["velocity"].shape == points.shape
     times = [t for _, t in series]
     assert all(a < b for a, b in zip(times, times[1:])), times
     assert times == pytest.approx(TIMES)
@@ -169,10 +174,10 @@ def test_one_mesh_per_frame_and_a_series(frames, tmp_path):
 def test_frames_slice_selects_frames_0_and_2(frames, tmp_path):
     out = tmp_path / "mesh"
     assert _run(frames, out, tmp_path, "--frames", "0:3:2") == (2, 0)
-    assert _meshes(out) == ["frame_000000.ply", "frame_000002.ply"]
-    assert _series(out) == [("frame_000000.ply", pytest.approx(0.0)),
-                            ("frame_000002.ply", pytest.approx(0.05))]
-    _check_mesh_and_sidecar(out, "frame_000002.ply", frames, 2)
+    assert _meshes(out) == ["frame_000000.vtu", "frame_000002.vtu"]
+    assert _series(out) == [("frame_000000.vtu", pytest.approx(0.0)),
+                            ("frame_000002.vtu", pytest.approx(0.05))]
+    _check_mesh_and_sidecar(out, "frame_000002.vtu", frames, 2)
 
 
 def test_rerun_skips_force_and_new_parameters_rewrite(frames, tmp_path):
@@ -211,17 +216,23 @@ def test_rerun_skips_force_and_new_parameters_rewrite(frames, tmp_path):
     assert _run(frames, out, tmp_path, "--no-correction") == (N_FRAMES, 0)
 
 
-def test_other_format_has_its_own_series(frames, tmp_path):
+def test_ply_on_request_for_blender(frames, tmp_path):
+    # --format ply alone: binary PLY with float32 vertices (Blender's importer and its
+    # exporter's own "property float x"), the normals as nx ny nz; its own series
     import meshio
 
     out = tmp_path / "mesh"
-    assert _ok(_cli(["reconstruct", frames, "-o", out, "--format", "vtu", "--frames", "1"],
+    assert _ok(_cli(["reconstruct", frames, "-o", out, "--format", "ply", "--frames", "1"],
                     tmp_path)) == (1, 0)
-    assert _meshes(out, ".vtu") == ["frame_000001.vtu"]
-    assert _series(out, "vtu") == [("frame_000001.vtu", pytest.approx(0.025))]
-    m = meshio.read(out / "frame_000001.vtu")
-    assert {"temperature", "phase", "object_id"} <= set(m.point_data)
-    assert (out / "frame_000001.vtu.json").is_file()
+    assert sorted(os.listdir(out)) == ["frame_000001.ply", "frame_000001.ply.json",
+                                       "surface.ply.series"]
+    assert _series(out, "ply") == [("frame_000001.ply", pytest.approx(0.025))]
+    head = (out / "frame_000001.ply").read_bytes()[:1000]
+    assert head.startswith(b"ply\nformat binary_little_endian 1.0\n")
+    assert b"property float x\nproperty float y\nproperty float z\n" in head
+    m = meshio.read(out / "frame_000001.ply")
+    assert m.points.dtype == np.float32
+    assert {"temperature", "phase", "object_id", "nx", "ny", "nz"} <= set(m.point_data)
 
 
 BAD_SPECS = ["x", "1.5", "7", "-1", "0:3:0", "1:2:3:4", "5:10"]
@@ -292,9 +303,9 @@ def test_by_phase_writes_a_liquid_and_a_solid_surface(mixed_frames, tmp_path):
     out = tmp_path / "mesh"
     assert _run(mixed_frames, out, tmp_path, "--by", "phase") == (2 * N_FRAMES, 0)
     for tag, phase, temp in (("liquid", 0, 300.0), ("solid", 1, 250.0)):
-        with open(out / f"surface_{tag}.ply.series") as fh:
+        with open(out / f"surface_{tag}.vtu.series") as fh:
             names = [e["name"] for e in json.load(fh)["files"]]
-        assert names == [f"frame_{k:06d}_{tag}.ply" for k in range(N_FRAMES)]
+        assert names == [f"frame_{k:06d}_{tag}.vtu" for k in range(N_FRAMES)]
         for n in names:
             m = meshio.read(out / n)
             assert len(m.cells_dict["triangle"]) > 50
@@ -304,8 +315,8 @@ def test_by_phase_writes_a_liquid_and_a_solid_surface(mixed_frames, tmp_path):
             side = json.load(open(out / f"{n}.json"))
             assert side["part"] == tag and side["by"] == "phase"
     # the two halves of the cube: the solid mesh lies on the low-x side
-    liq = meshio.read(out / "frame_000000_liquid.ply").points
-    sol = meshio.read(out / "frame_000000_solid.ply").points
+    liq = meshio.read(out / "frame_000000_liquid.vtu").points
+    sol = meshio.read(out / "frame_000000_solid.vtu").points
     assert sol[:, 0].mean() < liq[:, 0].mean() - 0.03
     assert _run(mixed_frames, out, tmp_path, "--by", "phase") == (0, 2 * N_FRAMES)
     # one surface again is a different setting: rewritten
@@ -348,14 +359,14 @@ def test_materials_selects_the_particles_of_those_materials(frames, tmp_path, ca
         f.attrs["material_names"] = np.array(["water", "wax"], dtype=h5py.string_dtype())
         wax_x = f["frames"]["000000"]["position"][:, 0][x0 < 0.05]
     assert _run(h5, tmp_path / "wax", tmp_path, "--frames", "0", "--materials", "wax") == (1, 0)
-    wax = meshio.read(tmp_path / "wax" / "frame_000000.ply").points
+    wax = meshio.read(tmp_path / "wax" / "frame_000000.vtu").points
     R = SurfaceParams.from_spacing(0.02).radius
     assert wax[:, 0].max() <= wax_x.max() + 2 * R + 1e-6
     assert _run(h5, tmp_path / "both", tmp_path, "--frames", "0", "--materials",
                 "water,wax") == (1, 0)
     assert _run(h5, tmp_path / "all", tmp_path, "--frames", "0") == (1, 0)
-    both = meshio.read(tmp_path / "both" / "frame_000000.ply").points
-    every = meshio.read(tmp_path / "all" / "frame_000000.ply").points
+    both = meshio.read(tmp_path / "both" / "frame_000000.vtu").points
+    every = meshio.read(tmp_path / "all" / "frame_000000.vtu").points
     assert len(both) == len(every) and len(wax) < 0.7 * len(every)
     # another selection is another setting: the meshes are rewritten
     assert _run(h5, tmp_path / "wax", tmp_path, "--frames", "0", "--materials", "water") == (1, 0)

@@ -20,7 +20,6 @@ Numbers worth knowing (S = 0.02 m, default parameters): d* = 0.525 S corrected a
 
 import json
 import math
-import warnings
 
 import numpy as np
 import pytest
@@ -422,10 +421,7 @@ def test_written_mesh_reads_back(fmt, small_mesh, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([path.name, path.name + ".json"])
     assert json.loads((tmp_path / (path.name + ".json")).read_text()) == {
         "params": {"radius": 0.012}, "frame": 3}
-    with warnings.catch_warnings():
-        # meshio probes every STL as binary first; on an ASCII STL its size check overflows
-        warnings.simplefilter("ignore", RuntimeWarning)
-        back = meshio.read(str(path))
+    back = meshio.read(str(path))
     tris = [c.data for c in back.cells if c.type == "triangle"]
     assert len(tris) == 1 and len(back.cells) == 1
     assert len(back.points) == len(mesh.vertices)
@@ -436,7 +432,18 @@ def test_written_mesh_reads_back(fmt, small_mesh, tmp_path):
                               _canonical_triangles(mesh.vertices, mesh.faces))
     else:
         assert np.array_equal(tris[0], mesh.faces)
-        assert np.allclose(back.points, mesh.vertices, rtol=0, atol=1e-7 * S)
+        # float32 coordinates: the vertices rounded to float32, exactly
+        assert np.array_equal(np.asarray(back.points, np.float32),
+                              mesh.vertices.astype(np.float32))
+    head = path.read_bytes()[:2000]
+    typed = {"ply": b"property float x\n", "vtu": b'<DataArray type="Float32" Name="Points"',
+             "vtk": b"POINTS %d float\n" % len(mesh.vertices),
+             "stl": b"solid "}  # binary STL: no ASCII "solid" header, float32 by the standard
+    if fmt == "stl":
+        assert not head.startswith(typed["stl"])
+        assert len(path.read_bytes()) == 84 + 50 * len(mesh.faces)
+    elif fmt in typed:
+        assert typed[fmt] in head, head[:400]
     if fmt in KEEPS_ATTRIBUTES:
         # the file's own names: vectors are nx ny nz / vx vy vz in PLY, 3-vectors in VTK
         vectors = ({"nx", "ny", "nz", "vx", "vy", "vz"} if fmt == "ply"

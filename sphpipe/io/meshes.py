@@ -1,9 +1,13 @@
 """Writing reconstructed meshes: one file per frame and a ParaView ``.series`` index.
 
-Formats go through meshio: ``ply`` (keeps per-vertex attributes, Blender imports it),
-``vtu`` and ``vtk`` (ParaView; keep point data), ``obj`` and ``stl`` (geometry only).
-Files are written under a temporary name and renamed, so a file under its final name is
-always complete.
+Formats go through meshio: ``vtu`` (the default: zlib-compressed binary XML; ParaView,
+PyVista and meshio read every vertex array), ``ply`` (binary; keeps per-vertex
+attributes, Blender imports it), ``vtk`` (legacy binary; keeps point data), ``obj`` and
+``stl`` (binary; geometry only). Coordinates and float attributes are float32 in every format
+(PLY ``property float x``, VTU/VTK ``Float32`` points): a surface mesh needs no more
+(float32 rounds a coordinate of 10 m by at most 0.5 micrometres), and doubles made a
+dam-break frame's PLY 16% and its VTU 12% larger (measured). Files are written under a
+temporary name and renamed, so a file under its final name is always complete.
 
 Vector attributes (the vertex normals, the velocity) are 3-component arrays in VTU and
 VTK (``Normals``, ``velocity``) and three scalar properties in PLY, where meshio writes
@@ -17,8 +21,17 @@ import numpy as np
 
 from .atomic import atomic_path, write_text
 
-FORMATS = {"ply": ".ply", "vtu": ".vtu", "vtk": ".vtk", "obj": ".obj", "stl": ".stl"}
+# in the order the renderer looks for them (render.images.mesh_sequence takes the first
+# that has meshes in the folder): the default first, so that a folder that also holds an
+# earlier reconstruct's PLYs is drawn from the meshes a default reconstruct keeps current
+FORMATS = {"vtu": ".vtu", "ply": ".ply", "vtk": ".vtk", "obj": ".obj", "stl": ".stl"}
+DEFAULT_FORMAT = "vtu"
 KEEPS_ATTRIBUTES = {"ply", "vtu", "vtk"}
+# meshio's writer options: binary PLY, VTK and STL (float32 by the STL standard; meshio
+# writes ASCII by default); VTU binary with zlib (meshio's default, spelled out: lzma
+# made a dam-break frame 21% smaller but its writing 5 times slower)
+_WRITE_OPTIONS = {"ply": {"binary": True}, "vtk": {"binary": True}, "stl": {"binary": True},
+                  "vtu": {"binary": True, "compression": "zlib"}}
 # vector attribute -> (name in VTU/VTK, its component names in PLY)
 VECTORS = {"normals": ("Normals", ("nx", "ny", "nz")),
            "velocity": ("velocity", ("vx", "vy", "vz"))}
@@ -49,11 +62,9 @@ def write_mesh(path, mesh, fmt, metadata=None):
                     point_data[name] = v
             else:
                 point_data[k] = v
-    m = meshio.Mesh(np.asarray(mesh.vertices, dtype=np.float64), cells, point_data=point_data)
-    kwargs = {"binary": True} if fmt == "ply" else {}
+    m = meshio.Mesh(np.asarray(mesh.vertices, dtype=np.float32), cells, point_data=point_data)
     with atomic_path(path, ext=FORMATS[fmt]) as tmp:
-        meshio.write(tmp, m, file_format={"ply": "ply", "vtu": "vtu", "vtk": "vtk", "obj": "obj",
-                                          "stl": "stl"}[fmt], **kwargs)
+        meshio.write(tmp, m, file_format=fmt, **_WRITE_OPTIONS.get(fmt, {}))
     if metadata is not None:
         write_text(f"{path}.json", json.dumps(metadata, indent=1, sort_keys=True),
                    skip_unchanged=False)

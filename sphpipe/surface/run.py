@@ -10,7 +10,7 @@ import numpy as np
 
 from ..extent import extent_of
 from ..io.frames import FormatError, check_frame, frame_names, open_frames, read_frame
-from ..io.meshes import FORMATS, mesh_name, write_mesh, write_series
+from ..io.meshes import DEFAULT_FORMAT, FORMATS, mesh_name, write_mesh, write_series
 from ..phases import Phase
 from ..threads import limit_numba_threads
 from .mesh import SurfaceParams, reconstruct
@@ -50,12 +50,9 @@ PARTS = {None: (("", (Phase.LIQUID, Phase.ELASTIC, Phase.RIGID, Phase.BOUNDARY))
                    ("_solid", (Phase.ELASTIC, Phase.RIGID)))}
 
 
-DEFAULT_FORMAT = "ply,vtu"
-
-
 def parse_formats(fmt):
     """The mesh formats of a ``--format`` text: one of io.meshes.FORMATS or several,
-    comma-separated ('ply,vtu': PLY for Blender, VTU for ParaView, side by side)."""
+    comma-separated ('vtu,ply': VTU for ParaView and PLY for Blender, side by side)."""
     formats = tuple(f.strip() for f in str(fmt).split(","))
     bad = [f for f in formats if f not in FORMATS]
     if bad or len(set(formats)) != len(formats):
@@ -76,7 +73,8 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
     frames_path : path of a sphpipe frame file (HDF5).
     out_dir : folder for the meshes, created if missing.
     fmt : one of io.meshes.FORMATS, or several comma-separated (parse_formats): each
-        frame's mesh is written in each, with a ``.series`` per format.
+        frame's mesh is written in each, with a ``.series`` per format; default
+        io.meshes.DEFAULT_FORMAT, 'vtu'.
     frames : slice text ('10:50:2'), a frame number, or None for all.
     force : rewrite meshes that exist with the same parameters and frame content.
     correction, influence_radius, radius, liquid_influence_radius, liquid_radius,
