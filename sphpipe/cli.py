@@ -6,6 +6,7 @@ import click
 
 from . import __version__
 from .cli_batch import register as _register_batch
+from .cli_export import register as _register_export
 from .cli_info import register as _register_info
 from .cli_common import (Progress, damaged, fail, parse_resolution, progress_option,
                          render_options, surface_kwargs, surface_options, workers_option)
@@ -255,6 +256,7 @@ def run_command(scene, output, scale, overrides, workers, color_by, resolution, 
 
 _register_batch(main)  # sweep and batch (cli_batch.py)
 _register_info(main)  # info (cli_info.py)
+_register_export(main)  # export (cli_export.py)
 
 
 def run():
