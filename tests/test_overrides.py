@@ -137,3 +137,37 @@ def test_bad_override_is_a_one_line_scene_error(scene, assignment, expect):
     msg = str(e.value)
     assert expect in msg
     assert "\n" not in msg
+
+
+@pytest.mark.parametrize("assignment, expect", [
+    # a name no item has: the nearest name, else every name
+    ("objects.cubee.velocity=[0,0,-1]", "no list item named 'cubee' (did you mean 'cube'?)"),
+    ("objects.nobody.velocity=[0,0,-1]", "no list item named 'nobody' (expected one of: "
+                                         "cube, drop)"),
+    # a key the scene's schema does not have, at any depth: the nearest key
+    ("simulaton.duration=1",
+     "simulaton: unknown key `simulaton` (did you mean `simulation`?)"),
+    ("simulation.durration=1",
+     "simulation.durration: unknown key `durration` (did you mean `duration`?)"),
+    ("materials.water.rest_densty=900",
+     "materials.water.rest_densty: unknown key `rest_densty` (did you mean `rest_density`?)"),
+    # an object's keys are its shape's: drop is a sphere, cube a box
+    ("objects.drop.radus=0.1", "objects[1].radus: unknown key `radus` (did you mean `radius`?)"),
+    ("objects[0].mni=[0,0,0]", "objects[0].mni: unknown key `mni` (did you mean `min`?)"),
+])
+def test_a_misspelt_override_names_the_nearest_known_one(tmp_path, assignment, expect):
+    p = tmp_path / "cube.toml"
+    p.write_text(BASE.replace('name = "column"', 'name = "cube"'), encoding="utf-8")
+    with pytest.raises(SceneError) as e:
+        load_scene(p, overrides=[assignment])
+    assert str(e.value) == f"{p}: --set {assignment}: {expect}"
+
+
+def test_a_misspelt_key_in_the_file_still_names_the_nearest_one(tmp_path):
+    # the scene file's own keys go through the same suggestion as --set's
+    p = tmp_path / "typo.toml"
+    p.write_text(BASE.replace('name = "drop"', 'name = "drop"\nradus = 0.1'), encoding="utf-8")
+    with pytest.raises(SceneError) as e:
+        load_scene(p)
+    assert str(e.value) == (f"{p}: objects[1].radus: unknown key `radus` (did you mean "
+                            f"`radius`?)")

@@ -23,6 +23,8 @@ _SECTIONS = {"simulation": schema.Simulation, "container": schema.Container,
              "render": schema.Render}
 _SHAPES = {"box": schema.BoxObject, "sphere": schema.SphereObject,
            "cylinder": schema.CylinderObject, "mesh": schema.MeshObject}
+# the sections whose tables sit one level down: materials by name, the lists by index
+_ITEMS = ("materials", "heat_sources", "emitters")
 
 
 def _table_at(loc):
@@ -32,28 +34,40 @@ def _table_at(loc):
         return Scene
     head = loc[0]
     if head == "objects":
-        tag = next((p for p in loc[1:] if isinstance(p, str)), None)
-        return _SHAPES.get(tag)
-    cls = _SECTIONS.get(head)
-    if head == "materials" and len(loc) < 2:
+        # pydantic's loc names the shape tag after the index: ("objects", 0, "box")
+        return _SHAPES.get(loc[2]) if len(loc) == 3 and isinstance(loc[2], str) else None
+    depth = 2 if head in _ITEMS else 1  # deeper: a table inside one (a schedule)
+    return _SECTIONS.get(head) if len(loc) == depth else None
+
+
+def _suggest(word, choices, quote="`"):
+    """What to add to a message about an unknown ``word``: the nearest of ``choices``
+    (difflib, ratio 0.6 or more) as ' (did you mean `x`?)', else every choice as
+    ' (expected one of: a, b)', or '' without choices."""
+    import difflib
+
+    close = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
+    if close:
+        return f" (did you mean {quote}{close[0]}{quote}?)"
+    return f" (expected one of: {', '.join(choices)})" if choices else ""
+
+
+def _unknown_key(loc):
+    """'unknown key `k` (did you mean `x`?)' for the last key of ``loc`` (pydantic's loc
+    form) when its table (_table_at) is known and has no such key, with the nearest of
+    the keys it has; None when the table has it or is not known."""
+    key, cls = str(loc[-1]), _table_at(tuple(loc[:-1]))
+    if cls is None or key in cls.model_fields:
         return None
-    return cls if len(loc) <= 2 else None
+    return f"unknown key `{key}`{_suggest(key, sorted(cls.model_fields))}"
 
 
 def _describe(err):
     """(key path, plain words) of one pydantic error."""
-    import difflib
-
     loc, kind = err["loc"], err["type"]
     where = _fmt_loc(loc)
     if kind == "extra_forbidden":
-        key = str(loc[-1])
-        cls = _table_at(tuple(loc[:-1]))
-        allowed = sorted(cls.model_fields) if cls is not None else []
-        close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
-        hint = (f" (did you mean `{close[0]}`?)" if close
-                else f" (expected one of: {', '.join(allowed)})" if allowed else "")
-        return where, f"unknown key `{key}`{hint}"
+        return where, _unknown_key(loc) or f"unknown key `{loc[-1]}`"
     if kind == "missing":
         return where, "required key missing"
     if kind == "union_tag_invalid":
@@ -161,7 +175,9 @@ def apply_override(data, assignment):
     """Apply ``key.path=value`` to the raw scene dict (value parsed as TOML).
 
     List items are addressed by index (``objects.0.velocity`` or ``objects[0].velocity``)
-    or, for objects, by their ``name`` (``objects.column.velocity``).
+    or, for objects, by their ``name`` (``objects.column.velocity``). A key the schema
+    does not have where the schema is known, or a name no item has, is a SceneError
+    with the nearest known one (``did you mean``), or the known ones.
     """
     if "=" not in assignment:
         raise SceneError(f"--set {assignment}: expected key.path=value")
@@ -170,18 +186,22 @@ def apply_override(data, assignment):
         parts = _split_key(key.strip())
     except ValueError:
         raise SceneError(f"--set {assignment}: malformed key path '{key}'") from None
-    node = data
+    node, loc = data, []  # loc: the path so far as pydantic writes it (_table_at)
     for depth, part in enumerate(parts):
         last = depth == len(parts) - 1
         if isinstance(node, list):
             if isinstance(part, str):
                 names = [o.get("name") if isinstance(o, dict) else None for o in node]
                 if part not in names:
-                    raise SceneError(f"--set {assignment}: no list item named '{part}'")
+                    hint = _suggest(part, [n for n in names if isinstance(n, str)], "'")
+                    raise SceneError(f"--set {assignment}: no list item named '{part}'{hint}")
                 part = names.index(part)
             if not 0 <= part < len(node):
                 raise SceneError(f"--set {assignment}: index {part} out of range (list has {len(node)})")
         elif isinstance(node, dict):
+            unknown = _unknown_key(loc + [part])
+            if unknown:
+                raise SceneError(f"--set {assignment}: {_fmt_loc(loc + [part])}: {unknown}")
             if not last and part not in node:
                 node[part] = {}
         else:
@@ -190,6 +210,9 @@ def apply_override(data, assignment):
             node[part] = parse_value(text.strip())
         else:
             node = node[part]
+            loc.append(part)
+            if loc[0] == "objects" and len(loc) == 2 and isinstance(node, dict):
+                loc.append(str(node.get("shape")))  # the object's table is its shape's
 
 
 def _check_name_and_material(scene, where, item, seen):
