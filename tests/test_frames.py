@@ -297,6 +297,8 @@ def test_same_scene_twice_gives_identical_frames(run, tmp_path):
     for key in aa:
         if key == ("/", "scene_file"):  # the two scene files live in different folders
             continue
+        if key[1] == "wall_seconds":  # the seconds a frame took: a clock, not a result
+            continue
         assert np.array_equal(aa[key], ab[key]), key
 
 

@@ -138,6 +138,8 @@ def _assert_same_frames(path, ref):
         (ga, gd), (wa, wd) = got[name], want[name]
         assert sorted(ga) == sorted(wa) and sorted(gd) == sorted(wd), name
         for k in wa:
+            if k == "wall_seconds":  # the seconds the frame took: a clock, not a result
+                continue
             assert np.array_equal(ga[k], wa[k]), (name, k, ga[k], wa[k])
         for k in wd:
             assert np.array_equal(gd[k], wd[k]), (name, k)  # bit for bit

@@ -260,19 +260,8 @@ def read_frame(f, index):
 
 
 def info(path):
-    """Summary of a frame file: a dict with frames, particles, boundary, time, scene, complete."""
-    with open_frames(path) as f:
-        names = frame_names(f)
-        n = f["particles/mass"].shape[0]
-        t = float(f["frames"][names[-1]].attrs.get("time", np.nan)) if names else 0.0
-        return {
-            "path": str(path),
-            "scene": str(f.attrs["scene_name"]),
-            "frames": len(names),
-            "particles": int(n),
-            "boundary_particles": int(f["boundary/position"].shape[0]),
-            "time": t,
-            "particle_spacing": float(f.attrs["particle_spacing"]),
-            "complete": bool(f.attrs["complete"]),
-            "sphpipe_version": str(f.attrs["sphpipe_version"]),
-        }
+    """Summary of a frame file: what the run did (io/summary.summarise; its keys are listed
+    in docs/frames.md), a JSON-serialisable dict."""
+    from .summary import summarise  # summary reads the file through this module
+
+    return summarise(path)

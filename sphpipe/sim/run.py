@@ -42,6 +42,14 @@ def frame_data(solver):
     return solver.emitters.patch_output(data)
 
 
+def _frame_attrs(stats, begun):
+    """A frame's attributes: the solver's figures (FrameStats) and ``wall_seconds``, the
+    wall-clock seconds from ``begun`` (the start of the frame's computation) until its data
+    is gathered, writing excluded (docs/frames.md). The checkpoint holds no clock: a frame
+    a stop interrupted counts the seconds after the resume only."""
+    return {**stats.attrs(), "wall_seconds": _time.perf_counter() - begun}
+
+
 class _Stopped(Exception):
     """Raised between two steps when ``stop()`` asks the run to stop (its signal)."""
 
@@ -111,11 +119,13 @@ def simulate(loaded, out_path, progress=None, stop=None, resume=False):
         if not resume:
             solver.prime()
             stats = FrameStats(solver)
-            writer.write(0.0, 0, 0.0, frame_data(solver), stats.attrs())
+            data = frame_data(solver)
+            writer.write(0.0, 0, 0.0, data, _frame_attrs(stats, t0))
             k0, mid = 1, False
         if progress:
             progress(k0, n_frames, solver.time, 0.0, "")
         for k in range(k0, n_frames):
+            begun = _time.perf_counter()  # this frame's wall_seconds count from here
             if not mid:
                 stats.reset()
             mid = False
@@ -134,8 +144,9 @@ def simulate(loaded, out_path, progress=None, stop=None, resume=False):
                 interrupted = e.signum
                 break
             try:
-                writer.write(solver.time, solver.steps, solver.dt, frame_data(solver),
-                             stats.attrs())
+                data = frame_data(solver)
+                writer.write(solver.time, solver.steps, solver.dt, data,
+                             _frame_attrs(stats, begun))
                 if sim.checkpoint_every and k % sim.checkpoint_every == 0 and k < n_frames - 1:
                     checkpoint.save(ckpt, solver, stats, loaded, k + 1)
             except OSError as e:  # a full disk, a vanished folder
