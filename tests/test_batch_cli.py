@@ -5,6 +5,7 @@ that a second run says it has nothing to do. The scene is tests/golden_cases.py 
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -28,8 +29,16 @@ def test_batch_prints_the_dashboard_progress_outcomes_and_index(tmp_path):
     assert r.returncode == 0, r.stderr
     err = r.stderr.splitlines()
     assert err[0].startswith("Dask dashboard: http://127.0.0.1:") and err[0].endswith("/status")
-    # progress without a terminal: plain lines over every task (1 + 5 + 5 + 1)
-    assert "batch: task 12/12" in r.stderr and "Traceback" not in r.stderr
+    # progress without a terminal: plain lines over every task (1 + 5 + 5 + 1), in words
+    assert "Traceback" not in r.stderr
+    lines = [re.sub(r" \(\d+:\d\d elapsed(, \d+:\d\d left)?\)$", "", ln) for ln in err[1:]]
+    for line in ("batch: task 1/12 run 1/1 (warm_cold): simulating, 5/5 frames written; "
+                 "1 running",
+                 "batch: task 6/12 run 1/1 (warm_cold): reconstructing, 5/5 surfaces done; "
+                 "1 running",
+                 "batch: task 11/12 run 1/1 (warm_cold): rendering, 5/5 images done; 1 running"):
+        assert line in lines, (line, lines)
+    assert lines[-1] == "batch: task 12/12 1 done"
     with open(tmp_path / "out" / "batch.json") as fh:
         rec = json.load(fh)["points"][0]
     o = rec["outcome"]

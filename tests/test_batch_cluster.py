@@ -189,6 +189,30 @@ def test_a_worker_killed_mid_batch_loses_only_its_task(cluster, swept, scene, tm
         assert len(list(iio.imiter(mine[-1]))) == FRAMES
 
 
+def test_a_simulation_task_tells_each_frame_it_writes_as_a_dask_event(cluster, scene, tmp_path):
+    """The news the batch's progress line shows ("simulating, 3/5 frames written"): one
+    event per frame on the topic the task is given, frame 0 first (written as it starts)."""
+    import time
+
+    from sphpipe.batch import Point
+    from sphpipe.batch.tasks import simulate_task
+
+    topic, got = "sphpipe-progress-test", []
+    cluster.subscribe_topic(topic, lambda event: got.append(event[1]))
+    try:
+        r = cluster.submit(simulate_task, Point(name="p", scene=scene), str(tmp_path), 1.0, 1,
+                           False, None, topic, pure=False).result()
+        deadline = time.monotonic() + 30
+        while len(got) < FRAMES and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        cluster.unsubscribe_topic(topic)
+    assert r["wrote"]
+    # (Dask adds the worker's address to each)
+    assert [(e["point"], e["frames"], e["total"]) for e in got] == [
+        ("p", k, FRAMES) for k in range(1, FRAMES + 1)]
+
+
 def test_a_simulation_whose_worker_dies_goes_on_from_its_checkpoint(cluster, scene, tmp_path):
     """SIGKILL of the worker running a simulation once it has written a checkpoint: the
     scheduler runs the task again, which goes on from the checkpoint (not from t = 0),

@@ -24,12 +24,14 @@ from ..scene import SceneError, load_scene
 from .cluster import ClusterSpec, open_client
 from .index import outcome, read_index, write_index
 from .points import BatchError
+from .progress import describe, units
 from .tasks import movie_task, reconstruct_task, render_task, simulate_task
 
 JOURNAL = "batch.log"
 # recon and render tasks go before simulations still waiting, and movies before both:
 # a point's pictures arrive while the other points simulate
 PRIORITY = {"simulate": 0, "reconstruct": 1, "render": 1, "movie": 2}
+POLL = 0.1  # s between looks at the tasks (and at the simulations' news) while none is back
 
 
 @dataclasses.dataclass
@@ -51,6 +53,7 @@ class _Run:
     error: str | None = None
     outcome: dict | None = None
     ticks: int = 0           # of its units, how many are done
+    sim_frames: int | None = None  # frames its running simulation has written (its news)
     bad: list = dataclasses.field(default_factory=list)
 
     @property
@@ -59,9 +62,9 @@ class _Run:
 
     @property
     def units(self):
-        """Tasks of this point in all: a simulation, a surface and an image per frame, a
-        movie."""
-        return 2 + 2 * self.frames
+        """Tasks of this point in all (progress.units: a simulation, a surface and an
+        image per frame, a movie)."""
+        return units(self.frames)
 
 
 @dataclasses.dataclass
@@ -87,10 +90,13 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
     surface : reconstruct_file's keywords (fmt, correction, influence_radius, radius,
         grid_spacing, by, smooth_iterations, decimate); ``looks``: render_meshes' (None
         values leave the scene's).
-    progress(done, total, info) : after each task; ``announce(line)``: the dashboard.
-    stop() : true once the batch is to stop (a signal came): checked after each task, it
-        raises KeyboardInterrupt there, so a Ctrl-C that a library waiting inside the loop
-        swallowed still stops the batch (the cluster is closed on the way out).
+    progress(done, total, info) : after each task, and as a simulation writes a frame
+        (its worker's news, a Dask event); ``info`` in words (progress.describe: the run
+        furthest on, its stage, the runs running, done, waiting); always called from
+        this thread. ``announce(line)``: the dashboard.
+    stop() : true once the batch is to stop (a signal came): checked every POLL seconds,
+        it raises KeyboardInterrupt there, so a Ctrl-C that a library waiting inside the
+        loop swallowed still stops the batch (the cluster is closed on the way out).
     index : the index file's name in ``out_dir``; ``about``: what the batch is (the sweep's
         scene, grid, scale), stored in the index beside the points.
 
@@ -114,7 +120,9 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
                          frames=loaded.scene.simulation.frame_count))
     old = read_index(index_path)
     token = uuid.uuid4().hex[:8]
-    state = dict(done=0, client=None, threads=spec.threads)
+    topic = f"sphpipe-progress-{token}"  # the simulate tasks' news of each frame
+    state = dict(done=0, client=None, threads=spec.threads, news=False)
+    by_name = {r.point.name: r for r in runs}
     futures = {}
     stack = contextlib.ExitStack()
 
@@ -125,14 +133,25 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
             else _record(r, old.get(r.point.name)) for r in runs])
         write_index(index_path, doc)
 
+    def report():
+        if progress:
+            progress(state["done"], sum(r.units for r in runs), describe(runs))
+
     def tick(run, n=1):
         n = max(0, min(n, run.units - run.ticks))
         run.ticks += n
         state["done"] += n
-        if progress and n:
-            busy = sum(1 for r in runs if r.stage == "simulate" and r.pending)
-            progress(state["done"], sum(r.units for r in runs),
-                     f"{busy} simulating, {len(futures)} tasks out")
+        if n:
+            report()
+
+    def news(event):
+        """A simulate task's news (a Dask event, in the client's own thread): noted here,
+        shown by the loop below."""
+        msg = event[1]
+        run = by_name.get(msg.get("point")) if isinstance(msg, dict) else None
+        if run is not None and run.stage == "simulate":
+            run.sim_frames = int(msg["frames"])
+            state["news"] = True
 
     def submit(run, kind, fn, *args, label=""):
         if state["client"] is None:
@@ -145,6 +164,8 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
             from distributed import as_completed
 
             state["ac"] = as_completed(loop=state["client"].loop)
+            state["client"].subscribe_topic(topic, news)
+            stack.callback(state["client"].unsubscribe_topic, topic)
         if run.started is None:
             run.started = time.monotonic()
         args = [state["threads"] if a is _THREADS else a for a in args]
@@ -181,7 +202,7 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
 
                     if force or not simulation_up_to_date(run.h5, run.loaded):
                         submit(run, "simulate", simulate_task, run.point, run.folder, scale,
-                               _THREADS, force, log)
+                               _THREADS, force, log, topic)
                         return
                     tick(run)
                     run.stage = "reconstruct"
@@ -221,8 +242,7 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
                     if force or run.written or not movie_up_to_date(run.plan):
                         submit(run, "movie", movie_task, run.plan, log)
                         return
-                    tick(run)
-                    run.stage = "done"
+                    run.stage = "done"  # settle counts the movie's unit
         except (FormatError, RenderError, OSError) as e:
             fail(run, str(e))
             return
@@ -238,10 +258,13 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
             text = " ".join(str(exc).split()) or type(exc).__name__
             return fail(run, f"{kind} task failed: {type(exc).__name__}: {text}")
         r = fut.result()
+        if "error" in r and kind != "reconstruct":  # (a damaged frame is named, not fatal)
+            return fail(run, r["error"])  # settle counts the rest of its units
+        if kind == "movie":  # the run's last unit: settle counts it, with the run done
+            run.did = run.did or r["wrote"]
+            return settle(run, "done")
         tick(run)
         if kind == "simulate":
-            if "error" in r:
-                return fail(run, r["error"])
             run.sim, run.did = r, run.did or r["wrote"]
             run.stage = "reconstruct"
         elif kind == "reconstruct":
@@ -253,26 +276,29 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
             if run.pending == 0:
                 _finish_surfaces(run)
         elif kind == "render":
-            if "error" in r:
-                return fail(run, r["error"])
             run.plan.doc["frames"][os.path.basename(r["png"])] = r["signature"]
             run.written += int(r["wrote"])
             run.did = run.did or r["wrote"]
             if run.pending == 0:
                 run.stage = "movie"
-        elif kind == "movie":
-            run.did = run.did or r["wrote"]
-            return settle(run, "done")
         advance(run)
 
     with stack:
         for run in runs:
             advance(run)
-        for fut in state.get("ac") or ():
+        ac = state.get("ac")
+        while ac is not None and not ac.is_empty():
             if stop is not None and stop():
                 raise KeyboardInterrupt
-            _, run, kind = futures.pop(fut.key)
-            arrived(fut, run, kind)
+            back = ac.next_batch(block=False)
+            if not back:
+                if state["news"]:
+                    state["news"] = False
+                    report()
+                time.sleep(POLL)
+            for fut in back:
+                _, run, kind = futures.pop(fut.key)
+                arrived(fut, run, kind)
     save()
     records = [_record(r, old.get(r.point.name)) for r in runs]
     return BatchResult(points=records, did_work=any(r.did for r in runs),

@@ -15,11 +15,13 @@ from ..threads import limit_numba_threads
 from .index import journal, journal_missing, outcome
 
 
-def simulate_task(point, folder, scale, threads=None, force=False, log=None):
+def simulate_task(point, folder, scale, threads=None, force=False, log=None, topic=None):
     """Simulate ``point`` (a Point) into ``folder``/<scene>.h5, unless the frame file is
     complete and made from this very scene; a run killed before (its worker lost) goes on
-    from its checkpoint. Returns dict(wrote, message, seconds, resumed_from, outcome) or
-    dict(error)."""
+    from its checkpoint. On a Dask worker, each frame written is news on the event
+    ``topic`` (``{"point": name, "frames": written, "total": frames}``), which the
+    batch's progress line shows. Returns dict(wrote, message, seconds, resumed_from,
+    outcome) or dict(error)."""
     from ..io.frames import FormatError
     from ..pipeline import SimulationFailed, simulate_stage
     from ..scene import SceneError, load_scene
@@ -31,12 +33,30 @@ def simulate_task(point, folder, scale, threads=None, force=False, log=None):
     try:
         loaded = load_scene(point.scene, scale=scale, overrides=point.overrides)
         os.makedirs(folder, exist_ok=True)
-        message, wrote, resumed_from = simulate_stage(loaded, h5, force=force)
+        message, wrote, resumed_from = simulate_stage(loaded, h5, force=force,
+                                                      progress=_news(topic, point.name))
     except (SceneError, FormatError, CheckpointError, SimulationFailed) as e:
         return {"error": str(e), "seconds": time.time() - started}
     (journal if wrote else journal_missing)(log, h5, "simulate", started)
     return {"wrote": wrote, "message": message, "seconds": time.time() - started,
             "resumed_from": resumed_from, "outcome": outcome(h5)}
+
+
+def _news(topic, name):
+    """simulate's progress(frames written, total, ...) as a Dask event on ``topic`` per
+    frame; None without a topic or outside a Dask worker (nobody to tell)."""
+    if topic is None:
+        return None
+    from distributed import get_worker
+
+    try:
+        worker = get_worker()
+    except ValueError:
+        return None
+
+    def send(written, total, *rest):
+        worker.log_event(topic, {"point": name, "frames": int(written), "total": int(total)})
+    return send
 
 
 def reconstruct_task(job, frame, digest, threads=None, force=False, log=None):
