@@ -216,6 +216,29 @@ def test_rerun_skips_force_and_new_parameters_rewrite(frames, tmp_path):
     assert _run(frames, out, tmp_path, "--no-correction") == (N_FRAMES, 0)
 
 
+def test_a_changed_iso_rewrites_the_meshes_and_is_recorded(frames, tmp_path):
+    from sphpipe.io.frames import FormatError
+    from sphpipe.surface.run import reconstruct_file
+
+    out = tmp_path / "mesh"
+    assert reconstruct_file(frames, out)["written"] == N_FRAMES
+    r = reconstruct_file(frames, out, iso=0.004)
+    assert (r["written"], r["skipped"]) == (N_FRAMES, 0), "not skipped as up to date"
+    assert r["params"]["iso"] == 0.004
+    side = _check_mesh_and_sidecar(out, "frame_000001.vtu", frames, 1,
+                                   params=dict(SurfaceParams.from_spacing(0.02).as_dict(),
+                                               iso=0.004))
+    assert side["params"]["iso"] == 0.004
+    r = reconstruct_file(frames, out, iso=0.004)
+    assert (r["written"], r["skipped"]) == (0, N_FRAMES)
+    assert reconstruct_file(frames, out)["written"] == N_FRAMES  # back to 0: rewritten
+    with pytest.raises(FormatError) as e:
+        reconstruct_file(frames, tmp_path / "bad", iso=0.03)
+    assert str(e.value) == (f"{frames}: surface parameters: iso must be between -0.012 and "
+                            f"0.028 m (-R and i_r - R), got 0.03")
+    assert not (tmp_path / "bad").exists()
+
+
 def test_ply_on_request_for_blender(frames, tmp_path):
     # --format ply alone: binary PLY with float32 vertices (Blender's importer and its
     # exporter's own "property float x"), the normals as nx ny nz; its own series

@@ -54,8 +54,9 @@ def mark_active(px, py, pz, lo, dx, ir, block, nb, active):
 
 @njit(cache=True, parallel=True)
 def evaluate_blocks(blocks, lo, dx, block, px, py, pz, cell_start, gorigin, gcell, gdims, ir,
-                    radius, t_low, t_high, correct, outside, tiny, nthreads, phi):
-    """phi on the (B+1)^3 nodes of each block in ``blocks`` (M, 3) -> phi (M, B+1, B+1, B+1).
+                    radius, iso, t_low, t_high, correct, outside, tiny, nthreads, phi):
+    """phi - iso on the (B+1)^3 nodes of each block in ``blocks`` (M, 3) -> phi (M, B+1,
+    B+1, B+1).
 
     Work is dealt out in chunks that take every nch-th block: blocks come sorted by z, and
     Numba hands each thread one contiguous range, so contiguous chunks would give one
@@ -90,8 +91,8 @@ def evaluate_blocks(blocks, lo, dx, block, px, py, pz, cell_start, gorigin, gcel
                     y = lo[1] + dx * (blocks[b, 1] * block + j)
                     z = lo[2] + dx * (blocks[b, 2] * block + k)
                     node_row(i0, n, lo[0], dx, y, z, px, py, pz, cell_start, gorigin, inv,
-                             gdims, ir, radius, t_low, t_high, correct, outside, tiny, qx, qy,
-                             qz, qyz, gstart, buf, phi[b, :, j, k])
+                             gdims, ir, radius, iso, t_low, t_high, correct, outside, tiny, qx,
+                             qy, qz, qyz, gstart, buf, phi[b, :, j, k])
     return phi
 
 

@@ -197,8 +197,9 @@ NODE_GAP = 2e-3
 
 
 @njit(cache=True, inline="always")
-def phi_from_moments(x, y, z, buf, radius, t_low, t_high, correct, tiny):
-    """phi (Eq. 26) from the moments in ``buf``; values in (-tiny, tiny) become +tiny."""
+def phi_from_moments(x, y, z, buf, radius, iso, t_low, t_high, correct, tiny):
+    """phi (Eq. 26) - iso from the moments in ``buf``: its zero set is the surface phi =
+    iso (SurfaceParams.iso); values in (-tiny, tiny) become +tiny."""
     f = 1.0
     if correct:
         ev = sym_max_eigenvalue(buf[4], 0.5 * (buf[5] + buf[7]), 0.5 * (buf[6] + buf[10]),
@@ -207,7 +208,7 @@ def phi_from_moments(x, y, z, buf, radius, t_low, t_high, correct, tiny):
     d0 = x - buf[1]
     d1 = y - buf[2]
     d2 = z - buf[3]
-    val = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radius * f
+    val = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radius * f - iso
     # Where f = 0 (between near bodies) phi = |x - rbar| only touches zero; nodes at 0
     # or -1e-16 would make zero-volume slivers and false joins, so values within a hair
     # of zero count as outside. It also keeps marching-cubes vertices a little off the
@@ -218,8 +219,9 @@ def phi_from_moments(x, y, z, buf, radius, t_low, t_high, correct, tiny):
 
 @njit(cache=True, inline="always")
 def node_row(i0, count, lo0, dx, y, z, px, py, pz, cell_start, gorigin, inv, gdims, ir,
-             radius, t_low, t_high, correct, outside, tiny, qx, qy, qz, qyz, gstart, buf, out):
-    """phi at the nodes x = lo0 + dx (i0 + i), i < count, of the row (y, z) -> out[i].
+             radius, iso, t_low, t_high, correct, outside, tiny, qx, qy, qz, qyz, gstart, buf,
+             out):
+    """phi - iso at the nodes x = lo0 + dx (i0 + i), i < count, of the row (y, z) -> out[i].
 
     The row's candidates are gathered once (gather_row) into the scratch arrays qx, qy,
     qz, qyz (at least row_count long) and gstart; then each node sums the three x-cells
@@ -242,7 +244,7 @@ def node_row(i0, count, lo0, dx, y, z, px, py, pz, cell_start, gorigin, inv, gdi
         if moments(x, y, z, qx, qy, qz, qyz, a, e, ir * ir, buf) <= 0.0:
             out[i] = outside
         else:
-            out[i] = phi_from_moments(x, y, z, buf, radius, t_low, t_high, correct, tiny)
+            out[i] = phi_from_moments(x, y, z, buf, radius, iso, t_low, t_high, correct, tiny)
 
 
 @njit(cache=True, inline="always")
@@ -255,8 +257,8 @@ def row_size(i0, count, lo0, dx, y, z, cell_start, gorigin, inv, gdims):
 
 @njit(cache=True, parallel=True)
 def evaluate_nodes(origin, dx, shape, px, py, pz, cell_start, gorigin, gcell, gdims, ir,
-                   radius, t_low, t_high, correct, outside, tiny, phi):
-    """phi on the nodes origin + dx (i, j, k) of a dense grid of ``shape`` nodes.
+                   radius, iso, t_low, t_high, correct, outside, tiny, phi):
+    """phi - iso on the nodes origin + dx (i, j, k) of a dense grid of ``shape`` nodes.
 
     Nodes with no particle within ir get ``outside``; ``tiny`` see phi_from_moments.
     ``correct`` False gives plain Zhu-Bridson (f = 1). ``phi`` is (nx, ny, nz) float64.
@@ -271,7 +273,7 @@ def evaluate_nodes(origin, dx, shape, px, py, pz, cell_start, gorigin, gcell, gd
         z = origin[2] + dx * k
         m, g = row_size(0, nx, origin[0], dx, y, z, cell_start, gorigin, inv, gdims)
         node_row(0, nx, origin[0], dx, y, z, px, py, pz, cell_start, gorigin, inv, gdims, ir,
-                 radius, t_low, t_high, correct, outside, tiny, np.empty(m), np.empty(m),
+                 radius, iso, t_low, t_high, correct, outside, tiny, np.empty(m), np.empty(m),
                  np.empty(m), np.empty(m), np.empty(g, dtype=np.int64), np.empty(13),
                  phi[:, j, k])
     return phi

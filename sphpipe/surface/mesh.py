@@ -41,6 +41,12 @@ class SurfaceParams:
         The two surfaces are joined as the smooth union of their fields.
         None: liquids use ``influence_radius`` and ``radius``.
     grid_spacing : marching-cubes node spacing; default half a particle spacing.
+    iso : the level of phi (m) the surface is drawn at, phi = iso; default 0, the
+        paper's surface. Raising it moves the surface outward, lowering it inward, by
+        more than iso (1.5 to 1.65 iso on a ball of particles, tests/test_surface_iso.py:
+        near the surface rbar moves along with x). It must lie between -R and i_r - R of
+        both fields (iso_range): beyond, no node is inside (phi >= -R) or the surface
+        reaches the edge of the particles' influence, where phi is not defined.
     t_low, t_high : thresholds of Eq. 25 (paper: 0.4 and 2.0).
     correction : False gives plain Zhu & Bridson 2005 (f = 1).
     smooth_iterations : Taubin smoothing steps after marching cubes (post.py); 0 = off.
@@ -52,6 +58,7 @@ class SurfaceParams:
     grid_spacing: float
     liquid_influence_radius: float | None = None
     liquid_radius: float | None = None
+    iso: float = 0.0
     t_low: float = 0.4
     t_high: float = 2.0
     correction: bool = True
@@ -69,6 +76,10 @@ class SurfaceParams:
             raise ValueError(f"smooth_iterations must be >= 0, got {self.smooth_iterations}")
         if not 0.0 <= self.decimate < 1.0:
             raise ValueError(f"decimate must be in [0, 1), got {self.decimate}")
+        lo, hi = self.iso_range()
+        if self.iso != 0.0 and not lo < self.iso < hi:  # 0: the paper's surface, always
+            raise ValueError(f"iso must be between {lo:.4g} and {hi:.4g} m (-R and i_r - R), "
+                             f"got {self.iso}")
 
     @classmethod
     def from_spacing(cls, spacing, **overrides):
@@ -89,6 +100,12 @@ class SurfaceParams:
         """(i_r, R) for liquid particles."""
         return (self.liquid_influence_radius or self.influence_radius,
                 self.liquid_radius or self.radius)
+
+    def iso_range(self):
+        """(lowest, highest) iso, open at both ends: -R and i_r - R, the narrowest of the
+        solid and the liquid field's."""
+        fields = ((self.influence_radius, self.radius), self.liquid())
+        return -min(r for _, r in fields), min(ir - r for ir, r in fields)
 
     def reach(self):
         """The largest influence radius in use (m)."""
@@ -116,8 +133,8 @@ def _particle_grid(positions, lo, hi, ir):
 
 
 def implicit_field(positions, params):
-    """phi on a dense node grid around ``positions`` (N, 3), every particle with the solid
-    i_r and R (surface_nodes without ``liquid``): returns (phi, origin, dx)."""
+    """phi - iso on a dense node grid around ``positions`` (N, 3), every particle with the
+    solid i_r and R (surface_nodes without ``liquid``): returns (phi - iso, origin, dx)."""
     ir, dx, reach = params.influence_radius, params.grid_spacing, params.reach()
     pad = reach + 2 * dx
     lo = positions.min(axis=0) - pad
@@ -126,8 +143,8 @@ def implicit_field(positions, params):
     g, sg, ps = _particle_grid(positions, lo, hi, ir)
     phi = np.empty(tuple(shape), dtype=np.float64)
     evaluate_nodes(lo, dx, shape, ps[0], ps[1], ps[2], sg.cell_start, g.origin, g.cell,
-                   g.dims, ir, params.radius, params.t_low, params.t_high, params.correction,
-                   reach, NODE_GAP * dx, phi)
+                   g.dims, ir, params.radius, params.iso, params.t_low, params.t_high,
+                   params.correction, reach, NODE_GAP * dx, phi)
     return phi, lo, dx
 
 
@@ -137,7 +154,7 @@ def origin_of(positions, params):
 
 
 def surface_nodes(positions, params, liquid=None, block=BLOCK):
-    """Marching-cubes mesh of phi = 0 in node units of the lattice at ``origin_of``.
+    """Marching-cubes mesh of phi = iso in node units of the lattice at ``origin_of``.
 
     ``liquid`` (N,) bool marks the particles whose field uses the liquid i_r and R
     (None: none of them); phi is the union of the liquid and the solid field
@@ -160,12 +177,14 @@ def surface_nodes(positions, params, liquid=None, block=BLOCK):
             continue
         g, sg, ps = _particle_grid(positions[keep], lo, top, ir)
         evaluate_blocks(blocks, lo, dx, block, ps[0], ps[1], ps[2], sg.cell_start, g.origin,
-                        g.cell, g.dims, ir, radius, params.t_low, params.t_high,
+                        g.cell, g.dims, ir, radius, params.iso, params.t_low, params.t_high,
                         params.correction, reach, NODE_GAP * dx, numba.get_num_threads(),
                         part)
-        smooth_union(phi, part, params.radius, out=phi)
-    # phi < 0 inside; with "descent" the triangles wind counter-clockwise seen from
-    # outside (outward normals, positive signed volume; tested)
+        smooth_union(phi, part, params.radius, out=phi)  # of phi - iso: the union - iso
+    # phi - iso < 0 inside; with "descent" the triangles wind counter-clockwise seen from
+    # outside (outward normals, positive signed volume; tested). iso shifts the field, not
+    # marching cubes' level: the field keeps its nodes off 0 (NODE_GAP), which blocks.py
+    # needs to tell each vertex's edge
     return block_mesh(phi, blocks, 0.0, block)
 
 

@@ -65,7 +65,7 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                      correction=True, influence_radius=None, radius=None,
                      liquid_influence_radius=None, liquid_radius=None,
                      grid_spacing=None, by=None, smooth_iterations=0, decimate=0.0,
-                     materials=None, workers=1, progress=None):
+                     materials=None, iso=None, workers=1, progress=None):
     """Write one mesh per selected frame of ``frames_path`` into ``out_dir``.
 
     Parameters
@@ -78,8 +78,8 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
     frames : slice text ('10:50:2'), a frame number, or None for all.
     force : rewrite meshes that exist with the same parameters and frame content.
     correction, influence_radius, radius, liquid_influence_radius, liquid_radius,
-    grid_spacing, smooth_iterations, decimate :
-        SurfaceParams (None: the default from the file's particle spacing).
+    grid_spacing, smooth_iterations, decimate, iso :
+        SurfaceParams (None: the default from the file's particle spacing; iso's is 0).
     by : None (one surface) or 'phase' (a liquid and a solid surface per frame, files
         ``frame_NNNNNN_liquid`` / ``_solid`` with a ``.series`` each).
     materials : None (every particle) or material names, a list or comma-separated text:
@@ -103,7 +103,7 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                             radius=radius, liquid_influence_radius=liquid_influence_radius,
                             liquid_radius=liquid_radius, grid_spacing=grid_spacing, by=by,
                             smooth_iterations=smooth_iterations, decimate=decimate,
-                            materials=materials)
+                            materials=materials, iso=iso)
     total = len(plan.chosen)
     count = dict(done=plan.skipped, written=0)
     if progress:
@@ -159,7 +159,7 @@ class ReconstructPlan:
 def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, force=False,
                      correction=True, influence_radius=None, radius=None, grid_spacing=None,
                      by=None, smooth_iterations=0, decimate=0.0, liquid_influence_radius=None,
-                     liquid_radius=None, materials=None):
+                     liquid_radius=None, materials=None, iso=None):
     """The frames of ``frames_path`` whose meshes in ``out_dir`` are missing or stale
     (reconstruct_file's arguments); creates ``out_dir``. Returns a ReconstructPlan."""
     formats = parse_formats(fmt)
@@ -173,7 +173,7 @@ def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                 spacing, correction=correction, influence_radius=influence_radius,
                 radius=radius, liquid_influence_radius=liquid_influence_radius,
                 liquid_radius=liquid_radius, grid_spacing=grid_spacing,
-                smooth_iterations=smooth_iterations, decimate=decimate)
+                smooth_iterations=smooth_iterations, decimate=decimate, iso=iso)
         except ValueError as e:
             raise FormatError(f"{frames_path}: surface parameters: {e}") from None
         # the frame file relative to the meshes: a run folder moved or copied as a whole
