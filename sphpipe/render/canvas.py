@@ -17,17 +17,20 @@
 - A cut-away view (``clip``): the half of the scene nearest the camera is cut off at a
   vertical plane through the focal point, and the particles just behind the cut are drawn
   as spheres coloured like the surface, as in the paper's Fig. 11.
+- See-through liquids (``see_through``): where a solid lies under a liquid's surface
+  (``submerged``), the liquid is drawn with opacity SEE_THROUGH unless its material sets
+  one, so that the solid shows.
 - FXAA anti-aliasing (VTK's, on the renderer).
 """
 
 import numpy as np
 
 from ..phases import Phase
-from .settings import VIEW_ANGLE
+from .camera import VIEW_ANGLE
 
 # the look's version: part of every image's settings key, so that images drawn with an
 # older look are drawn again
-LOOK_VERSION = 2
+LOOK_VERSION = 3
 
 PHASE_RGB = {Phase.LIQUID: (0.20, 0.50, 0.90),
              Phase.ELASTIC: (0.91, 0.62, 0.25),
@@ -37,6 +40,8 @@ LIQUID_PHASES = (Phase.LIQUID, Phase.BOUNDARY)
 FLOOR_RGB = (0.90, 0.90, 0.91)
 SHADOW_DEPTH = 0.35  # the floor's darkening where the shadow is whole
 LOOK = {True: dict(roughness=0.12), False: dict(roughness=0.55)}  # liquid: glossy
+SEE_THROUGH = 0.3  # a liquid's opacity where a solid lies under its surface
+SOLID_PHASES = (Phase.ELASTIC, Phase.RIGID)
 
 
 def sky_image(height=64, width=128):
@@ -97,18 +102,26 @@ def clip_plane(camera):
 def key_light(camera):
     """Unit vector towards the key light: above the scene, from the camera's left and a
     little in front."""
-    pos, focal, up = (np.asarray(c, dtype=float) for c in camera)
+    pos, focal, view_up = (np.asarray(c, dtype=float) for c in camera)
     back = (pos - focal) / np.linalg.norm(pos - focal)
-    up = np.array([0.0, 0.0, 1.0]) if abs(up[2]) >= max(abs(up[0]), abs(up[1])) else up
+    # above: z, unless the image's up is another axis (a scene with another up); a view
+    # along z (the top preset) has z above too, its left from the image's up
+    z = np.array([0.0, 0.0, 1.0])
+    up = z if (abs(view_up[2]) >= max(abs(view_up[0]), abs(view_up[1]))
+               or abs(back[2]) > 0.99) else view_up
     right = np.cross(back, up)
+    if np.linalg.norm(right) < 1e-6:
+        right = np.cross(back, view_up)
     right /= np.linalg.norm(right)
     d = 1.6 * up - 0.9 * right + 0.5 * back   # about 50 degrees above the floor
     return d / np.linalg.norm(d)
 
 
 def floor_of(settings, extent):
-    """(centre, size x, size y) of the floor plane: the container's floor (or the action's
-    lowest z) spread a third wider than the container and the action together."""
+    """(centre, size x, size y) of the floor plane: the container's floor (or the lowest z
+    of ``extent``) spread a third wider than the container and ``extent`` (lo, hi)
+    together: images.plan_meshes gives the bounds of everything drawn, so that drops
+    fixed on the ground outside the tank lie on it."""
     lo, hi = (np.asarray(b, dtype=float) for b in extent)
     if settings.container is not None:
         clo, chi = (np.asarray(b, dtype=float) for b in settings.container[:2])
@@ -195,7 +208,8 @@ class Canvas:
                                         position_x=0.85, position_y=0.3, height=0.4,
                                         width=0.03, color="black"), **kw)
             actor.SetVisibility(False)
-        if any(op < 1.0 for _, op in settings.materials):
+        if settings.see_through or any(op is not None and op < 1.0
+                                       for _, op in settings.materials):
             self.p.enable_depth_peeling(number_of_peels=4)
         # FXAA straight on the renderer: pyvista refuses it under EGL/OSMesa and takes
         # SSAA instead, which cost 0.4 s a 1280 x 720 frame here; FXAA costs 0.045 s and
@@ -210,6 +224,7 @@ class Canvas:
         self.p.camera.view_angle = VIEW_ANGLE
         self.plane = clip_plane(camera)
         self.names = []
+        self.under = False  # this frame has a solid under a liquid's surface (submerged)
 
     # ------------------------------------------------------------------ per frame
 
@@ -222,16 +237,20 @@ class Canvas:
             self.p.remove_actor(n, render=False)
         self.names = []
         self.shadow_points = []
+        self.under = self.s.see_through and submerged(parts)
         for pts, faces, data, kind in parts:
             if len(pts) == 0:
                 continue
             if kind == "mesh":
                 self._mesh(np.asarray(pts, dtype=float), np.asarray(faces), data)
-            else:
+            elif self.under or not data.get("buried"):
                 self._points(np.asarray(pts, dtype=float), data)
         if self.s.shadows:
             pts = np.concatenate(self.shadow_points) if self.shadow_points else None
             self.floor_mesh.point_data["floor"] = self._floor_colours(pts)
+        # near and far planes around what this frame shows: set from the floor and the
+        # tank alone, a view from above cut off what stands on the floor
+        self.p.renderer.ResetCameraClippingRange()
 
     def _add(self, obj, **kw):
         name = f"part{len(self.names)}"
@@ -253,11 +272,13 @@ class Canvas:
             normals = np.asarray(normals, dtype=np.float32)
         clipped = []
         for m in np.unique(mats):
-            opacity = s.materials[m][1] if 0 <= m < len(s.materials) else 1.0
+            given = s.materials[m][1] if 0 <= m < len(s.materials) else None
             for liq in (True, False):
                 sel = (mats == m) & (liquid == liq)
                 if not sel.any():
                     continue
+                opacity = given if given is not None else (
+                    SEE_THROUGH if liq and self.under else 1.0)
                 obj = _polydata(pv, pts, faces[sel])
                 obj.point_data["colour"] = scalars
                 if normals is not None:
@@ -285,10 +306,22 @@ class Canvas:
             (cx, cy, z0), sx, sy = self.floor
             t = np.clip(points[:, 2] - z0, 0.0, None) / self.light[2]
             flat = points[:, :2] - t[:, None] * self.light[:2]
-            ij = np.rint((flat - [cx - 0.5 * sx, cy - 0.5 * sy]) / self.cell).astype(np.int64)
-            ok = np.all((ij >= 0) & (ij < self.grid_shape), axis=1)
-            shade[ij[ok, 0], ij[ok, 1]] = 1.0
-            shade = np.clip(2.0 * gaussian_filter(shade, self.blur), 0.0, 1.0)
+            # bilinear splat: the shadow moves smoothly with the vertices (a nearest-cell
+            # one flipped cells on rounding, so that one mesh gave other shadow speckles
+            # on another CPU)
+            uv = (flat - [cx - 0.5 * sx, cy - 0.5 * sy]) / self.cell
+            base = np.floor(uv).astype(np.int64)
+            frac = uv - base
+            for di in (0, 1):
+                for dj in (0, 1):
+                    ij = base + [di, dj]
+                    w = (frac[:, 0] if di else 1.0 - frac[:, 0]) * (
+                        frac[:, 1] if dj else 1.0 - frac[:, 1])
+                    ok = np.all((ij >= 0) & (ij < self.grid_shape), axis=1)
+                    shade += np.bincount(ij[ok, 0] * self.grid_shape[1] + ij[ok, 1],
+                                         weights=w[ok], minlength=shade.size
+                                         ).reshape(self.grid_shape)
+            shade = np.clip(2.0 * gaussian_filter(np.minimum(shade, 1.0), self.blur), 0.0, 1.0)
         v = shade[self.floor_ij[:, 0], self.floor_ij[:, 1]]
         rgb = np.asarray(FLOOR_RGB)[None, :] * (1.0 - SHADOW_DEPTH * v[:, None])
         return (rgb * 255).astype(np.uint8)
@@ -315,6 +348,50 @@ class Canvas:
 
     def close(self):
         self.p.close()
+
+
+def submerged(parts, sample=64, share=0.1):
+    """Whether a solid lies under a liquid's surface in Canvas.draw's ``parts``: of the
+    solid points (the solid-phase vertices of the meshes, and the particles of a 'points'
+    part marked ``buried``: solid particles inside a surface, images.mesh_loader), up to
+    ``sample`` evenly chosen, at least ``share`` are enclosed by the liquid faces (those
+    whose first vertex has a liquid phase): rays from the point up and along +-x and +-y
+    all meet them. A solid beside a pool, or floating with its top in the air, is not."""
+    liquid, solid = [], []
+    for pts, faces, data, kind in parts:
+        pts = np.asarray(pts, dtype=float)
+        if len(pts) == 0:
+            continue
+        phase = np.asarray(data.get("phase", np.zeros(len(pts))))
+        if kind == "mesh":
+            faces = np.asarray(faces)
+            if len(faces):
+                liquid.append((pts, faces[np.isin(phase[faces[:, 0]], LIQUID_PHASES)]))
+            solid.append(pts[np.isin(phase, SOLID_PHASES)])
+        elif data.get("buried"):
+            solid.append(pts)
+    solid = np.concatenate(solid) if solid else np.zeros((0, 3))
+    if not len(solid) or not any(len(f) for _, f in liquid):
+        return False
+    import pyvista as pv
+    from vtkmodules.vtkCommonCore import vtkPoints
+    from vtkmodules.vtkFiltersGeneral import vtkOBBTree
+
+    pts = np.concatenate([p for p, _ in liquid])
+    offsets = np.cumsum([0] + [len(p) for p, _ in liquid[:-1]])
+    faces = np.concatenate([f + o for (_, f), o in zip(liquid, offsets)])
+    tree = vtkOBBTree()
+    tree.SetDataSet(_polydata(pv, pts, faces))
+    tree.BuildLocator()
+    reach = 2.0 * float(np.linalg.norm(np.ptp(np.concatenate([pts, solid]), axis=0))) + 1.0
+    rays = np.array([(0, 0, 1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0)]) * reach
+    chosen = solid[np.unique(np.linspace(0, len(solid) - 1, min(sample, len(solid))).astype(int))]
+    hits = vtkPoints()
+    enclosed = 0
+    for p in chosen:
+        if all(tree.IntersectWithLine(tuple(p), tuple(p + r), hits, None) for r in rays):
+            enclosed += 1
+    return enclosed >= max(1, share * len(chosen))
 
 
 def _polydata(pv, pts, faces):

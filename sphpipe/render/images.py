@@ -13,74 +13,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..extent import extent_of
 from ..io.atomic import atomic_path, write_text
-from ..io.meshes import FORMATS
 from ..phases import Phase
+from .camera import VIEW_ANGLE, coherent_extent, resolve_camera
+from .camera import CameraSpec, fit_camera  # noqa: F401 (the camera's names, here for callers)
 from .canvas import LOOK_VERSION, Canvas
-from .settings import VIEW_ANGLE, RenderError, fit_camera, settings_for
+from .inputs import (CELL, file_signature, frame_particles, mesh_extents, mesh_sequence,
+                     read_mesh, select_frames, source_and_frame, source_of)
+from .settings import RenderError, settings_for
 
-MESH_RE = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.(\w+)$")
 PNG_RE = re.compile(r"^frame_\d{6,}\.png$")
 MANIFEST = "render.json"
 MOVIE = "movie.mp4"
-
-
-# ----------------------------------------------------------------------------- inputs
-
-def mesh_sequence(mesh_dir):
-    """{frame: [mesh paths]} of the first format in FORMATS that has meshes in the folder."""
-    if not os.path.isdir(mesh_dir):
-        raise RenderError(f"{mesh_dir}: no such folder")
-    names = os.listdir(mesh_dir)
-    for fmt in FORMATS:
-        frames = {}
-        for n in sorted(names):
-            m = MESH_RE.match(n)
-            if m and m.group(3) == fmt:
-                frames.setdefault(int(m.group(1)), []).append(os.path.join(mesh_dir, n))
-        if frames:
-            return dict(sorted(frames.items()))
-    raise RenderError(f"{mesh_dir}: no frame_NNNNNN meshes in it (run sphpipe reconstruct)")
-
-
-def source_of(mesh_paths):
-    """The frame file named by the meshes' sidecars (relative to the mesh's folder, or
-    absolute in sidecars of older versions), or None."""
-    return _source_and_frame(mesh_paths)[0]
-
-
-def _source_and_frame(mesh_paths):
-    """(frame file, frame number or None) from the first sidecar that names a source;
-    (None, None) without one."""
-    for p in mesh_paths:
-        try:
-            with open(f"{p}.json") as fh:
-                doc = json.load(fh)
-            src = doc.get("source")
-        except (OSError, ValueError, AttributeError):
-            continue
-        if src:
-            frame = doc.get("frame")
-            return (os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(p)), src)),
-                    int(frame) if isinstance(frame, int) else None)
-    return None, None
-
-
-def read_mesh(path):
-    """(points (V,3), faces (F,3), point_data) of a mesh file (io.meshes.read_mesh)."""
-    from ..io.meshes import read_mesh as read
-
-    try:
-        return read(path)
-    except (OSError, ValueError) as e:
-        raise RenderError(f"{path}: cannot read mesh ({e})") from None
-
-
-def file_signature(paths):
-    """[[name, size, mtime_ns], ...] of the files ``paths``: the identity of a frame's
-    input meshes in render.json (a changed mesh gets its image drawn again)."""
-    return [[os.path.basename(p), os.path.getsize(p), os.stat(p).st_mtime_ns] for p in paths]
 
 
 # ----------------------------------------------------------------------------- writing
@@ -165,19 +109,29 @@ class RenderPlan:
     force: bool
 
 
-def plan_render(frames, out_dir, settings, force=False, signature=None, extent=None):
+def plan_render(frames, out_dir, settings, force=False, signature=None, extent=None,
+                floor=None, have=None, cache=None):
     """The frames of ``frames`` {k: source} whose images in ``out_dir`` are missing or
     stale (``signature(source)``: JSON-able identity of the input; ``extent`` (lo, hi) of
-    the whole sequence for the camera fit). Removes images of frames the source no
-    longer has. Returns a RenderPlan."""
+    the action over the frames, which the camera is fitted to; ``floor`` (lo, hi): what
+    the floor must reach, default ``extent``). Removes images of frames the source does
+    not have (``have``: its frame numbers, default those of ``frames``, of which
+    ``frames`` may be a selection). ``cache``: the extents to keep in the manifest
+    (inputs.mesh_extents). Returns a RenderPlan."""
     os.makedirs(out_dir, exist_ok=True)
-    camera = settings.camera or fit_camera(extent, settings.resolution)
+    camera = resolve_camera(settings.camera, extent, settings.resolution)
     doc = load_manifest(out_dir)
+    box = (lambda b: None if b is None else [[float(v) for v in c] for c in b])
+    # "extent" is what the floor covers (Canvas; batch.tasks makes its canvas from it),
+    # "fit" what the camera frames
     key = dict(settings.as_dict(), camera=[list(c) for c in camera],
-               extent=None if extent is None else [[float(v) for v in b] for b in extent],
+               extent=box(floor if floor is not None else extent), fit=box(extent),
                look=LOOK_VERSION)
+    extents = doc.get("extents") if cache is None else cache
     if doc.get("settings") != key:
         doc = {"settings": key, "frames": {}}
+    if extents:
+        doc["extents"] = extents
     todo, pngs = [], []
     for k, src in frames.items():
         png = os.path.join(out_dir, f"frame_{k:06d}.png")
@@ -187,7 +141,7 @@ def plan_render(frames, out_dir, settings, force=False, signature=None, extent=N
             todo.append((png, src, sig))
     # images this folder holds for frames the source no longer has (a shorter
     # re-simulation) are removed: the folder and the movie hold the source's frames
-    keep = {os.path.basename(p) for p in pngs}
+    keep = {f"frame_{k:06d}.png" for k in (frames if have is None else have)}
     for name in sorted(os.listdir(out_dir)):
         if PNG_RE.match(name) and name not in keep:
             os.remove(os.path.join(out_dir, name))
@@ -309,40 +263,31 @@ def _draw_plan(plan, load, movie, progress):
     return finish_render(plan, movie=movie, wrote=count[1])
 
 
-def plan_meshes(mesh_dir, out_dir, force=False, **options):
-    """render_meshes' plan: the images of the meshes in ``mesh_dir`` that are missing or
-    stale in ``out_dir``, the settings from the frame file the meshes came from, the camera
-    fitted to the action (every mesh's extent). Returns a RenderPlan (draw its todo with
-    mesh_loader)."""
-    frames = mesh_sequence(mesh_dir)
-    settings = settings_for(source_of(next(iter(frames.values()))), **options)
-    boxes = [b for paths in frames.values() for b in map(mesh_extent, paths) if b is not None]
-    if not boxes:
+def plan_meshes(mesh_dir, out_dir, force=False, frames=None, **options):
+    """render_meshes' plan: the images of the meshes in ``mesh_dir`` (those of the frames
+    ``frames`` selects: inputs.select_frames) that are missing or stale in ``out_dir``,
+    the settings from the frame file the meshes came from, the camera fitted to the
+    action (every chosen mesh's coherent extent, inputs.mesh_extents) and a floor that
+    reaches every vertex. Returns a RenderPlan (draw its todo with mesh_loader)."""
+    every = mesh_sequence(mesh_dir)
+    chosen = select_frames(every, frames)
+    settings = settings_for(source_of(next(iter(chosen.values()))), **options)
+    spacing = settings.particle_spacing
+    old = load_manifest(out_dir).get("extents") or {}
+    cache = dict(old.get("meshes", {})) if old.get("spacing") == spacing else {}
+    stats = mesh_extents([p for paths in chosen.values() for p in paths], spacing, cache)
+    if not stats:
         raise RenderError(f"{mesh_dir}: every mesh is empty")
-    lo, hi = _bounds(boxes)
-    pad = settings.particle_spacing or 0.0  # the surface lies about s/2 outside the particles
-    return plan_render(frames, out_dir, settings, force=force, signature=file_signature,
-                       extent=(lo - pad, hi + pad))
-
-
-def mesh_extent(path):
-    """(lo, hi) of the bulk of a mesh's particles (extent_of), None when it has no vertex:
-    from its sidecar when `sphpipe reconstruct` wrote one after the mesh (``extent``, or
-    ``bounds`` from older versions), else the bounds of the mesh's vertices."""
-    side = f"{path}.json"
-    try:
-        if os.stat(side).st_mtime_ns >= os.stat(path).st_mtime_ns:
-            with open(side) as fh:
-                doc = json.load(fh)
-            for key in ("extent", "bounds"):
-                if key in doc:
-                    b = doc[key]
-                    return None if b is None else (np.asarray(b[0], float),
-                                                   np.asarray(b[1], float))
-    except (OSError, ValueError, TypeError, KeyError, IndexError):
-        pass
-    pts = read_mesh(path)[0]  # a mesh of ours without sidecar, or of another tool
-    return (pts.min(axis=0), pts.max(axis=0)) if len(pts) else None
+    names = {os.path.basename(p) for paths in every.values() for p in paths}
+    cache = {n: v for n, v in sorted(cache.items()) if n in names}
+    lo, hi = _bounds([fit for fit, _ in stats.values()])
+    # the vertices lie about s/2 outside the particles: the action framed with a spacing
+    # to spare around its particles
+    pad = 0.5 * (spacing or 0.0)
+    return plan_render(chosen, out_dir, settings, force=force, signature=file_signature,
+                       extent=(lo - pad, hi + pad),
+                       floor=_bounds([b for _, b in stats.values()]), have=every,
+                       cache={"spacing": spacing, "meshes": cache})
 
 
 def particle_pixels(settings, camera):
@@ -356,90 +301,128 @@ def particle_pixels(settings, camera):
 
 
 def mesh_loader(settings, camera):
-    """``load(paths)``: Canvas.draw's parts for one frame's mesh files, and with
-    ``settings.clip`` the frame's particles within one spacing behind the cut (from the
-    frame file and frame the meshes' sidecars name; none when it cannot be read)."""
+    """``load(paths)``: Canvas.draw's parts for one frame's mesh files, with the frame's
+    particles from the frame file and frame the meshes' sidecars name (none when it
+    cannot be read): with ``settings.clip`` those within one spacing behind the cut, and
+    with ``settings.see_through``, where one surface holds liquid and solid (no
+    ``_solid`` mesh), the solid particles inside it (buried_solids), which the canvas
+    draws when they lie under the liquid."""
     size = particle_pixels(settings, camera)
+    spacing = settings.particle_spacing
 
     def load(paths):
         parts = [read_mesh(p) + ("mesh",) for p in paths]
-        if settings.clip and settings.particle_spacing:
-            parts += _cut_particles(paths, size, settings.particle_spacing)
+        union = not any(os.path.basename(p).split(".")[0].endswith("_solid") for p in paths)
+        look = settings.see_through and union and _has_liquid(parts)
+        if not spacing or not (settings.clip or look):
+            return parts
+        got = _particles_of(paths)
+        if got is None:
+            return parts
+        pts, data = got
+        if settings.clip:
+            parts.append((pts, None, dict(data, size=size, slab=spacing), "points"))
+        if look:
+            b = buried_solids(pts, data["phase"], parts, spacing)
+            if b.any():
+                parts.append((pts[b], None, dict({n: a[b] for n, a in data.items()},
+                                                 size=size, buried=True), "points"))
         return parts
 
     return load
 
 
-def _cut_particles(paths, size, spacing):
+def _has_liquid(parts):
+    return any(np.isin(np.asarray(d.get("phase", ())), (Phase.LIQUID, Phase.BOUNDARY)).any()
+               for _, _, d, _ in parts)
+
+
+def buried_solids(points, phase, parts, spacing):
+    """(N,) bool: the solid particles (elastic, rigid) of ``points`` farther than one
+    ``spacing`` from every vertex of the mesh ``parts``: inside a surface, which (one
+    surface of liquid and solid being their union) shows nothing of them."""
+    solid = np.isin(phase, (Phase.ELASTIC, Phase.RIGID))
+    verts = [np.asarray(p, dtype=float) for p, _, _, kind in parts if kind == "mesh" and len(p)]
+    if not solid.any() or not verts:
+        return np.zeros(len(points), dtype=bool)
+    from scipy.spatial import cKDTree
+
+    dist, _ = cKDTree(np.concatenate(verts)).query(points[solid], distance_upper_bound=spacing)
+    out = np.zeros(len(points), dtype=bool)
+    out[np.flatnonzero(solid)[~np.isfinite(dist)]] = True
+    return out
+
+
+def _particles_of(paths):
+    """The frame's particles (frame_particles) the meshes' sidecars name, or None."""
     from ..io.frames import FormatError
 
-    src, frame = _source_and_frame(paths)
+    src, frame = source_and_frame(paths)
     if src is None or frame is None:
-        return []
+        return None
     try:
-        pts, data = _frame_particles(src, frame)
+        return frame_particles(src, frame)
     except (FormatError, OSError, KeyError):
-        return []
-    data.update(size=size, slab=spacing)
-    return [(pts, None, data, "points")]
+        return None
 
 
-def _frame_particles(frames_path, k):
-    """(positions, {temperature, phase, object_id}) of frame ``k`` of a frame file,
-    without the particles still waiting in an emitter."""
-    from ..io.frames import open_frames
-
-    with open_frames(frames_path) as f:
-        g = f["frames"][f"{k:06d}"]
-        data = {n: g[n][()] for n in ("temperature", "phase", "object_id")}
-        pts = g["position"][()].astype(float)
-    shown = data["phase"] != Phase.WAITING
-    return pts[shown], {n: a[shown] for n, a in data.items()}
-
-
-def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, **options):
+def render_meshes(mesh_dir, out_dir, movie=False, force=False, progress=None, frames=None,
+                  **options):
     """PNG per frame of the meshes in ``mesh_dir`` (liquid and solid parts together).
 
-    ``options``: color_by, resolution, shadows, clip, colormap, temperature_range (None:
-    the scene's, from the frame file the meshes came from, else the defaults).
+    ``frames``: which (``--frames`` text, inputs.select_frames; None: all). ``options``:
+    settings_for's (color_by, resolution, shadows, clip, colormap, temperature_range,
+    camera, azimuth, elevation, distance, camera_position, focal_point, fps,
+    see_through; None: the scene's, from the frame file the meshes came from, else the
+    defaults).
     """
-    plan = plan_meshes(mesh_dir, out_dir, force=force, **options)
+    plan = plan_meshes(mesh_dir, out_dir, force=force, frames=frames, **options)
     return _draw_plan(plan, mesh_loader(plan.settings, plan.camera), movie, progress)
 
 
-def render_particles(frames_path, out_dir, movie=False, force=False, progress=None, **options):
+def render_particles(frames_path, out_dir, movie=False, force=False, progress=None,
+                     frames=None, **options):
     """PNG per frame of a frame file's particles drawn as spheres of the particle spacing
-    (with ``clip``, those behind the cut)."""
+    (with ``clip``, those behind the cut); ``frames`` as render_meshes'."""
     from ..io.frames import FormatError, check_frame, frame_names, open_frames
 
     try:
         f = open_frames(frames_path)
     except FormatError as e:
         raise RenderError(str(e)) from None
+    settings = settings_for(frames_path, **options)
+    cell = CELL * (settings.particle_spacing or 0.0)
     with f:
-        names, bad = [], []
+        names, bad = {}, []
         for n in frame_names(f):
             try:
                 check_frame(f, int(n))
-                names.append(n)
+                names[int(n)] = int(n)
             except FormatError as e:  # a damaged frame: named, skipped
                 bad.append(f"{frames_path}: {e}")
-        boxes = [extent_of(f["frames"][n]["position"][()]) for n in names
-                 if len(f["frames"][n]["position"])]
+        chosen = select_frames(names, frames) if names else names
+        fits, bounds = [], []
+        for k in chosen:
+            g = f["frames"][f"{k:06d}"]
+            pts = g["position"][()][g["phase"][()] != Phase.WAITING]
+            if len(pts):
+                fits.append(coherent_extent(pts, cell or float(np.ptp(pts, axis=0).max())))
+                bounds.append((pts.min(axis=0), pts.max(axis=0)))
         stamp = [os.path.getsize(frames_path), os.stat(frames_path).st_mtime_ns]
-    settings = settings_for(frames_path, **options)
-    if not boxes:
+    if not fits:
         raise RenderError(f"{frames_path}: no frame with particles to draw")
-    camera = settings.camera or fit_camera(_bounds(boxes), settings.resolution)
-    size = particle_pixels(settings, camera)
+    pad = 0.5 * (settings.particle_spacing or 0.0)  # the spheres' radius
+    lo, hi = _bounds(fits)
+    plan = plan_render(chosen, out_dir, settings, force=force,
+                       signature=lambda k: stamp + [k], extent=(lo - pad, hi + pad),
+                       floor=_bounds(bounds), have=names)
+    size = particle_pixels(settings, plan.camera)
 
     def load(k):
-        pts, data = _frame_particles(frames_path, k)
+        pts, data = frame_particles(frames_path, k)
         data["size"] = size
         return [(pts, None, data, "points")]
 
-    r = render_sequence({int(n): int(n) for n in names}, load, out_dir,
-                        settings, movie=movie, force=force, progress=progress,
-                        signature=lambda k: stamp + [k], extent=_bounds(boxes))
+    r = _draw_plan(plan, load, movie, progress)
     r["bad"] = bad
     return r

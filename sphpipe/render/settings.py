@@ -17,6 +17,7 @@ from pydantic import ValidationError
 
 from ..scene.load import SceneError, apply_override
 from ..scene.schema import Render, Scene
+from .camera import PRESETS, CameraSpec
 
 
 class RenderError(ValueError):
@@ -31,13 +32,16 @@ class RenderSettings:
     color_by : 'temperature', 'material', 'phase' or 'object'.
     colormap : matplotlib colormap name (temperature).
     temperature_range : (low, high) fixed colour range.
-    camera : ((position), (focal point), (view up)), or None to fit to the sequence.
+    camera : CameraSpec (camera.py), resolved against the sequence's extent.
     shadows : bool, the surfaces' shadows on the floor.
     clip : bool, the cut-away view (the half nearest the camera cut off).
+    see_through : bool, a liquid with a solid under its surface drawn translucent
+        (canvas.SEE_THROUGH) unless its material sets an opacity.
     movie_fps : frames per second of the MP4.
     container : ((min), (max), open_top) of the tank drawn lightly, or None.
     particle_spacing : m, or None (the particle size in --particles images and on a cut).
-    materials : ((r, g, b) or None, opacity) per material index (None: by phase).
+    materials : ((r, g, b) or None, opacity or None) per material index (None: by
+        phase; opacity None: the scene sets none).
     object_material : material index of each object id (the scene's objects, then its
         emitters), empty when not known.
     """
@@ -46,9 +50,10 @@ class RenderSettings:
     color_by: str = "temperature"
     colormap: str = "coolwarm"
     temperature_range: tuple = (283.15, 303.15)
-    camera: tuple | None = None
+    camera: CameraSpec = CameraSpec()
     shadows: bool = True
     clip: bool = False
+    see_through: bool = True
     movie_fps: float = 30.0
     container: tuple | None = None
     particle_spacing: float | None = None
@@ -96,15 +101,25 @@ def _materials(scene, names):
         m = scene.materials.get(n)
         rgb = (tuple(float(c) for c in matplotlib.colors.to_rgb(m.color))
                if m is not None and m.color is not None else None)
-        mats.append((rgb, float(m.opacity) if m is not None else 1.0))
+        # an opacity the scene leaves out is None: the canvas decides (see_through)
+        mats.append((rgb, float(m.opacity) if m is not None and "opacity" in m.model_fields_set
+                     else None))
     owners = list(scene.objects) + list(scene.emitters)
     objects = tuple(names.index(o.material) if o.material in names else -1 for o in owners)
     return tuple(mats), objects
 
 
 def settings_for(frames_path=None, color_by=None, resolution=None, shadows=None,
-                 colormap=None, temperature_range=None, clip=None):
-    """RenderSettings from the scene in ``frames_path`` (may be None) and CLI overrides."""
+                 colormap=None, temperature_range=None, clip=None, camera=None,
+                 azimuth=None, elevation=None, distance=None, camera_position=None,
+                 focal_point=None, fps=None, see_through=None):
+    """RenderSettings from the scene in ``frames_path`` (may be None) and CLI overrides.
+
+    ``camera``: None or 'scene' (the scene's [render] camera), or a preset name (camera.
+    PRESETS), which replaces the scene's camera; ``azimuth``, ``elevation``, ``distance``,
+    ``camera_position``, ``focal_point`` then override its parts one by one. ``fps``:
+    the movie's frames per second (default: the scene's render.movie_fps, else its fps).
+    """
     r = Render()
     extra = {}
     if frames_path is not None and os.path.exists(frames_path):
@@ -123,21 +138,64 @@ def settings_for(frames_path=None, color_by=None, resolution=None, shadows=None,
             scene, attrs.get("material_names", ()))
     elif r.movie_fps:
         extra["movie_fps"] = float(r.movie_fps)
-    camera = None
-    if r.camera_position is not None:
-        focal = r.focal_point if r.focal_point is not None else (0.0, 0.0, 0.0)
-        camera = (tuple(r.camera_position), tuple(focal), tuple(r.view_up))
+    if fps is not None:
+        if not (np.isfinite(fps) and 0 < fps <= 240):
+            raise RenderError(f"--fps {fps}: expected frames per second above 0, at most 240")
+        extra["movie_fps"] = float(fps)
     by = color_by or r.color_by
     if by == "auto":
         by = "temperature" if extra.get("varied_temperature") else "material"
     extra.pop("varied_temperature", None)
+    view = camera_spec(r, camera, azimuth, elevation, distance, camera_position, focal_point)
     s = RenderSettings(resolution=tuple(resolution or r.resolution),
                        color_by=by, colormap=colormap or r.colormap,
                        shadows=r.shadows if shadows is None else bool(shadows),
-                       clip=r.clip if clip is None else bool(clip), camera=camera, **extra)
+                       clip=r.clip if clip is None else bool(clip), camera=view,
+                       see_through=r.see_through if see_through is None else bool(see_through),
+                       **extra)
     if temperature_range is not None:
         s = dataclasses.replace(s, temperature_range=tuple(temperature_range))
     return validate(s)
+
+
+def camera_spec(render, camera=None, azimuth=None, elevation=None, distance=None,
+                camera_position=None, focal_point=None):
+    """CameraSpec of the scene's ``render`` section with the command line's overrides
+    (settings_for says which)."""
+    if camera not in (None, "scene") and camera not in PRESETS:
+        raise RenderError(f"--camera {camera}: expected one of {', '.join(PRESETS)} or scene")
+    if camera not in (None, "scene") and camera_position is not None:
+        raise RenderError(f"--camera {camera} and --camera-position: a preset is fitted "
+                          f"along its own direction; give one of them")
+    for name, v in (("azimuth", azimuth), ("elevation", elevation)):
+        if v is not None and not (np.isfinite(v) and abs(v) <= 360):
+            raise RenderError(f"--{name} {v}: expected degrees from -360 to 360")
+    if distance is not None and not (np.isfinite(distance) and 0 < distance <= 1e6):
+        raise RenderError(f"--distance {distance}: expected metres above 0")
+    for name, v in (("camera-position", camera_position), ("focal-point", focal_point)):
+        if v is not None and not (len(v) == 3 and np.all(np.isfinite(v))
+                                  and np.all(np.abs(v) <= 1e6)):
+            raise RenderError(f"--{name} {v}: expected three finite coordinates (m)")
+    if camera in (None, "scene"):  # the scene's camera, its parts overridden
+        spec = CameraSpec(preset=render.camera,
+                          position=_vec(render.camera_position), focal_point=_vec(
+                              render.focal_point), view_up=tuple(render.view_up),
+                          azimuth=float(render.azimuth), elevation=float(render.elevation),
+                          distance=render.distance)
+    else:
+        spec = CameraSpec(preset=camera, view_up=tuple(render.view_up))
+    changes = {k: v for k, v in (("position", _vec(camera_position)),
+                                 ("focal_point", _vec(focal_point)),
+                                 ("azimuth", azimuth), ("elevation", elevation),
+                                 ("distance", distance)) if v is not None}
+    spec = dataclasses.replace(spec, **changes)
+    if not np.linalg.norm(spec.view_up) > 0:
+        raise RenderError("render.view_up: expected a direction, not zero")
+    return spec
+
+
+def _vec(v):
+    return None if v is None else tuple(float(c) for c in v)
 
 
 def validate(s):
@@ -156,35 +214,3 @@ def validate(s):
         raise RenderError(f"colormap {s.colormap!r}: not a matplotlib colormap name "
                           f"(e.g. coolwarm, inferno, viridis)")
     return s
-
-
-VIEW_ANGLE = 30.0  # degrees, vertical: the canvas's camera and every fit to it
-
-
-def fit_camera(bounds, resolution, view_up=(0.0, 0.0, 1.0), direction=(0.35, -1.0, 0.55),
-               view_angle=VIEW_ANGLE, margin=0.08):
-    """Camera (position, focal point, view up) that shows the box ``bounds`` (lo, hi) whole.
-
-    Looks at the box centre from ``direction`` (front, a little from the right and above),
-    as close as lets every corner of the box lie inside the picture with ``margin`` (a
-    share of the half-width and half-height) to spare. ``view_angle`` is VTK's, vertical.
-    """
-    lo, hi = (np.asarray(b, dtype=float) for b in bounds)
-    centre = 0.5 * (lo + hi)
-    d = np.asarray(direction, dtype=float)
-    d /= np.linalg.norm(d)
-    up = np.asarray(view_up, dtype=float)
-    up = up - np.dot(up, d) * d
-    up /= np.linalg.norm(up)
-    right = np.cross(up, d)
-    w, h = resolution
-    tan_v = np.tan(np.radians(view_angle) / 2.0) * (1.0 - margin)
-    tan_h = np.tan(np.radians(view_angle) / 2.0) * w / h * (1.0 - margin)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])]) - centre
-    ahead = corners @ d
-    dist = np.max(np.maximum(ahead + np.abs(corners @ right) / tan_h,
-                             ahead + np.abs(corners @ up) / tan_v))
-    dist = max(float(dist), 1e-9, 1.01 * float(np.max(ahead)))
-    pos = centre + d * dist
-    return (tuple(map(float, pos)), tuple(map(float, centre)), tuple(map(float, up)))

@@ -334,7 +334,12 @@ Int = Annotated[int, Strict()]
 
 class Render(_Strict):
     """`[render]`: how `sphpipe render` and `sphpipe run` draw the frames. Every key is
-    optional; the camera is fitted to the whole sequence unless `camera_position` is set."""
+    optional; the camera is fitted to the whole sequence (along the `camera` preset's
+    direction) unless `camera_position` is set. Angles: the azimuth is measured about the
+    z axis from the front (the camera on the -y side) towards +x, counter-clockwise seen
+    from above; the elevation is the camera's height angle above the horizontal through
+    the focal point. The command line's `--camera`, `--azimuth`, `--elevation`,
+    `--distance`, `--camera-position` and `--focal-point` override these keys."""
 
     resolution: tuple[Annotated[Int, Field(ge=16, le=8192, multiple_of=2)],
                       Annotated[Int, Field(ge=16, le=8192, multiple_of=2)]] = Field(
@@ -351,10 +356,31 @@ class Render(_Strict):
         None, json_schema_extra={"default_text": "the objects' initial temperatures"},
         description="Fixed colour range (K), so colours do not flicker between frames; "
                           "default: the objects' initial temperatures, widened to 10 K at least.")
+    camera: Literal["oblique", "front", "side", "top"] = Field(
+        "oblique", description="Direction the fitted camera looks from: `oblique` (from the "
+                               "front, a little from the right and above: azimuth 19.3, "
+                               "elevation 27.4 degrees), `front` (azimuth 0, elevation 10), "
+                               "`side` (from +x: azimuth 90, elevation 10) or `top` "
+                               "(straight down, +y up in the image).")
+    azimuth: Float = Field(
+        0.0, ge=-360, le=360, description="Turn of the camera about the vertical through "
+                                          "the focal point from the view `camera` or "
+                                          "`camera_position` gives (degrees).")
+    elevation: Float = Field(
+        0.0, ge=-360, le=360, description="Tilt of the camera from that view: added to its "
+                                          "elevation, which stays within -90 to 90 (degrees).")
+    distance: Float | None = Field(
+        None, gt=0, le=LIMIT, json_schema_extra={"default_text": "fitted"},
+        description="Camera distance from the focal point (m); default: the fitted one (as "
+                    "close as shows the action whole), or that of `camera_position`.")
     camera_position: Vec3 | None = Field(
-        None, json_schema_extra={"default_text": "fitted to the frames"}, description="Camera position (m); default: fitted to every frame's bounds.")
+        None, json_schema_extra={"default_text": "fitted to the frames"},
+        description="Camera position (m), in place of the `camera` preset's fitted one; "
+                    "default: fitted to the action.")
     focal_point: Vec3 | None = Field(
-        None, json_schema_extra={"default_text": "the fitted bounds' centre"}, description="Point the camera looks at (m); default: the centre of the fitted bounds.")
+        None, json_schema_extra={"default_text": "the action's centre"},
+        description="Point the camera looks at (m); default: the centre of the action's "
+                    "extent (its largest connected clusters, without isolated drops).")
     view_up: Vec3 = Field((0.0, 0.0, 1.0), description="Up direction of the image (-).")
     shadows: Annotated[bool, Strict()] = Field(
         True, description="Shadows of the surfaces on the floor (projected from the key light).")
@@ -363,6 +389,11 @@ class Render(_Strict):
                            "at a vertical plane through the middle of the action, and the "
                            "particles on the cut are drawn, coloured like the surface "
                            "(Solenthaler 2007 Fig. 11).")
+    see_through: Annotated[bool, Strict()] = Field(
+        True, description="A liquid with a solid under its surface (the solid's own surface, "
+                          "from `reconstruct --by phase`, or its particles where one surface "
+                          "holds both) is drawn translucent, so that the solid shows, unless "
+                          "the liquid's material sets `opacity`; false: opaque (`--opaque`).")
     movie_fps: Float | None = Field(
         None, gt=0, le=240, json_schema_extra={"default_text": "the scene's `fps`"},
         description="Frames per second of the MP4; default: the scene's `fps`.")

@@ -1,0 +1,142 @@
+"""What a render reads: the mesh folder's sequence, the frames chosen, each mesh's extent
+(camera.coherent_extent, cached in the output folder's manifest) and the frame file's
+particles. No PyVista here."""
+
+import json
+import os
+import re
+
+import numpy as np
+
+from ..io.meshes import FORMATS
+from ..phases import Phase
+from .camera import coherent_extent
+from .settings import RenderError
+
+MESH_RE = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.(\w+)$")
+CELL = 2.0  # the fit's cluster cells, in particle spacings (camera.coherent_extent)
+
+
+def mesh_sequence(mesh_dir):
+    """{frame: [mesh paths]} of the first format in FORMATS that has meshes in the folder."""
+    if not os.path.isdir(mesh_dir):
+        raise RenderError(f"{mesh_dir}: no such folder")
+    names = os.listdir(mesh_dir)
+    for fmt in FORMATS:
+        frames = {}
+        for n in sorted(names):
+            m = MESH_RE.match(n)
+            if m and m.group(3) == fmt:
+                frames.setdefault(int(m.group(1)), []).append(os.path.join(mesh_dir, n))
+        if frames:
+            return dict(sorted(frames.items()))
+    raise RenderError(f"{mesh_dir}: no frame_NNNNNN meshes in it (run sphpipe reconstruct)")
+
+
+def select_frames(frames, spec):
+    """The items of ``frames`` {frame number: source} that ``spec`` (``--frames``: a slice
+    of frame numbers, START:STOP:STEP, or one number, as surface.run.parse_frames reads
+    it; None: all) selects; RenderError when it selects none of them."""
+    if spec is None:
+        return frames
+    from ..io.frames import FormatError
+    from ..surface.run import parse_frames
+
+    have = sorted(frames)
+    try:
+        chosen = set(parse_frames(spec, have[-1] + 1))
+    except FormatError as e:
+        raise RenderError(str(e).replace("the file has", "there are")) from None
+    out = {k: v for k, v in frames.items() if k in chosen}
+    if not out:
+        raise RenderError(f"--frames {spec}: selects none of the {len(have)} frames here "
+                          f"({have[0]}..{have[-1]})")
+    return out
+
+
+def source_of(mesh_paths):
+    """The frame file named by the meshes' sidecars (relative to the mesh's folder, or
+    absolute in sidecars of older versions), or None."""
+    return source_and_frame(mesh_paths)[0]
+
+
+def source_and_frame(mesh_paths):
+    """(frame file, frame number or None) from the first sidecar that names a source;
+    (None, None) without one."""
+    for p in mesh_paths:
+        try:
+            with open(f"{p}.json") as fh:
+                doc = json.load(fh)
+            src = doc.get("source")
+        except (OSError, ValueError, AttributeError):
+            continue
+        if src:
+            frame = doc.get("frame")
+            return (os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(p)), src)),
+                    int(frame) if isinstance(frame, int) else None)
+    return None, None
+
+
+def read_mesh(path):
+    """(points (V,3), faces (F,3), point_data) of a mesh file (io.meshes.read_mesh)."""
+    from ..io.meshes import read_mesh as read
+
+    try:
+        return read(path)
+    except (OSError, ValueError) as e:
+        raise RenderError(f"{path}: cannot read mesh ({e})") from None
+
+
+def file_signature(paths):
+    """[[name, size, mtime_ns], ...] of the files ``paths``: the identity of a frame's
+    input meshes in render.json (a changed mesh gets its image drawn again)."""
+    return [[os.path.basename(p), os.path.getsize(p), os.stat(p).st_mtime_ns] for p in paths]
+
+
+def mesh_extents(paths, spacing, cache=None):
+    """{path: (fit (lo, hi), bounds (lo, hi))} of non-empty meshes ``paths``: ``fit`` the
+    extent of the largest connected clusters of the mesh's vertices that hold 99 % of them
+    (camera.coherent_extent, cells CELL particle spacings wide), ``bounds`` all of them.
+    ``spacing`` None: twice the mesh's median edge length (marching cubes' edges are
+    about half a spacing). ``cache`` {name: [signature, fit, bounds]}
+    (JSON-able, updated here) spares reading meshes whose file has not changed."""
+    cache = {} if cache is None else cache
+    out = {}
+    for p in paths:
+        sig = file_signature([p])[0]
+        name = os.path.basename(p)
+        hit = cache.get(name)
+        if hit is not None and hit[0] == sig:
+            if hit[1] is not None:
+                out[p] = tuple(tuple(np.asarray(b, dtype=float) for b in box)
+                               for box in hit[1:])
+            continue
+        pts, faces, _ = read_mesh(p)
+        if len(pts) == 0:
+            cache[name] = [sig, None, None]
+            continue
+        if spacing:
+            cell = CELL * spacing
+        elif len(faces):
+            edges = np.linalg.norm(pts[faces[:, 0]] - pts[faces[:, 1]], axis=1)
+            cell = CELL * 2.0 * float(np.median(edges))
+        else:
+            cell = float(np.ptp(pts, axis=0).max()) or 1.0
+        fit = coherent_extent(pts, cell)
+        bounds = (pts.min(axis=0), pts.max(axis=0))
+        cache[name] = [sig, [b.tolist() for b in fit], [b.tolist() for b in bounds]]
+        out[p] = (fit, bounds)
+    return out
+
+
+def frame_particles(frames_path, k):
+    """(positions, {temperature, phase, object_id}) of frame ``k`` of a frame file,
+    without the particles still waiting in an emitter."""
+    from ..io.frames import open_frames
+
+    with open_frames(frames_path) as f:
+        g = f["frames"][f"{k:06d}"]
+        data = {n: g[n][()] for n in ("temperature", "phase", "object_id")}
+        pts = g["position"][()].astype(float)
+    shown = data["phase"] != Phase.WAITING
+    return pts[shown], {n: a[shown] for n, a in data.items()}
