@@ -8,8 +8,9 @@ from . import __version__
 from .cli_batch import register as _register_batch
 from .cli_export import register as _register_export
 from .cli_info import register as _register_info
-from .cli_common import (Progress, damaged, fail, parse_resolution, progress_option,
-                         render_options, surface_kwargs, surface_options, workers_option)
+from .cli_common import (Progress, damaged, fail, frames_option, progress_option,
+                         render_kwargs, render_options, surface_kwargs, surface_options,
+                         workers_option)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -150,26 +151,27 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
 @click.option("--particles", is_flag=True,
               help="SOURCE is a frame file: draw its particles as spheres instead of meshes.")
 @render_options
+@frames_option("draw")
 @click.option("--movie", is_flag=True, help="Also write movie.mp4 (H.264) from the PNGs.")
 @click.option("--force", is_flag=True, help="Redraw images that are up to date.")
 @progress_option
-def render(source, output, particles, color_by, resolution, colormap, shadows, clip, movie, force,
-           progress):
+def render(source, output, particles, frame_spec, movie, force, progress, **looks):
     """Render the meshes in SOURCE (a folder from `sphpipe reconstruct`) to OUTPUT.
 
     \b
     Example:
-      sphpipe render out/meshes -o out/png --movie"""
+      sphpipe render out/meshes -o out/png --movie
+      sphpipe render out/meshes -o out/side --camera side --elevation 20 --frames 20"""
     from .render.images import render_meshes, render_particles
     from .render.offscreen import RenderUnavailable
     from .render.settings import RenderError
 
-    options = dict(color_by=color_by, resolution=parse_resolution(resolution),
-                   colormap=colormap, shadows=shadows, clip=clip)
+    options = render_kwargs(looks)
     bar = Progress("render", progress)
     try:
         fn = render_particles if particles else render_meshes
-        r = fn(source, output, movie=movie, force=force, progress=bar, **options)
+        r = fn(source, output, movie=movie, force=force, progress=bar, frames=frame_spec,
+               **options)
     except (RenderError, RenderUnavailable) as e:
         fail(str(e))
     finally:
@@ -191,10 +193,11 @@ def render(source, output, particles, color_by, resolution, colormap, shadows, c
 @surface_options
 @workers_option
 @render_options
+@frames_option("reconstruct and render (the simulation always runs whole)")
 @click.option("--force", is_flag=True, help="Redo every stage.")
 @progress_option
-def run_command(scene, output, scale, overrides, workers, color_by, resolution, colormap,
-                shadows, clip, force, progress, **surface):
+def run_command(scene, output, scale, overrides, workers, frame_spec, force, progress,
+                **opts):
     """Simulate, reconstruct and render SCENE into OUTPUT, skipping stages that are up to date.
 
     A simulation that was stopped or killed goes on from its checkpoint. SIGINT or
@@ -203,7 +206,8 @@ def run_command(scene, output, scale, overrides, workers, color_by, resolution, 
 
     \b
     Example:
-      sphpipe run scenes/dam_break.toml -o out/dam_break --format vtu"""
+      sphpipe run scenes/dam_break.toml -o out/dam_break --format vtu
+      sphpipe run scenes/dam_break.toml -o out/db --frames 10:30 --camera front --fps 10"""
     from .io.frames import FormatError
     from .pipeline import SimulationFailed, SimulationStopped, run_pipeline
     from .render.offscreen import RenderUnavailable
@@ -212,9 +216,8 @@ def run_command(scene, output, scale, overrides, workers, color_by, resolution, 
     from .sim.checkpoint import CheckpointError
     from .sim.signals import StopOnSignals
 
-    surface = surface_kwargs(surface, workers)
-    looks = dict(color_by=color_by, resolution=parse_resolution(resolution),
-                 colormap=colormap, shadows=shadows, clip=clip)
+    surface = surface_kwargs(opts, workers)
+    looks = render_kwargs(opts)
     bars = {}
 
     def report(stage, done, total):
@@ -232,7 +235,8 @@ def run_command(scene, output, scale, overrides, workers, color_by, resolution, 
         with StopOnSignals() as stop:
             report_lines, movie = run_pipeline(scene, output, scale=scale, overrides=overrides,
                                                force=force, progress=report, stop=stop,
-                                               surface=surface, looks=looks)
+                                               surface=surface, looks=looks,
+                                               frames=frame_spec)
     except (SceneError, FormatError, RenderError, RenderUnavailable, CheckpointError) as e:
         close()
         fail(str(e))

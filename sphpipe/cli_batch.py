@@ -5,7 +5,7 @@ register(main) adds them to the command group (cli.py calls it).
 
 import click
 
-from .cli_common import (Progress, fail, options, parse_resolution, progress_option,
+from .cli_common import (Progress, fail, options, progress_option, render_kwargs,
                          render_options, surface_kwargs, surface_options)
 
 _cluster_options = options(
@@ -53,8 +53,7 @@ def _run(points, index, about, o):
 
     output = o["output"]
     surface = surface_kwargs(o)
-    looks = dict(color_by=o["color_by"], resolution=parse_resolution(o["resolution"]),
-                 colormap=o["colormap"], shadows=o["shadows"], clip=o["clip"])
+    looks = render_kwargs(o)
     spec = ClusterSpec(scheduler=o["scheduler"], kind=o["cluster"], workers=o["workers"],
                        threads=o["threads"], queue=o["queue"], account=o["account"],
                        walltime=o["walltime"], memory=o["memory"])

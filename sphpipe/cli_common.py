@@ -138,7 +138,68 @@ render_options = options(
     click.option("--clip/--no-clip", default=None,
                  help="Cut-away view: the half nearest the camera cut off, the particles on "
                       "the cut drawn [default: the scene's render.clip, off]."),
+    click.option("--see-through/--opaque", "see_through", default=None,
+                 help="A liquid with a solid under its surface drawn translucent unless its "
+                      "material sets an opacity; --opaque: never [default: the scene's "
+                      "render.see_through, on]."),
+    click.option("--camera", type=click.Choice(["scene", "oblique", "front", "side", "top"]),
+                 default=None,
+                 help="Camera preset, fitted to the action: oblique (front, a little from "
+                      "the right and above), front, side (from +x) or top; scene: the "
+                      "scene's [render] camera [default: scene]."),
+    click.option("--azimuth", type=float, default=None, metavar="DEG",
+                 help="Turn the camera about the vertical through the focal point from the "
+                      "preset's (or --camera-position's) view, counter-clockwise seen from "
+                      "above [default: the scene's render.azimuth, 0]."),
+    click.option("--elevation", type=float, default=None, metavar="DEG",
+                 help="Tilt the camera up from that view (its elevation stays within -90 "
+                      "to 90) [default: the scene's render.elevation, 0]."),
+    click.option("--distance", type=float, default=None, metavar="M",
+                 help="Camera distance from the focal point in metres [default: fitted]."),
+    click.option("--camera-position", default=None, metavar="X,Y,Z",
+                 help="Camera position in metres, instead of a preset's fitted one."),
+    click.option("--focal-point", default=None, metavar="X,Y,Z",
+                 help="Point the camera looks at, in metres [default: the action's centre]."),
+    click.option("--fps", type=float, default=None,
+                 help="Frames per second of the movie [default: the scene's "
+                      "render.movie_fps, else its simulation.fps]."),
 )
+
+RENDER_KEYS = ("color_by", "resolution", "colormap", "shadows", "clip", "see_through",
+               "camera", "azimuth", "elevation", "distance", "camera_position",
+               "focal_point", "fps")
+
+
+def render_kwargs(o):
+    """render_meshes' keywords from the render options ``o`` (a mapping with
+    RENDER_KEYS); a malformed size or point fails with one line."""
+    kwargs = {k: o[k] for k in RENDER_KEYS}
+    kwargs["resolution"] = parse_resolution(o["resolution"])
+    for key in ("camera_position", "focal_point"):
+        kwargs[key] = parse_point(o[key], "--" + key.replace("_", "-"))
+    return kwargs
+
+
+def frames_option(what):
+    """``--frames START:STOP:STEP`` (read by surface.run.parse_frames), ``what``: what the
+    command does with them."""
+    return click.option("--frames", "frame_spec", default=None, metavar="START:STOP:STEP",
+                        help=f"Frames to {what} (a Python slice of frame numbers, or one "
+                             f"number; default all).")
+
+
+def parse_point(text, option):
+    """(x, y, z) of an ``X,Y,Z`` option value (None when not given); a malformed value
+    fails with one line."""
+    if text is None:
+        return None
+    try:
+        p = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        p = ()
+    if len(p) != 3:
+        fail(f"{option} {text}: expected X,Y,Z in metres, e.g. 0.3,-1.2,0.4")
+    return p
 
 
 SURFACE_KEYS = ("fmt", "no_correction", "materials", "influence_radius", "radius", "liquid_influence_radius",

@@ -71,13 +71,17 @@ def simulate_stage(loaded, h5, force=False, progress=None, stop=None):
 
 
 def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=1,
-                 force=False, progress=None, stop=None, surface=None, looks=None):
+                 force=False, progress=None, stop=None, surface=None, looks=None,
+                 frames=None):
     """Run every stage that is out of date; returns a list of (stage, message, did_work)
     (with ``.bad``: the damaged frames reconstruct skipped, one line each) and the movie.
 
     ``surface``: reconstruct_file's keywords (fmt, correction, radius, ...; ``by`` and
     ``workers`` may also be given alone), ``looks``: render_meshes' (color_by,
-    resolution, colormap, shadows; None leaves the scene's). ``progress(stage, done,
+    resolution, colormap, shadows, clip, see_through, camera, azimuth, elevation,
+    distance, camera_position, focal_point, fps; None leaves the scene's). ``frames``: the
+    frames to reconstruct and render (``--frames`` text, surface.run.parse_frames; None:
+    all); the simulation always runs whole. ``progress(stage, done,
     total)`` is called as each stage advances; ``stop`` (see
     sim.run.simulate) ends the simulation at a checkpoint (SimulationStopped). A frame
     file left by a stopped or killed run of the same scene goes on from its checkpoint. Raises SceneError,
@@ -102,12 +106,13 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
                                  stop=stop)
     report.append(("simulate", msg, did))
     surface = dict(dict(by=by, workers=workers), **(surface or {}))
-    r = reconstruct_file(h5, mesh_dir, force=force, progress=stage("reconstruct"), **surface)
+    r = reconstruct_file(h5, mesh_dir, frames=frames, force=force,
+                         progress=stage("reconstruct"), **surface)
     report.append(("reconstruct", f"{r['written']} meshes written, {r['skipped']} up to date "
                                   f"-> {mesh_dir}", r["written"] > 0))
     report.bad = r["bad"]
     r = render_meshes(mesh_dir, png_dir, movie=True, force=force, progress=stage("render"),
-                      **{k: v for k, v in (looks or {}).items() if v is not None})
+                      frames=frames, **{k: v for k, v in (looks or {}).items() if v is not None})
     report.append(("render", f"{r['written']} images written, {r['skipped']} up to date; "
                              f"movie {r['movie']}", r["written"] > 0 or r.get("movie_written")))
     return report, r["movie"]

@@ -49,7 +49,11 @@ def rotate_camera(camera, degrees):
 
 CASES = {"block_temperature": dict(color_by="temperature", temperature_range=(250.0, 350.0)),
          "block_phase": dict(color_by="phase"),
-         "block_object": dict(color_by="object")}
+         "block_object": dict(color_by="object"),
+         # the camera presets (render --camera), coloured by phase
+         "block_front": dict(color_by="phase", camera="front"),
+         "block_side": dict(color_by="phase", camera="side"),
+         "block_top": dict(color_by="phase", camera="top")}
 
 
 def render_case(name, mesh_dir, out_dir, camera_turn=0.0):
@@ -64,7 +68,9 @@ def render_case(name, mesh_dir, out_dir, camera_turn=0.0):
         frames = images.mesh_sequence(mesh_dir)
         pts = images.read_mesh(frames[0][0])[0]
         cam = images.fit_camera((pts.min(axis=0), pts.max(axis=0)), RES)
-        settings = dataclasses.replace(base, camera=rotate_camera(cam, camera_turn))
+        pos, focal, up = rotate_camera(cam, camera_turn)
+        settings = dataclasses.replace(base, camera=images.CameraSpec(
+            position=pos, focal_point=focal, view_up=up))
         r = images.render_sequence(frames, lambda ps: [images.read_mesh(p) + ("mesh",)
                                                        for p in ps],
                                    out_dir, settings, signature=images.file_signature,

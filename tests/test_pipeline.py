@@ -219,3 +219,34 @@ def test_vtu_series_opens_with_every_vertex_array_in_vtks_own_reader(run_dir):
         assert got == want, e["name"]
         normals = np.array([pd.GetArray("Normals").GetTuple3(i) for i in range(0, 50)])
         np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
+
+
+def test_frames_and_fps_limit_reconstruct_render_and_the_movie(run_dir, tmp_path):
+    """`run --frames 1:3 --fps 10` beside a finished simulation: the simulation is up to
+    date (it always runs whole), only frames 1 and 2 are reconstructed and drawn, and the
+    movie holds those two at 10 frames per second."""
+    import shutil
+    import subprocess
+    import sys
+
+    import imageio.v3 as iio
+
+    d, _ = run_dir
+    copy = tmp_path / "copy"
+    (copy / "out").mkdir(parents=True)
+    shutil.copy(os.path.join(d, "warm_cold.toml"), copy)
+    for name in ("warm_cold.h5", "warm_cold.xdmf"):
+        shutil.copy(os.path.join(d, "out", name), copy / "out")
+    r = subprocess.run([sys.executable, "-m", "sphpipe.cli", "run", "warm_cold.toml", "-o",
+                        "out", "--no-progress", "--frames", "1:3", "--fps", "10"],
+                       cwd=copy, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "simulate    up to date" in r.stdout
+    meshes = sorted({n.split(".")[0] for n in os.listdir(copy / "out" / "meshes")
+                     if n.startswith("frame_")})
+    assert meshes == ["frame_000001", "frame_000002"]
+    pngs = sorted(n for n in os.listdir(copy / "out" / "png") if n.endswith(".png"))
+    assert pngs == ["frame_000001.png", "frame_000002.png"]
+    movie = str(copy / "out" / "png" / "movie.mp4")
+    assert len(list(iio.imiter(movie))) == 2
+    assert iio.immeta(movie)["fps"] == pytest.approx(10.0)

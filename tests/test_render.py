@@ -330,3 +330,142 @@ def test_scene_materials_reach_the_render_settings(tmp_path):
     s = settings_for(str(path))
     assert s.color_by == "material"  # auto, one temperature
     assert s.materials[s.object_material[0]] == ((1.0, 128 / 255, 0.0), 0.5)
+
+
+def _write(path, vertices, faces, phase):
+    from sphpipe.io.meshes import write_mesh
+    from sphpipe.surface.mesh import SurfaceMesh
+
+    write_mesh(str(path), SurfaceMesh(np.asarray(vertices, dtype=float), np.asarray(faces),
+                                      {"phase": np.full(len(vertices), phase, np.int8)}), "ply")
+
+
+def _pool_and_ball(ball_at=(0.1, 0.1, 0.1)):
+    """A closed box of liquid 0.2 m wide and a solid ball 0.12 m wide at ``ball_at``."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=(0.2, 0.2, 0.2))
+    box.apply_translation((0.1, 0.1, 0.1))
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.06)
+    ball.apply_translation(ball_at)
+    return box, ball
+
+
+def test_a_solid_inside_a_liquid_shows_through_it_unless_opaque(tmp_path):
+    """`reconstruct --by phase` of a ball under water: by default the liquid is drawn
+    translucent and the ball's colour (orange, phase colours) shows at the image's
+    centre, where an opaque liquid (`--opaque`, as every liquid was before) shows only
+    blue."""
+    box, ball = _pool_and_ball()
+    d = tmp_path / "m"
+    d.mkdir()
+    _write(d / "frame_000000_liquid.ply", box.vertices, box.faces, 0)
+    _write(d / "frame_000000_solid.ply", ball.vertices, ball.faces, 1)
+    from sphpipe.render.images import render_meshes
+
+    centre = {}
+    for see in (True, False):
+        png = render_meshes(str(d), str(tmp_path / f"png{see}"), color_by="phase",
+                            resolution=(160, 120), shadows=False, see_through=see)["pngs"][0]
+        centre[see] = _image(png)[55:65, 75:85].reshape(-1, 3).mean(axis=0)
+    print(f"\nimage centre RGB: see-through {np.round(centre[True])}, opaque "
+          f"{np.round(centre[False])}")
+    assert centre[False][2] > centre[False][0] + 40  # blue: the liquid hides the ball
+    assert centre[True][0] > centre[False][0] + 40  # the ball's orange shows
+
+
+def test_which_solids_count_as_under_a_liquid():
+    """canvas.submerged: a ball inside the pool is, and one half in it; the same ball
+    beside the pool is not, nor one lying on its surface."""
+    from sphpipe.render.canvas import submerged
+
+    def parts(at):
+        box, ball = _pool_and_ball(at)
+        return [(box.vertices, box.faces, {"phase": np.zeros(len(box.vertices))}, "mesh"),
+                (ball.vertices, ball.faces, {"phase": np.ones(len(ball.vertices))}, "mesh")]
+
+    assert submerged(parts((0.1, 0.1, 0.1)))
+    assert submerged(parts((0.1, 0.1, 0.2)))
+    assert not submerged(parts((0.4, 0.1, 0.1)))
+    assert not submerged(parts((0.1, 0.1, 0.261)))
+
+
+def test_solid_particles_inside_one_surface_of_both_are_drawn_under_the_liquid():
+    """Where one surface holds liquid and solid (the default reconstruct), the solid
+    has no surface of its own under the liquid: its particles farther than a spacing
+    from every vertex (images.buried_solids) are drawn as spheres, and the liquid
+    translucent over them, so the ball's colour shows at the centre."""
+    from sphpipe.render.canvas import Canvas
+    from sphpipe.render.images import buried_solids, fit_camera, settings_for
+
+    box, _ = _pool_and_ball()
+    s = 0.02
+    idx = np.stack(np.meshgrid(*(np.arange(-2, 3),) * 3, indexing="ij"), -1).reshape(-1, 3)
+    ball = 0.1 + idx[np.linalg.norm(idx, axis=1) <= 2.0] * s
+    rim = np.array([[0.1, 0.1, 0.005], [0.1, 0.005, 0.1]])  # solid, at the surface
+    pts = np.concatenate([ball, rim])
+    # the box, and two vertices (no faces) 4 mm from the rim's particles
+    verts = np.concatenate([np.asarray(box.vertices, float), rim - [0.0, 0.0, 0.004]])
+    mesh = (verts, box.faces, {"phase": np.zeros(len(verts))}, "mesh")
+    b = buried_solids(pts, np.ones(len(pts), np.int8), [mesh], s)
+    assert b[:len(ball)].all() and not b[len(ball):].any()
+    assert not buried_solids(pts, np.zeros(len(pts), np.int8), [mesh], s).any()  # liquid
+    settings = settings_for(None, color_by="phase", resolution=(160, 120), shadows=False)
+    camera = fit_camera(((0.0, 0.0, 0.0), (0.2, 0.2, 0.2)), settings.resolution)
+    shots = {}
+    for name, parts in (("pool", [mesh]), ("ball", [mesh, (
+            ball, None, {"phase": np.ones(len(ball)), "size": 14.0, "buried": True},
+            "points")])):
+        c = Canvas(settings, camera, ((0.0, 0.0, 0.0), (0.2, 0.2, 0.2)))
+        try:
+            c.draw(parts)
+            shots[name] = c.image()[55:65, 75:85, :3].reshape(-1, 3).astype(float).mean(axis=0)
+            assert c.under == (name == "ball")
+        finally:
+            c.close()
+    print(f"\ncentre RGB: pool alone {np.round(shots['pool'])}, with the buried ball "
+          f"{np.round(shots['ball'])}")
+    assert shots["pool"][2] > shots["pool"][0] + 40  # blue
+    # the orange ball under the blue: red up, blue down
+    assert shots["ball"][0] - shots["ball"][2] > shots["pool"][0] - shots["pool"][2] + 80
+
+
+def test_drops_fixed_outside_the_tank_lie_on_a_floor_that_reaches_them(tmp_path):
+    """A drop fixed on the ground (phase 3) half a metre beyond the tank: the camera's fit
+    leaves it out (a few vertices apart from the action), but the floor, which reached
+    only the fitted action before, reaches under it, so it is drawn lying on the floor
+    (not hanging in the air beyond its edge)."""
+    import dataclasses
+
+    import trimesh
+
+    from sphpipe.io.meshes import write_mesh
+    from sphpipe.render.canvas import floor_of
+    from sphpipe.render.images import plan_meshes
+
+    block = g.hot_cold_block()
+    drop = trimesh.Trimesh([[0.7, 0.06, 0.0], [0.71, 0.06, 0.0], [0.7, 0.07, 0.0],
+                            [0.7, 0.06, 0.008]], [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    d = tmp_path / "m"
+    d.mkdir()
+    n = len(block.vertices)
+    assert len(drop.vertices) < 0.01 * n
+    pts = np.concatenate([block.vertices, drop.vertices])
+    faces = np.concatenate([block.faces, drop.faces + n])
+    phase = np.concatenate([block.point_data["phase"], np.full(len(drop.vertices), 3)])
+    from sphpipe.surface.mesh import SurfaceMesh
+
+    write_mesh(str(d / "frame_000000.ply"), SurfaceMesh(pts, faces, {"phase": phase}), "ply")
+    plan = plan_meshes(str(d), str(tmp_path / "png"), resolution=(160, 120))
+    tank = dataclasses.replace(plan.settings, container=((0.0, 0.0, -0.01), (0.2, 0.12, 0.2),
+                                                         True))
+    lo, hi = (np.asarray(b) for b in plan.key["fit"])
+    assert hi[0] < 0.3, "the fit leaves the drop out"
+
+    def covers(floor):
+        (cx, cy, _), sx, sy = floor
+        xy = np.asarray(drop.vertices)[:, :2]
+        return bool(np.all(np.abs(xy - [cx, cy]) <= [0.5 * sx, 0.5 * sy]))
+
+    assert covers(floor_of(tank, plan.key["extent"]))
+    assert not covers(floor_of(tank, plan.key["fit"]))  # the floor of before
