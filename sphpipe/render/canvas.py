@@ -355,8 +355,10 @@ def submerged(parts, sample=64, share=0.1):
     solid points (the solid-phase vertices of the meshes, and the particles of a 'points'
     part marked ``buried``: solid particles inside a surface, images.mesh_loader), up to
     ``sample`` evenly chosen, at least ``share`` are enclosed by the liquid faces (those
-    whose first vertex has a liquid phase): rays from the point up and along +-x and +-y
-    all meet them. A solid beside a pool, or floating with its top in the air, is not."""
+    whose first vertex has a liquid phase): rays from the point along +-x and +-y all
+    meet them (liquid around it, so that from every side it is behind liquid; a body
+    floating with its top in the air counts by its part under the waterline). A solid
+    beside a pool, or lying on its surface, is not."""
     liquid, solid = [], []
     for pts, faces, data, kind in parts:
         pts = np.asarray(pts, dtype=float)
@@ -384,7 +386,7 @@ def submerged(parts, sample=64, share=0.1):
     tree.SetDataSet(_polydata(pv, pts, faces))
     tree.BuildLocator()
     reach = 2.0 * float(np.linalg.norm(np.ptp(np.concatenate([pts, solid]), axis=0))) + 1.0
-    rays = np.array([(0, 0, 1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0)]) * reach
+    rays = np.array([(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0)]) * reach
     chosen = solid[np.unique(np.linspace(0, len(solid) - 1, min(sample, len(solid))).astype(int))]
     hits = vtkPoints()
     enclosed = 0
