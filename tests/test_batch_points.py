@@ -170,3 +170,25 @@ def test_a_retried_task_journals_an_output_once(tmp_path):
     journal_missing(log, b, "reconstruct", 0.0)
     assert [(r["output"], r["task"]) for r in read_journal(log)] == [
         ("p/run.h5", "simulate"), ("p/meshes/frame_000000.ply", "reconstruct")]
+
+
+def test_surface_options_reconstruct_would_refuse_stop_the_batch_before_it_starts(tmp_path):
+    # checked against each point's particle spacing (TINY: 0.05 m, so iso must lie in
+    # (-0.03, 0.07) m) before anything is simulated: the scheduler address has nobody
+    # behind it, and no point folder is made
+    from sphpipe.batch import ClusterSpec, run_batch
+    from tiny_scene import TINY
+
+    (tmp_path / "s.toml").write_text(TINY)
+    points = grid_points(str(tmp_path / "s.toml"), [("simulation.duration", [0.01, 0.02])])
+    spec = ClusterSpec(scheduler="tcp://127.0.0.1:9")
+    for surface, line in (
+            ({"iso": 0.07}, "point duration=0.01: surface parameters: iso must be between "
+                            "-0.03 and 0.07 m (-R and i_r - R), got 0.07"),
+            ({"fmt": "vtu,gltf"}, "point duration=0.01: --format vtu,gltf: expected one of vtu, "
+                                  "ply, vtk, obj, stl or several of them, comma-separated, "
+                                  "each once (e.g. ply,vtu)")):
+        with pytest.raises(BatchError) as e:
+            run_batch(points, str(tmp_path / "out"), spec=spec, surface=surface)
+        assert str(e.value) == line
+    assert not [n for n in os.listdir(tmp_path / "out") if n.startswith("duration=")]

@@ -100,7 +100,8 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
     index : the index file's name in ``out_dir``; ``about``: what the batch is (the sweep's
         scene, grid, scale), stored in the index beside the points.
 
-    Raises BatchError (a scene of a point is invalid: nothing is started). Returns a
+    Raises BatchError (a scene of a point is invalid, or ``surface`` holds a value that
+    reconstruct would refuse for its particle spacing: nothing is started). Returns a
     BatchResult; a point whose simulation blew up or whose task failed is recorded as
     failed with its one-line error, and the others go on.
     """
@@ -110,12 +111,18 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
     os.makedirs(out_dir, exist_ok=True)
     index_path = os.path.join(out_dir, index)
     log = os.path.join(os.path.abspath(out_dir), JOURNAL)
+    from ..surface.run import check_surface
+
     runs = []
     for p in points:
         try:
             loaded = load_scene(p.scene, scale=scale, overrides=p.overrides)
         except SceneError as e:
             raise BatchError(f"point {p.name}: {e}" if p.values else str(e)) from None
+        try:  # now, not after its simulation
+            check_surface(loaded.spacing, **surface)
+        except FormatError as e:
+            raise BatchError(f"point {p.name}: {e}") from None
         runs.append(_Run(point=p, folder=os.path.join(out_dir, p.name), loaded=loaded,
                          frames=loaded.scene.simulation.frame_count))
     old = read_index(index_path)

@@ -61,6 +61,33 @@ def parse_formats(fmt):
     return formats
 
 
+def _parts(by):
+    """The parts of ``by`` (PARTS): FormatError for any other than None and 'phase'."""
+    if by not in PARTS:
+        raise FormatError(f"--by {by}: expected 'phase' or nothing")
+    return PARTS[by]
+
+
+def surface_params(spacing, **params):
+    """SurfaceParams.from_spacing(spacing, **params) (reconstruct_file's parameter
+    keywords, None: the default); FormatError 'surface parameters: ...' for a value it
+    refuses."""
+    try:
+        return SurfaceParams.from_spacing(spacing, **params)
+    except ValueError as e:
+        raise FormatError(f"surface parameters: {e}") from None
+
+
+def check_surface(spacing, fmt=DEFAULT_FORMAT, by=None, materials=None, **params):
+    """Check reconstruct_file's keywords (``workers`` and ``progress`` aside) for frames of
+    particle spacing ``spacing`` before any frame file exists: a batch does, before it
+    simulates. FormatError (one line) for a format, ``by`` or surface parameter that
+    plan_reconstruct would refuse (``materials`` needs the frame file: not checked)."""
+    parse_formats(fmt)
+    _parts(by)
+    surface_params(spacing, **params)
+
+
 def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, force=False,
                      correction=True, influence_radius=None, radius=None,
                      liquid_influence_radius=None, liquid_radius=None,
@@ -163,19 +190,18 @@ def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
     """The frames of ``frames_path`` whose meshes in ``out_dir`` are missing or stale
     (reconstruct_file's arguments); creates ``out_dir``. Returns a ReconstructPlan."""
     formats = parse_formats(fmt)
-    if by not in PARTS:
-        raise FormatError(f"--by {by}: expected 'phase' or nothing")
+    _parts(by)
     with open_frames(frames_path) as f:
         names = frame_names(f)
         spacing = float(f.attrs["particle_spacing"])
         try:
-            params = SurfaceParams.from_spacing(
+            params = surface_params(
                 spacing, correction=correction, influence_radius=influence_radius,
                 radius=radius, liquid_influence_radius=liquid_influence_radius,
                 liquid_radius=liquid_radius, grid_spacing=grid_spacing,
                 smooth_iterations=smooth_iterations, decimate=decimate, iso=iso)
-        except ValueError as e:
-            raise FormatError(f"{frames_path}: surface parameters: {e}") from None
+        except FormatError as e:
+            raise FormatError(f"{frames_path}: {e}") from None
         # the frame file relative to the meshes: a run folder moved or copied as a whole
         # still names its own frame file (render reads the scene's settings from it)
         source = os.path.relpath(os.path.abspath(str(frames_path)), os.path.abspath(str(out_dir)))
