@@ -301,3 +301,26 @@ def test_the_camera_options_reach_the_image(sequence, tmp_path):
             shots[preset] = json.load(fh)["settings"]["camera"]
     top, front = (np.subtract(shots[k][0], shots[k][1]) for k in ("top", "front"))
     assert angles_of(top)[1] == pytest.approx(90.0) and angles_of(front)[1] == pytest.approx(10.0)
+
+
+def test_the_fit_is_of_the_frames_drawn_and_its_extents_are_cached(sequence, tmp_path,
+                                                                   monkeypatch):
+    """--frames 0 fits the camera to frame 0 alone (the bulk, no sheet); a second plan of
+    the same meshes reads none of them (render.json holds each mesh's extents by its
+    size and time), a changed mesh is read again."""
+    import sphpipe.render.inputs as inputs
+    from sphpipe.render.images import finish_render, plan_meshes, read_mesh
+
+    out = str(tmp_path / "png")
+    first = plan_meshes(sequence, str(tmp_path / "one"), frames="0", resolution=RES)
+    every = plan_meshes(sequence, out, resolution=RES)
+    assert first.key["fit"][1][2] < 0.11 < 0.6 < every.key["fit"][1][2]
+    finish_render(every)  # the manifest, as render writes it after the images
+    reads = []
+    monkeypatch.setattr(inputs, "read_mesh", lambda p: reads.append(p) or read_mesh(p))
+    again = plan_meshes(sequence, out, resolution=RES)
+    assert reads == [] and again.key == every.key
+    path = os.path.join(sequence, "frame_000001.ply")
+    os.utime(path, ns=(os.stat(path).st_atime_ns, os.stat(path).st_mtime_ns + 10 ** 9))
+    plan_meshes(sequence, out, resolution=RES)
+    assert reads == [path]
