@@ -469,3 +469,28 @@ def test_drops_fixed_outside_the_tank_lie_on_a_floor_that_reaches_them(tmp_path)
 
     assert covers(floor_of(tank, plan.key["extent"]))
     assert not covers(floor_of(tank, plan.key["fit"]))  # the floor of before
+
+
+def test_a_liquid_material_with_its_own_opacity_keeps_it_over_a_solid():
+    """See-through sets the opacity of a liquid whose material sets none (SEE_THROUGH);
+    a material's own opacity, 1 included, is kept."""
+    from sphpipe.render.canvas import SEE_THROUGH, Canvas
+    from sphpipe.render.images import fit_camera
+    from sphpipe.render.settings import RenderSettings
+
+    box, ball = _pool_and_ball()
+    parts = [(box.vertices, box.faces, {"phase": np.zeros(len(box.vertices)),
+                                        "object_id": np.zeros(len(box.vertices))}, "mesh"),
+             (ball.vertices, ball.faces, {"phase": np.ones(len(ball.vertices)),
+                                          "object_id": np.ones(len(ball.vertices))}, "mesh")]
+    extent = ((0.0, 0.0, 0.0), (0.2, 0.2, 0.2))
+    for given, want in ((None, SEE_THROUGH), (1.0, 1.0), (0.6, 0.6)):
+        s = RenderSettings(resolution=(64, 48), color_by="phase", shadows=False,
+                           materials=((None, given), (None, None)), object_material=(0, 1))
+        c = Canvas(s, fit_camera(extent, s.resolution), extent)
+        try:
+            c.draw(parts)
+            opacities = [c.p.actors[n].prop.opacity for n in c.names]
+        finally:
+            c.close()
+        assert opacities == pytest.approx([want, 1.0]), (given, opacities)
