@@ -9,7 +9,7 @@ import click
 from .cli_common import Progress, damaged, fail, progress_option
 
 
-@click.command(short_help="Write the particles of each frame to VTK, VTU, PLY or CSV files.")
+@click.command(short_help="Write each frame's particles to VTK, VTU, PLY or CSV.")
 @click.argument("frames", type=click.Path())
 @click.option("-o", "--output", "output", required=True, type=click.Path(),
               help="Folder for the files (made if missing).")
@@ -29,9 +29,8 @@ def export(frames, output, fmt, frame_spec, boundary, progress):
     and constant as point attributes; particles waiting in an emitter are left out.
 
     \b
-    Examples:
-      sphpipe export out/dam_break.h5 -o out/particles
-      sphpipe export run.h5 -o csv/ --format csv --frames 0:61:10 --boundary"""
+    Example:
+      sphpipe export out/dam_break.h5 -o out/particles --frames 0:61:10 --boundary"""
     from .io.export import ExportError, export_particles
     from .io.frames import FormatError
 

@@ -103,7 +103,7 @@ def summary_lines(d):
     return lines
 
 
-@click.command()
+@click.command(short_help="Summarise a frame file: materials, phases, bounds, solver, time.")
 @click.argument("frames", type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True,
               help="Print the summary as one JSON object (keys: docs/frames.md).")

@@ -94,7 +94,8 @@ def test_sphpipe_alone_prints_its_usage_on_lines_and_exits_2(capsys, monkeypatch
     assert lines[0] == "Usage: sphpipe [OPTIONS] COMMAND [ARGS]..."
     commands = {ln.split()[0] for ln in lines[lines.index("Commands:") + 1:] if ln.startswith("  ")
                 and not ln.startswith("    ")}
-    assert commands == {"batch", "info", "reconstruct", "render", "run", "simulate", "sweep"}
+    assert commands == {"batch", "export", "info", "reconstruct", "render", "run", "simulate",
+                        "sweep"}
     assert "..." not in "\n".join(lines[lines.index("Commands:"):]), "descriptions cut off"
 
 
@@ -170,18 +171,19 @@ def test_a_moved_run_folder_still_names_its_frame_file_and_the_series_skips_empt
     reconstruct_file(run / "tiny.h5", run / "meshes", by="phase")
     moved = tmp_path / "elsewhere"
     shutil.move(run, moved)
-    mesh = moved / "meshes" / "frame_000000_liquid.ply"
+    mesh = moved / "meshes" / "frame_000000_liquid.vtu"
     assert os.path.samefile(source_of([str(mesh)]), moved / "tiny.h5")
-    with open(moved / "meshes" / "frame_000000_solid.ply.json") as fh:
+    with open(moved / "meshes" / "frame_000000_solid.vtu.json") as fh:
         assert json.load(fh)["vertices"] == 0  # tiny is all liquid
-    assert (moved / "meshes" / "frame_000000_solid.ply").exists()
-    with open(moved / "meshes" / "surface_solid.ply.series") as fh:
+    assert (moved / "meshes" / "frame_000000_solid.vtu").exists()
+    with open(moved / "meshes" / "surface_solid.vtu.series") as fh:
         assert json.load(fh)["files"] == []
-    with open(moved / "meshes" / "surface_liquid.ply.series") as fh:
+    with open(moved / "meshes" / "surface_liquid.vtu.series") as fh:
         assert len(json.load(fh)["files"]) == 2
 
 
-@pytest.mark.parametrize("command", ["simulate", "info", "reconstruct", "render", "run"])
+@pytest.mark.parametrize("command", ["simulate", "info", "reconstruct", "render", "run",
+                                     "export"])
 def test_every_command_help_shows_an_example(command):
     """`sphpipe CMD --help` ends with an example of CMD on its own line."""
     from click.testing import CliRunner
