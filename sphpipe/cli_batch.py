@@ -5,7 +5,7 @@ register(main) adds them to the command group (cli.py calls it).
 
 import click
 
-from .cli_common import (Progress, fail, options, progress_option, render_kwargs,
+from .cli_common import (Progress, fail, frames_option, options, progress_option, render_kwargs,
                          render_options, surface_kwargs, surface_options)
 
 _cluster_options = options(
@@ -41,6 +41,7 @@ _common_options = options(
     click.option("--set", "overrides", multiple=True, metavar="KEY.PATH=VALUE",
                  help="Override a scene value in every run (repeatable)."),
     surface_options, render_options,
+    frames_option("reconstruct and render in every run (the simulations always run whole)"),
     click.option("--force", is_flag=True, help="Redo every stage of every run."),
     _cluster_options, progress_option,
 )
@@ -68,7 +69,8 @@ def _run(points, index, about, o):
     try:
         with interrupted:
             r = run_batch(points, output, spec=spec, scale=o["scale"], surface=surface,
-                          looks=looks, force=o["force"], progress=bar, index=index,
+                          looks=looks, frames=o["frame_spec"], force=o["force"], progress=bar,
+                          index=index,
                           about=about, announce=lambda line: click.echo(line, err=True),
                           stop=interrupted)
     except BatchError as e:

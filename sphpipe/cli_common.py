@@ -6,6 +6,8 @@ import sys
 
 import click
 
+from .io.meshes import DEFAULT_FORMAT
+
 
 def fail(msg, code=2):
     """Print ``error: msg`` on stderr (one line) and exit with ``code``."""
@@ -82,10 +84,11 @@ def options(*decorators):
 
 
 surface_options = options(
-    click.option("--format", "fmt", default="ply,vtu", show_default=True,
-                 help="Mesh format(s), comma-separated: ply (Blender), vtu (ParaView), vtk, "
-                      "obj, stl; ply, vtu and vtk keep temperature, phase, object_id, "
-                      "velocity and the normals."),
+    click.option("--format", "fmt", default=DEFAULT_FORMAT, show_default=True,
+                 help="Mesh format(s), comma-separated: vtu (ParaView, PyVista; the "
+                      "default), ply (Blender), vtk, obj, stl; vtu, ply and vtk keep "
+                      "temperature, phase, object_id, velocity and the normals; coordinates "
+                      "are float32."),
     click.option("--no-correction", is_flag=True,
                  help="Plain Zhu & Bridson 2005 (f = 1) instead of the paper's correction."),
     click.option("--influence-radius", type=float, default=None,
@@ -99,6 +102,10 @@ surface_options = options(
                       "no ridges along the rows of a flowing liquid's particles)."),
     click.option("--liquid-radius", type=float, default=None,
                  help="R for liquid particles in metres (default 0.82 particle spacings)."),
+    click.option("--iso", type=float, default=None,
+                 help="Level of the implicit function phi the surface is drawn at, in "
+                      "metres (default 0, the paper's surface): more moves the surface "
+                      "outward, less inward; between -R and i_r - R."),
     click.option("--grid-spacing", type=float, default=None,
                  help="Marching-cubes node spacing in metres (default half a particle "
                       "spacing)."),
@@ -203,7 +210,7 @@ def parse_point(text, option):
 
 
 SURFACE_KEYS = ("fmt", "no_correction", "materials", "influence_radius", "radius", "liquid_influence_radius",
-                "liquid_radius", "grid_spacing", "by", "smooth_iterations", "decimate")
+                "liquid_radius", "grid_spacing", "by", "smooth_iterations", "decimate", "iso")
 
 
 def surface_kwargs(o, workers=None):

@@ -89,7 +89,7 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
     simulation raises SimulationFailed and leaves the later stages alone.
     """
     from .render.images import render_meshes
-    from .surface.run import reconstruct_file
+    from .surface.run import check_surface, reconstruct_file
 
     loaded = load_scene(scene_path, scale=scale, overrides=overrides)
     os.makedirs(out_dir, exist_ok=True)
@@ -102,10 +102,12 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
     def stage(name):
         return (lambda done, total, *rest: progress(name, done, total)) if progress else None
 
+    surface = dict(dict(by=by, workers=workers), **(surface or {}))
+    # the surface options checked now, not after the simulation (FormatError, one line)
+    check_surface(loaded.spacing, **{k: v for k, v in surface.items() if k != "workers"})
     msg, did, _ = simulate_stage(loaded, h5, force=force, progress=stage("simulate"),
                                  stop=stop)
     report.append(("simulate", msg, did))
-    surface = dict(dict(by=by, workers=workers), **(surface or {}))
     r = reconstruct_file(h5, mesh_dir, frames=frames, force=force,
                          progress=stage("reconstruct"), **surface)
     report.append(("reconstruct", f"{r['written']} meshes written, {r['skipped']} up to date "

@@ -78,8 +78,8 @@ def test_a_frame_missing_a_dataset_is_skipped_and_the_rest_written(frames, tmp_p
     r = _cli(["reconstruct", bad, "-o", tmp_path / "m", "--no-progress"], tmp_path)
     _one_line(r, 1, "frame 4: no dataset position; skipped")
     assert r.stdout.startswith(f"wrote {N_FRAMES - 1} meshes"), r.stdout
-    meshes = sorted(n for n in os.listdir(tmp_path / "m") if n.endswith(".ply"))
-    assert meshes == [f"frame_{k:06d}.ply" for k in range(N_FRAMES) if k != 4]
+    meshes = sorted(n for n in os.listdir(tmp_path / "m") if n.endswith(".vtu"))
+    assert meshes == [f"frame_{k:06d}.vtu" for k in range(N_FRAMES) if k != 4]
     r = _cli(["render", bad, "--particles", "-o", tmp_path / "p", "--no-progress",
               "--resolution", "64x48"], tmp_path)
     _one_line(r, 1, "frame 4: no dataset position; skipped")

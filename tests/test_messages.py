@@ -99,10 +99,9 @@ def test_sphpipe_alone_prints_its_usage_on_lines_and_exits_2(capsys, monkeypatch
     assert "..." not in "\n".join(lines[lines.index("Commands:"):]), "descriptions cut off"
 
 
-# what run does not take from the stage commands, and why: it reconstructs and renders
-# every frame (the movie is of all of them), renders meshes, always writes the movie,
-# and has its own -o folder
-NOT_FOR_RUN = {"--frames", "--particles", "--movie", "-o", "--output"}
+# what run does not take from the stage commands, and why: it renders meshes, always
+# writes the movie, and has its own -o folder
+NOT_FOR_RUN = {"--particles", "--movie", "-o", "--output"}
 
 
 def test_run_takes_every_option_of_reconstruct_and_render():

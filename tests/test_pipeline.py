@@ -41,8 +41,8 @@ def test_one_command_gives_frames_meshes_images_and_a_movie(run_dir):
     out = os.path.join(d, "out")
     with h5py.File(os.path.join(out, "warm_cold.h5"), "r") as f:
         assert len(f["frames"]) == g.SCENE_FRAMES and bool(f.attrs["complete"])
-    meshes = sorted(n for n in os.listdir(os.path.join(out, "meshes")) if n.endswith(".ply"))
-    assert meshes == [f"frame_{k:06d}.ply" for k in range(g.SCENE_FRAMES)]
+    meshes = sorted(n for n in os.listdir(os.path.join(out, "meshes")) if n.endswith(".vtu"))
+    assert meshes == [f"frame_{k:06d}.vtu" for k in range(g.SCENE_FRAMES)]
     pngs = sorted(n for n in os.listdir(os.path.join(out, "png")) if n.endswith(".png"))
     assert pngs == [f"frame_{k:06d}.png" for k in range(g.SCENE_FRAMES)]
     movie = list(iio.imiter(os.path.join(out, "png", "movie.mp4")))
@@ -122,10 +122,10 @@ def test_shorter_resimulation_leaves_no_stale_meshes_images_or_movie_frames(run_
     with h5py.File(os.path.join(out, "warm_cold.h5"), "r") as f:
         assert len(f["frames"]) == new
     want = [f"frame_{k:06d}" for k in range(new)]
-    meshes = sorted(n[:-4] for n in os.listdir(os.path.join(out, "meshes")) if n.endswith(".ply"))
+    meshes = sorted(n[:-4] for n in os.listdir(os.path.join(out, "meshes")) if n.endswith(".vtu"))
     assert meshes == want
-    with open(os.path.join(out, "meshes", "surface.ply.series")) as fh:
-        assert [e["name"] for e in json.load(fh)["files"]] == [f"{n}.ply" for n in want]
+    with open(os.path.join(out, "meshes", "surface.vtu.series")) as fh:
+        assert [e["name"] for e in json.load(fh)["files"]] == [f"{n}.vtu" for n in want]
     pngs = sorted(n[:-4] for n in os.listdir(os.path.join(out, "png")) if n.endswith(".png"))
     assert pngs == want
     assert len(list(iio.imiter(os.path.join(out, "png", "movie.mp4")))) == new
@@ -189,11 +189,10 @@ def test_xdmf_gives_every_particle_its_vertex_cell(run_dir):
 
 
 def test_vtu_series_opens_with_every_vertex_array_in_vtks_own_reader(run_dir):
-    """meshes/surface.vtu.series (the default --format ply,vtu writes it beside the PLY
-    series) lists one VTU per frame with increasing times, and VTK's XML reader (the one
+    """meshes/surface.vtu.series (the default --format vtu writes it) lists one VTU per frame with increasing times, and VTK's XML reader (the one
     ParaView's .series reader wraps) gets triangles and every vertex array of each:
     temperature, phase, object_id, velocity (3) and Normals (3). ParaView's PLY reader
-    drops the attributes, which is why the VTU is there (README)."""
+    drops the attributes, which is why VTU is the default (README)."""
     import json
 
     from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader

@@ -80,7 +80,7 @@ class BatchResult:
 
 def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, force=False,
               progress=None, announce=None, index="sweep.json", about=None, client=None,
-              stop=None):
+              stop=None, frames=None):
     """Run every stage of every point that is out of date.
 
     points : [Point]; each runs in ``out_dir``/<point.name>/ (<scene>.h5, meshes/, png/).
@@ -89,7 +89,9 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
         threads per task).
     surface : reconstruct_file's keywords (fmt, correction, influence_radius, radius,
         grid_spacing, by, smooth_iterations, decimate); ``looks``: render_meshes' (None
-        values leave the scene's).
+        values leave the scene's). ``frames``: the frames each run reconstructs and
+        renders (``--frames`` text, surface.run.parse_frames; None: all); the
+        simulations always run whole.
     progress(done, total, info) : after each task, and as a simulation writes a frame
         (its worker's news, a Dask event); ``info`` in words (progress.describe: the run
         furthest on, its stage, the runs running, done, waiting); always called from
@@ -217,7 +219,7 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
                     from ..surface.run import plan_reconstruct
 
                     run.plan = plan_reconstruct(run.h5, os.path.join(run.folder, "meshes"),
-                                                force=force, **surface)
+                                                frames=frames, force=force, **surface)
                     run.written = 0
                     run.frames = len(run.plan.chosen)  # the file's own (a blow-up: fewer)
                     tick(run, run.plan.skipped + len(run.plan.bad))
@@ -233,7 +235,7 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
 
                     run.plan = plan_meshes(os.path.join(run.folder, "meshes"),
                                            os.path.join(run.folder, "png"), force=force,
-                                           **looks)
+                                           frames=frames, **looks)
                     run.written = 0
                     tick(run, len(run.plan.pngs) - len(run.plan.todo))
                     for item in run.plan.todo:
