@@ -188,7 +188,7 @@ def render_kwargs(o):
 
 
 def frames_option(what):
-    """``--frames START:STOP:STEP`` (read by surface.run.parse_frames), ``what``: what the
+    """``--frames START:STOP:STEP`` (read by io.frames.parse_frames), ``what``: what the
     command does with them."""
     return click.option("--frames", "frame_spec", default=None, metavar="START:STOP:STEP",
                         help=f"Frames to {what} (a Python slice of frame numbers, or one "

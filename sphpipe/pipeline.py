@@ -80,7 +80,7 @@ def run_pipeline(scene_path, out_dir, scale=1.0, overrides=(), by=None, workers=
     ``workers`` may also be given alone), ``looks``: render_meshes' (color_by,
     resolution, colormap, shadows, clip, see_through, camera, azimuth, elevation,
     distance, camera_position, focal_point, fps; None leaves the scene's). ``frames``: the
-    frames to reconstruct and render (``--frames`` text, surface.run.parse_frames; None:
+    frames to reconstruct and render (``--frames`` text, io.frames.parse_frames; None:
     all); the simulation always runs whole. ``progress(stage, done,
     total)`` is called as each stage advances; ``stop`` (see
     sim.run.simulate) ends the simulation at a checkpoint (SimulationStopped). A frame

@@ -90,7 +90,7 @@ def run_batch(points, out_dir, spec=None, scale=1.0, surface=None, looks=None, f
     surface : reconstruct_file's keywords (fmt, correction, influence_radius, radius,
         grid_spacing, by, smooth_iterations, decimate); ``looks``: render_meshes' (None
         values leave the scene's). ``frames``: the frames each run reconstructs and
-        renders (``--frames`` text, surface.run.parse_frames; None: all); the
+        renders (``--frames`` text, io.frames.parse_frames; None: all); the
         simulations always run whole.
     progress(done, total, info) : after each task, and as a simulation writes a frame
         (its worker's news, a Dask event); ``info`` in words (progress.describe: the run

@@ -22,7 +22,7 @@ import numpy as np
 
 from .atomic import atomic_path
 from .frames import (PHASE_WAITING, VERTEX_INDEX, FormatError, frame_names, open_frames,
-                     os_error_text, read_frame)
+                     os_error_text, parse_frames, read_frame)
 
 FORMATS = ("vtk", "vtu", "ply", "csv")
 # formats asked for that cannot be written, and why (one line for the user)
@@ -77,7 +77,7 @@ def export_particles(frames_path, out_dir, fmt, frames=None, boundary=False, pro
     Raises ExportError or FormatError (one line naming the file) before anything is
     written when the format, the file or the frame selection is wrong.
     """
-    from ..surface.run import parse_frames  # the one --frames parser (reconstruct's)
+
 
     ext = check_format(fmt)
     with open_frames(frames_path) as f:

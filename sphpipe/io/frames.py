@@ -265,3 +265,29 @@ def info(path):
     from .summary import summarise  # summary reads the file through this module
 
     return summarise(path)
+
+
+def parse_frames(spec, count):
+    """Frame indices from a slice text like '10:50:2', '5', ':' or None (all)."""
+    if spec is None or spec.strip() in ("", ":"):
+        return list(range(count))
+    try:
+        if ":" in spec:
+            parts = [int(p) if p.strip() else None for p in spec.split(":")]
+            if len(parts) > 3 or parts[2:] == [0]:
+                raise ValueError
+            chosen = list(range(count))[slice(*parts)]
+        else:
+            chosen = None
+            k = int(spec)
+    except ValueError:
+        raise FormatError(f"--frames {spec}: expected START:STOP:STEP or a frame number") from None
+    if chosen is not None:
+        # the syntax is right; the range may still hold none of the file's frames
+        if not chosen:
+            raise FormatError(f"--frames {spec}: selects no frame (the file has {count} "
+                              f"frames, 0..{count - 1})")
+        return sorted(chosen)
+    if not 0 <= k < count:
+        raise FormatError(f"--frames {spec}: the file has frames 0..{count - 1}")
+    return [k]

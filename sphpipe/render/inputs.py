@@ -35,12 +35,11 @@ def mesh_sequence(mesh_dir):
 
 def select_frames(frames, spec):
     """The items of ``frames`` {frame number: source} that ``spec`` (``--frames``: a slice
-    of frame numbers, START:STOP:STEP, or one number, as surface.run.parse_frames reads
+    of frame numbers, START:STOP:STEP, or one number, as io.frames.parse_frames reads
     it; None: all) selects; RenderError when it selects none of them."""
     if spec is None:
         return frames
-    from ..io.frames import FormatError
-    from ..surface.run import parse_frames
+    from ..io.frames import FormatError, parse_frames
 
     have = sorted(frames)
     try:

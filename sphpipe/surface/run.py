@@ -9,37 +9,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..extent import extent_of
-from ..io.frames import FormatError, check_frame, frame_names, open_frames, read_frame
+from ..io.frames import (FormatError, check_frame, frame_names, open_frames, parse_frames,
+                         read_frame)
 from ..io.meshes import DEFAULT_FORMAT, FORMATS, mesh_name, write_mesh, write_series
 from ..phases import Phase
 from ..threads import limit_numba_threads
 from .mesh import SurfaceParams, reconstruct
-
-
-def parse_frames(spec, count):
-    """Frame indices from a slice text like '10:50:2', '5', ':' or None (all)."""
-    if spec is None or spec.strip() in ("", ":"):
-        return list(range(count))
-    try:
-        if ":" in spec:
-            parts = [int(p) if p.strip() else None for p in spec.split(":")]
-            if len(parts) > 3 or parts[2:] == [0]:
-                raise ValueError
-            chosen = list(range(count))[slice(*parts)]
-        else:
-            chosen = None
-            k = int(spec)
-    except ValueError:
-        raise FormatError(f"--frames {spec}: expected START:STOP:STEP or a frame number") from None
-    if chosen is not None:
-        # the syntax is right; the range may still hold none of the file's frames
-        if not chosen:
-            raise FormatError(f"--frames {spec}: selects no frame (the file has {count} "
-                              f"frames, 0..{count - 1})")
-        return sorted(chosen)
-    if not 0 <= k < count:
-        raise FormatError(f"--frames {spec}: the file has frames 0..{count - 1}")
-    return [k]
 
 
 # --by phase: which particle phases (frames.py codes) form each surface. Phase 3 in a
