@@ -27,16 +27,17 @@ $(STAMP): pyproject.toml constraints.txt | system-deps
 	$(BIN)/pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
 
-# The whole pipeline on the default scene, 2 s of it (61 frames at 30 fps) at scale 0.9
-# (29k particles: at full scale, 39k, it took 285 s with a warm Numba cache, too near
-# 5 minutes): frames, meshes, PNGs and a movie; the surfaces two frames at a time.
+# The whole pipeline on the default scene, 2 s of it (61 frames at 30 fps) at scale 0.75
+# (16,000 particles): frames, meshes, PNGs and a movie, the surfaces two frames at a time.
+# Sized to stay under 5 minutes on 2 cores from nothing (install and empty Numba cache
+# included) beside another job; README gives the measured times.
 DEMO_SECONDS ?= 2.0
-DEMO_SCALE ?= 0.9
+DEMO_SCALE ?= 0.75
 demo: $(STAMP)
 	$(BIN)/sphpipe run scenes/dam_break.toml -o $(OUT)/dam_break --scale $(DEMO_SCALE) \
 	  --set simulation.duration=$(DEMO_SECONDS) --workers 2
 	@echo "demo: particles $(OUT)/dam_break/dam_break.h5 (ParaView: dam_break.xdmf),"
-	@echo "      meshes $(OUT)/dam_break/meshes/ (ParaView: surface.vtu.series; Blender: the PLYs),"
+	@echo "      meshes $(OUT)/dam_break/meshes/ (ParaView: surface.vtu.series; Blender: sphpipe reconstruct --format ply),"
 	@echo "      images $(OUT)/dam_break/png/, movie: $(OUT)/dam_break/png/movie.mp4"
 
 # Every scene end to end, one folder each (out/scenes/NAME/), as tasks on a local Dask
