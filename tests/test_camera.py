@@ -182,6 +182,26 @@ def test_clusters_are_kept_largest_first_until_they_hold_99_percent():
     assert hi[0] == pytest.approx(chain[-1, 0]) and hi[2] == 0.0
 
 
+def test_spray_of_many_drops_is_not_framed_however_much_of_it_there_is():
+    """A splashing dam break's spray: 400 drops of 2 points each (7.4 % of the points,
+    more than the 1 % the largest clusters leave out) scattered up to 2 m above a
+    0.1 m bulk. Each drop holds under DROP (0.5 %) of the points, so none is framed:
+    the extent is the bulk's (the demo's fit reached 1.9 m up and 0.66 m out before)."""
+    from sphpipe.render.camera import DROP
+
+    rng = np.random.default_rng(2)
+    blob = rng.uniform(0.0, 0.1, (10000, 3))
+    seeds = rng.uniform([-1.0, -1.0, 0.3], [1.0, 1.0, 2.0], (400, 3))
+    spray = np.concatenate([seeds, seeds + 0.001])
+    assert 2 / (len(blob) + len(spray)) < DROP and len(spray) / 10800 > 1 - 0.99
+    lo, hi = coherent_extent(np.concatenate([blob, spray]), 0.02)
+    np.testing.assert_allclose((lo, hi), (blob.min(axis=0), blob.max(axis=0)))
+    # a second body of 1 % of the points (a falling cube) is framed with the bulk
+    cube = rng.uniform(0.0, 0.05, (110, 3)) + [0.0, 0.0, 0.5]
+    lo, hi = coherent_extent(np.concatenate([blob, cube, spray]), 0.02)
+    assert hi[2] == pytest.approx(cube[:, 2].max())
+
+
 # ----------------------------------------------------------------------------- settings
 
 def _frame_file(path, render=""):

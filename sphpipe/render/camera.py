@@ -151,11 +151,15 @@ def resolve_camera(spec, extent, resolution):
 # ----------------------------------------------------------------------------- the action
 
 KEEP = 0.99  # share of the points the kept clusters cover
+# a cluster with fewer of the points than this share is a drop, never framed: spray is
+# many drops, together more than 1 - KEEP of the points in a splashing dam break
+DROP = 0.005
 
 
-def coherent_extent(points, cell, keep=KEEP):
+def coherent_extent(points, cell, keep=KEEP, drop=DROP):
     """(lo, hi) of the largest connected clusters of ``points`` (N, 3) that together hold
-    ``keep`` of them: the action without its isolated drops; None without points.
+    ``keep`` of them, each holding at least ``drop`` of them (the largest always): the
+    action without its isolated drops; None without points.
 
     Points are binned into cubic cells ``cell`` wide (a couple of particle spacings);
     occupied cells that touch (26 neighbours) form a cluster, so points closer than a
@@ -199,6 +203,7 @@ def coherent_extent(points, cell, keep=KEEP):
     order = np.argsort(-size, kind="stable")
     covered = np.cumsum(size[order])
     taken = order[:int(np.searchsorted(covered, keep * len(p) - 1e-9)) + 1]
+    taken = taken[(size[taken] >= drop * len(p)) | (taken == order[0])]
     chosen = np.isin(label, taken)[inverse]
     q = p[chosen]
     return q.min(axis=0), q.max(axis=0)
