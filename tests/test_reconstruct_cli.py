@@ -239,6 +239,20 @@ def test_a_changed_iso_rewrites_the_meshes_and_is_recorded(frames, tmp_path):
     assert not (tmp_path / "bad").exists()
 
 
+def test_iso_on_the_command_line_reaches_the_sidecar_and_a_bad_one_is_one_line(frames,
+                                                                            tmp_path):
+    out = tmp_path / "mesh"
+    assert _ok(_cli(["reconstruct", frames, "-o", out, "--iso", "0.004", "--frames", "1"],
+                    tmp_path)) == (1, 0)
+    with open(out / "frame_000001.vtu.json") as fh:
+        assert json.load(fh)["params"]["iso"] == 0.004
+    r = _cli(["reconstruct", frames, "-o", tmp_path / "bad", "--iso", "0.03"], tmp_path)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr == (f"error: {frames}: surface parameters: iso must be between -0.012 "
+                        f"and 0.028 m (-R and i_r - R), got 0.03\n")
+    assert not (tmp_path / "bad").exists()
+
+
 def test_ply_on_request_for_blender(frames, tmp_path):
     # --format ply alone: binary PLY with float32 vertices (Blender's importer and its
     # exporter's own "property float x"), the normals as nx ny nz; its own series
