@@ -24,6 +24,30 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "scenes" / "dam_break.toml"
 EXAMPLE_NAME = "scenes/dam_break.toml"
 HEAT_EXAMPLE = Path(__file__).resolve().parents[2] / "scenes" / "wax_ball_hot_plate.toml"
 HEAT_EXAMPLE_NAME = "scenes/wax_ball_hot_plate.toml"
+JELLY_EXAMPLE = Path(__file__).resolve().parents[2] / "scenes" / "jelly_pool.toml"
+JELLY_EXAMPLE_NAME = "scenes/jelly_pool.toml"
+# what `sphpipe info` printed for one run of the jelly example at full scale, quoted on
+# the page (its figures are that run's; tests/test_jelly_example.py asserts the melt it
+# shows at --scale 0.5)
+JELLY_INFO = """\
+file:       out/jelly/jelly_pool.h5
+scene:      jelly_pool
+scene file: scenes/jelly_pool.toml
+frames:     46
+time:       1.5000 s simulated
+wall time:  141.12 s (0:02:21) computing
+complete:   yes
+particles:  12900 (+ 15576 wall particles)
+spacing:    0.008 m
+materials:  first frame (0.0000 s)   last frame (1.5000 s)
+  water     12000 liquid             12000 liquid
+  jelly     900 elastic              900 liquid
+bounds:     first frame (0.004, 0.004, 0.004) to (0.236, 0.156, 0.26) m
+            last frame  (0.002889, 0.002836, 0.003909) to (0.2371, 0.1572, 0.1698) m
+container:  (0, 0, 0) to (0.24, 0.16, 0.3) m
+solver:     wcsph, 14892 steps, mean dt 1.01e-04 s
+            step bound by sound 100% (of the frames)
+"""
 
 
 # ---------------------------------------------------------------------------
@@ -331,8 +355,45 @@ def render(example=EXAMPLE):
               "it at `--scale 0.5` and checks that it does). The plate is the floor's wall "
               "particles, inside the heat source's box below z = 0; the material names the "
               "solid phase, the two temperatures of the change and a diffusivity, without "
-              "which it could never warm up.", "", "```toml", heat, "```"]
+              "which it could never warm up.", "", "```toml", heat, "```", ""]
+    parts += _jelly_example()
     return "\n".join(parts) + "\n"
+
+
+def _jelly_example():
+    """The page's third example: a newcomer's own scene, run, looked at and summarised."""
+    jelly = JELLY_EXAMPLE.read_text(encoding="utf-8").rstrip("\n")
+    info = JELLY_INFO.rstrip("\n")
+    return ["## A scene of your own: a jelly cube in a warm pool", "",
+            f"`{JELLY_EXAMPLE_NAME}` is the kind of scene a new user writes first: an "
+            "elastic jelly cube, 10% denser than water, dropped into a pool at 325 K over "
+            "a plate at 340 K. Every key it leaves out takes the default of the tables "
+            "above (the solver: `auto`, which takes `wcsph` for a scene with an elastic "
+            "body).", "", "```toml", jelly, "```", "",
+            "Run it end to end, then look at what happened:", "",
+            "```",
+            "sphpipe run scenes/jelly_pool.toml -o out/jelly",
+            "sphpipe info out/jelly/jelly_pool.h5",
+            "sphpipe render out/jelly/meshes -o out/jelly/side --camera side --frames 9",
+            "```", "",
+            "The cube splashes in and floats with its top face in the surface: 10% "
+            "denser than the water, it ought to sink, and does not, on either solver. "
+            "The likely cause, not yet measured: at the interface of two rest densities "
+            "the summed density is wrong on both sides (a known limit of standard SPH, "
+            "which Solenthaler & Pajarola 2008 treat), and the water's excess pressure "
+            "under the cube holds it up. The pool is drawn translucent while "
+            "part of a solid is under its surface (the rule: [surfaces.md](surfaces.md)), "
+            "so the cube is in view without `--clip`. `sphpipe info` shows the melt: the "
+            "jelly's particles are elastic in the first frame and liquid in the last "
+            "(tests/test_jelly_example.py runs the scene at `--scale 0.5` and asserts "
+            "both, and that the default image shows more of the cube than `--opaque`). "
+            "", "![jelly_pool, frames 3, 9 and 30](images/jelly_pool.png)", "",
+            "*Frames 3, 9 and 30 (t = 0.1, 0.3 and 1.0 s) of `sphpipe run "
+            "scenes/jelly_pool.toml` with the defaults: the cold cube drops in; under the "
+            "translucent pool its buried particles are drawn; melted, it is a cooler patch "
+            "of the pool, which is opaque again with no solid in it.*", "",
+            "One run at full scale printed (`sphpipe info`):", "",
+            "```", info, "```"]
 
 
 def main(argv=None):
