@@ -494,3 +494,26 @@ def test_a_liquid_material_with_its_own_opacity_keeps_it_over_a_solid():
         finally:
             c.close()
         assert opacities == pytest.approx([want, 1.0]), (given, opacities)
+
+
+def test_the_format_written_last_is_drawn_when_a_folder_holds_two(tmp_path):
+    """A folder holding an earlier run's VTUs (an hour old) and this run's PLYs (a
+    reconstruct --format ply into it) draws the PLYs; two formats written by one
+    reconstruct (within SAME_RUN seconds) draw the first of FORMATS (vtu)."""
+    import time
+
+    from sphpipe.render.inputs import SAME_RUN, mesh_sequence
+
+    for k in range(3):
+        for ext in ("vtu", "ply"):
+            (tmp_path / f"frame_{k:06d}.{ext}").write_bytes(b"")
+    old = time.time() - 3600.0
+    for k in range(3):
+        os.utime(tmp_path / f"frame_{k:06d}.vtu", (old, old))
+    assert mesh_sequence(str(tmp_path)) == {k: [str(tmp_path / f"frame_{k:06d}.ply")]
+                                            for k in range(3)}
+    now = time.time()
+    for k in range(3):
+        os.utime(tmp_path / f"frame_{k:06d}.vtu", (now - SAME_RUN / 2, now - SAME_RUN / 2))
+    assert mesh_sequence(str(tmp_path)) == {k: [str(tmp_path / f"frame_{k:06d}.vtu")]
+                                            for k in range(3)}

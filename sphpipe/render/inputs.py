@@ -14,23 +14,33 @@ from .camera import coherent_extent
 from .settings import RenderError
 
 MESH_RE = re.compile(r"^frame_(\d{6,})(_liquid|_solid)?\.(\w+)$")
+SAME_RUN = 60.0  # s: meshes of two formats written this close together are one run's
 CELL = 2.0  # the fit's cluster cells, in particle spacings (camera.coherent_extent)
 
 
 def mesh_sequence(mesh_dir):
-    """{frame: [mesh paths]} of the first format in FORMATS that has meshes in the folder."""
+    """{frame: [mesh paths]} of one format's meshes in the folder: of the formats written
+    last (their newest file within SAME_RUN seconds of the folder's newest mesh: one
+    reconstruct writes all of its formats), the first in FORMATS. So a folder holding an
+    earlier run's VTUs and this run's PLYs (``--format ply``) draws the PLYs."""
     if not os.path.isdir(mesh_dir):
         raise RenderError(f"{mesh_dir}: no such folder")
-    names = os.listdir(mesh_dir)
-    for fmt in FORMATS:
-        frames = {}
-        for n in sorted(names):
-            m = MESH_RE.match(n)
-            if m and m.group(3) == fmt:
-                frames.setdefault(int(m.group(1)), []).append(os.path.join(mesh_dir, n))
-        if frames:
-            return dict(sorted(frames.items()))
-    raise RenderError(f"{mesh_dir}: no frame_NNNNNN meshes in it (run sphpipe reconstruct)")
+    by_format = {}
+    for n in sorted(os.listdir(mesh_dir)):
+        m = MESH_RE.match(n)
+        if m and m.group(3) in FORMATS:
+            by_format.setdefault(m.group(3), {}).setdefault(int(m.group(1)), []).append(
+                os.path.join(mesh_dir, n))
+    if not by_format:
+        raise RenderError(f"{mesh_dir}: no frame_NNNNNN meshes in it (run sphpipe reconstruct)")
+
+    def newest(frames):
+        return max(os.path.getmtime(p) for paths in frames.values() for p in paths)
+
+    latest = {fmt: newest(frames) for fmt, frames in by_format.items()}
+    last = max(latest.values())
+    fmt = next(f for f in FORMATS if f in latest and latest[f] >= last - SAME_RUN)
+    return dict(sorted(by_format[fmt].items()))
 
 
 def select_frames(frames, spec):
