@@ -374,6 +374,35 @@ def test_a_solid_inside_a_liquid_shows_through_it_unless_opaque(tmp_path):
     assert centre[True][0] > centre[False][0] + 40  # the ball's orange shows
 
 
+def test_a_sequence_with_a_solid_under_the_liquid_keeps_it_translucent_in_every_frame(
+        tmp_path):
+    """Frame 0 has the ball under the water, frame 1 the same pool with the ball beside
+    it (melted away, lifted out): the plan decides over the sequence (settings.submerged,
+    from a sample of its frames), so frame 1's pool is as translucent as frame 0's and a
+    movie's pool does not turn opaque in between: frame 1's pool lets the floor and sky
+    through, its blue over red 70 (measured) against 128 with --opaque; asserted 40
+    less. Decided per frame, as before, frame 1 was opaque."""
+    from sphpipe.render.images import plan_meshes, render_meshes
+
+    box, ball = _pool_and_ball()
+    _, away = _pool_and_ball(ball_at=(0.6, 0.1, 0.1))
+    d = tmp_path / "m"
+    d.mkdir()
+    for k, b in ((0, ball), (1, away)):
+        _write(d / f"frame_{k:06d}_liquid.ply", box.vertices, box.faces, 0)
+        _write(d / f"frame_{k:06d}_solid.ply", b.vertices, b.faces, 1)
+    assert plan_meshes(str(d), str(tmp_path / "plan")).settings.submerged is True
+    assert plan_meshes(str(d), str(tmp_path / "plan1"), frames="1").settings.submerged is False
+    blue = {}
+    for see in (True, False):
+        pngs = render_meshes(str(d), str(tmp_path / f"png{see}"), color_by="phase",
+                             resolution=(160, 120), shadows=False, see_through=see)["pngs"]
+        c = _image(pngs[1])[40:60, 25:45].reshape(-1, 3).mean(axis=0)  # the pool, frame 1
+        blue[see] = c[2] - c[0]
+    print(f"\nframe 1's pool, blue - red: see-through {blue[True]:.0f}, opaque {blue[False]:.0f}")
+    assert blue[True] < blue[False] - 40
+
+
 def test_which_solids_count_as_under_a_liquid():
     """canvas.submerged: a ball inside the pool is, and one half in it; the same ball
     beside the pool is not, nor one lying on its surface."""

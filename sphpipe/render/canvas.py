@@ -18,8 +18,9 @@
   vertical plane through the focal point, and the particles just behind the cut are drawn
   as spheres coloured like the surface, as in the paper's Fig. 11.
 - See-through liquids (``see_through``): where a solid lies under a liquid's surface
-  (``submerged``), the liquid is drawn with opacity SEE_THROUGH unless its material sets
-  one, so that the solid shows.
+  (``submerged``; over a sequence, in any of its frames sampled: settings.submerged),
+  the liquid is drawn with opacity SEE_THROUGH unless its material sets one, so that the
+  solid shows.
 - FXAA anti-aliasing (VTK's, on the renderer).
 """
 
@@ -237,7 +238,8 @@ class Canvas:
             self.p.remove_actor(n, render=False)
         self.names = []
         self.shadow_points = []
-        self.under = self.s.see_through and submerged(parts)
+        self.under = self.s.see_through and (
+            submerged(parts) if self.s.submerged is None else self.s.submerged)
         for pts, faces, data, kind in parts:
             if len(pts) == 0:
                 continue

@@ -6,6 +6,7 @@ name and renamed; ``render.json`` in the output folder records the settings and 
 image's source, so a second run redraws only what changed.
 """
 
+import dataclasses
 import json
 import os
 import re
@@ -284,10 +285,35 @@ def plan_meshes(mesh_dir, out_dir, force=False, frames=None, **options):
     # the vertices lie about s/2 outside the particles: the action framed with a spacing
     # to spare around its particles
     pad = 0.5 * (spacing or 0.0)
+    kept = {"spacing": spacing, "meshes": cache}
+    if settings.see_through and settings.submerged is None:
+        under = _submerged_sequence(chosen, settings, old.get("submerged"))
+        kept["submerged"] = under
+        settings = dataclasses.replace(settings, submerged=under[1])
     return plan_render(chosen, out_dir, settings, force=force, signature=file_signature,
                        extent=(lo - pad, hi + pad),
                        floor=_bounds([b for _, b in stats.values()]), have=every,
-                       cache={"spacing": spacing, "meshes": cache})
+                       cache=kept)
+
+
+SUBMERGED_SAMPLE = 8  # frames of a sequence looked at for a solid under a liquid
+
+
+def _submerged_sequence(chosen, settings, cached=None):
+    """[signature, bool]: whether a solid lies under a liquid's surface (canvas.submerged)
+    in any of up to SUBMERGED_SAMPLE frames of ``chosen`` {k: mesh paths} spread evenly
+    over it, the signature being those frames' files; ``cached`` (the manifest's, of an
+    earlier plan) is returned when its signature matches."""
+    from .canvas import submerged
+
+    keys = list(chosen)
+    picks = sorted({keys[int(i)] for i in np.linspace(0, len(keys) - 1,
+                                                      min(SUBMERGED_SAMPLE, len(keys)))})
+    sig = [file_signature(chosen[k]) for k in picks]
+    if cached and cached[0] == sig:
+        return cached
+    load = mesh_loader(settings, None)
+    return [sig, any(submerged(load(chosen[k])) for k in picks)]
 
 
 def particle_pixels(settings, camera):
@@ -307,7 +333,8 @@ def mesh_loader(settings, camera):
     with ``settings.see_through``, where one surface holds liquid and solid (no
     ``_solid`` mesh), the solid particles inside it (buried_solids), which the canvas
     draws when they lie under the liquid."""
-    size = particle_pixels(settings, camera)
+    # without a camera (the plan deciding settings.submerged) the particles' size is moot
+    size = 1.0 if camera is None else particle_pixels(settings, camera)
     spacing = settings.particle_spacing
 
     def load(paths):

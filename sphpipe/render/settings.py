@@ -37,6 +37,9 @@ class RenderSettings:
     clip : bool, the cut-away view (the half nearest the camera cut off).
     see_through : bool, a liquid with a solid under its surface drawn translucent
         (canvas.SEE_THROUGH) unless its material sets an opacity.
+    submerged : whether the sequence has a solid under a liquid's surface (decided over
+        its frames by images.plan_meshes, so that the pool of a movie does not turn
+        opaque and back from frame to frame), or None: each frame decides for itself.
     movie_fps : frames per second of the MP4.
     container : ((min), (max), open_top) of the tank drawn lightly, or None.
     particle_spacing : m, or None (the particle size in --particles images and on a cut).
@@ -54,6 +57,7 @@ class RenderSettings:
     shadows: bool = True
     clip: bool = False
     see_through: bool = True
+    submerged: bool | None = None
     movie_fps: float = 30.0
     container: tuple | None = None
     particle_spacing: float | None = None
