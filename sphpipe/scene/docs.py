@@ -390,8 +390,8 @@ def _jelly_example():
             "", "![jelly_pool, frames 3, 9 and 30](images/jelly_pool.png)", "",
             "*Frames 3, 9 and 30 (t = 0.1, 0.3 and 1.0 s) of `sphpipe run "
             "scenes/jelly_pool.toml` with the defaults: the cold cube drops in; under the "
-            "translucent pool its buried particles are drawn; melted, it is a cooler patch "
-            "of the pool, which is opaque again with no solid in it.*", "",
+            "pool, translucent over the whole sequence since a solid lies under it, its "
+            "buried particles are drawn; melted, it is a cooler patch of the pool.*", "",
             "One run at full scale printed (`sphpipe info`):", "",
             "```", info, "```"]
 
