@@ -10,8 +10,8 @@ import pytest
 from sphpipe.scene.docs import JELLY_EXAMPLE
 
 SCALE = 0.5  # 1,580 particles, 80 of them jelly
-SECONDS = 1.0  # at full scale the last jelly particle melted at 0.9 s (docs/scene.md)
-SUNK = 9  # frame 9, t = 0.3 s: the cube in the pool, 58 of its 80 particles still elastic
+SECONDS = 1.0  # the last jelly particle melted at 0.6 s (at full scale and at this one)
+SUNK = 9  # frame 9, t = 0.3 s: the cube under the surface, 48 of its 80 particles elastic
 
 
 @pytest.fixture(scope="module")
@@ -51,13 +51,11 @@ def test_info_shows_the_jelly_melt(run):
 
 
 def test_the_cube_under_the_surface_is_in_view_by_default(run, tmp_path):
-    """Frame 9 (t = 0.3 s): the cube floats with its top face in the pool's surface and
-    the rest of it under the water. Rendered by material colour (the jelly's pink apart
-    from the water's blue), the default (see-through: the pool translucent over a solid
-    under its surface, its buried particles drawn) shows more of the jelly than
-    --opaque, which shows the top face only: pixels redder than blue, measured 1797
-    against 1369 at 320 x 240 (+31 %); asserted +15 %. And the top face alone is in
-    view either way (over 1000 such pixels)."""
+    """Frame 9 (t = 0.3 s): the cube has sunk under the pool's surface. Rendered by
+    material colour (the jelly's pink apart from the water's blue), the default
+    (see-through: the pool translucent over a solid under its surface, its buried
+    particles drawn) shows the jelly, --opaque hides it: pixels redder than blue,
+    measured 1043 against 0 at 320 x 240; asserted over 500 against under 50."""
     pytest.importorskip("pyvista")
     import imageio.v3 as iio
 
@@ -72,4 +70,4 @@ def test_the_cube_under_the_surface_is_in_view_by_default(run, tmp_path):
                       color_by="material", **opts)
         img = iio.imread(tmp_path / name / f"frame_{SUNK:06d}.png")[..., :3].astype(float)
         counts[name] = int(np.sum(img[..., 0] > img[..., 2]))  # the jelly's hue
-    assert counts["opaque"] > 1000 and counts["default"] > 1.15 * counts["opaque"], counts
+    assert counts["default"] > 500 and counts["opaque"] < 50, counts

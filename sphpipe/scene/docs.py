@@ -35,7 +35,7 @@ scene:      jelly_pool
 scene file: scenes/jelly_pool.toml
 frames:     46
 time:       1.5000 s simulated
-wall time:  141.12 s (0:02:21) computing
+wall time:  151.72 s (0:02:32) computing
 complete:   yes
 particles:  12900 (+ 15576 wall particles)
 spacing:    0.008 m
@@ -43,9 +43,9 @@ materials:  first frame (0.0000 s)   last frame (1.5000 s)
   water     12000 liquid             12000 liquid
   jelly     900 elastic              900 liquid
 bounds:     first frame (0.004, 0.004, 0.004) to (0.236, 0.156, 0.26) m
-            last frame  (0.002889, 0.002836, 0.003909) to (0.2371, 0.1572, 0.1698) m
+            last frame  (0.002303, 0.002584, 0.002594) to (0.2378, 0.1577, 0.1833) m
 container:  (0, 0, 0) to (0.24, 0.16, 0.3) m
-solver:     wcsph, 14892 steps, mean dt 1.01e-04 s
+solver:     wcsph, 15215 steps, mean dt 9.86e-05 s
             step bound by sound 100% (of the frames)
 """
 
@@ -376,22 +376,26 @@ def _jelly_example():
             "sphpipe info out/jelly/jelly_pool.h5",
             "sphpipe render out/jelly/meshes -o out/jelly/side --camera side --frames 9",
             "```", "",
-            "The cube splashes in and floats with its top face in the surface: 10% "
-            "denser than the water, it ought to sink, and does not, on either solver. "
-            "The likely cause, not yet measured: at the interface of two rest densities "
-            "the summed density is wrong on both sides (a known limit of standard SPH, "
-            "which Solenthaler & Pajarola 2008 treat), and the water's excess pressure "
-            "under the cube holds it up. The pool is drawn translucent while "
-            "part of a solid is under its surface (the rule: [surfaces.md](surfaces.md)), "
-            "so the cube is in view without `--clip`. `sphpipe info` shows the melt: the "
-            "jelly's particles are elastic in the first frame and liquid in the last "
-            "(tests/test_jelly_example.py runs the scene at `--scale 0.5` and asserts "
-            "both, and that the default image shows more of the cube than `--opaque`). "
+            "It sets one key a first scene would not: `simulation.artificial_viscosity = "
+            "0`. At its default (0.1) the numerical viscosity alpha h c / 10 is 5e-3 m^2/s "
+            "at this spacing, 5,000 times real water's, and the pool is a syrup: the cube, "
+            "10% denser than the water, floats with its top face in the surface (on "
+            "`wcsph` and `dfsph` alike; a cube 30% denser too), and, melted, stands as a "
+            "liquid cube instead of spreading. Without it the cube sinks and its melt "
+            "spreads over the floor (measured at `--scale 0.5`: the cube's foot 6.6 cm "
+            "above the floor at 0.3 s against 12.1 cm with the default, 2 cm at 0.6 s). "
+            "The pool is drawn translucent since part of a solid is under its surface "
+            "(the rule: [surfaces.md](surfaces.md)), so the cube is in view without "
+            "`--clip`. `sphpipe info` shows the melt: the jelly's particles are elastic "
+            "in the first frame and liquid in the last (tests/test_jelly_example.py runs "
+            "the scene at `--scale 0.5` and asserts both, and that the default image "
+            "shows the sunk cube where `--opaque` hides it).",
             "", "![jelly_pool, frames 3, 9 and 30](images/jelly_pool.png)", "",
             "*Frames 3, 9 and 30 (t = 0.1, 0.3 and 1.0 s) of `sphpipe run "
-            "scenes/jelly_pool.toml` with the defaults: the cold cube drops in; under the "
-            "pool, translucent over the whole sequence since a solid lies under it, its "
-            "buried particles are drawn; melted, it is a cooler patch of the pool.*", "",
+            "scenes/jelly_pool.toml` with the defaults: the cold cube drops in; it sinks, "
+            "its buried particles drawn under the pool (translucent over the whole "
+            "sequence, since a solid lies under it); by 0.6 s it has melted, and by 1.0 s "
+            "it has warmed to nearly the pool's temperature.*", "",
             "One run at full scale printed (`sphpipe info`):", "",
             "```", info, "```"]
 
