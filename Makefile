@@ -94,3 +94,10 @@ docs: $(STAMP)
 
 clean:
 	rm -rf $(VENV) $(OUT) .numba_cache .pytest_cache
+
+# Blender itself (bpy, Blender as a Python module, from PyPI: a large wheel, so not part of
+# make test) imports surface.usdc: tests/test_usd.py's Blender test, skipped without bpy.
+.PHONY: test-blender
+test-blender: $(STAMP)
+	$(BIN)/pip install --quiet -c constraints.txt bpy
+	NUMBA_NUM_THREADS=1 $(BIN)/python -m pytest -q tests/test_usd.py -k blender -rs

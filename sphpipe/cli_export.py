@@ -4,19 +4,23 @@ ParaView, Houdini or a spreadsheet (sphpipe.io.export.export_particles).
 register(main) adds it to the command group (cli.py calls it).
 """
 
+import os
+
 import click
 
 from .cli_common import Progress, damaged, fail, progress_option
 
 
-@click.command(short_help="Write each frame's particles to VTK, VTU, PLY or CSV.")
+@click.command(short_help="Write each frame's particles to VTK, VTU, PLY, CSV or USD.")
 @click.argument("frames", type=click.Path())
 @click.option("-o", "--output", "output", required=True, type=click.Path(),
               help="Folder for the files (made if missing).")
-@click.option("--format", "fmt", default="vtk", show_default=True, metavar="vtk|vtu|ply|csv",
+@click.option("--format", "fmt", default="vtk", show_default=True, metavar="vtk|vtu|ply|csv|usd",
               help="vtk (legacy 4.2, binary: splashsurf's particles_{}.vtk), vtu (ParaView), "
                    "ply (binary; velocity as vx, vy, vz) or csv (a header of column "
-                   "names). bgeo is not available: the error says why.")
+                   "names) or usd (one particles.usdc of UsdGeomPoints, a time sample per "
+                   "frame: Blender, Houdini; needs usd-core). bgeo is not available: the "
+                   "error says why.")
 @click.option("--frames", "frame_spec", default=None, metavar="START:STOP:STEP",
               help="Frames to export, a Python slice of frame numbers ('10:50:2') or one "
                    "frame number [default: all].")
@@ -43,8 +47,9 @@ def export(frames, output, fmt, frame_spec, boundary, progress):
     finally:
         bar.close()
     ext = fmt.strip().lower()
-    walls = f" and boundary.{ext}" if r["boundary"] else ""
-    click.echo(f"wrote {len(r['frames'])} frames as particles_NNNNNN.{ext}{walls} in {output}")
+    walls = f" and {os.path.basename(r['boundary'])}" if r["boundary"] else ""
+    files = "particles.usdc" if ext == "usd" else f"particles_NNNNNN.{ext}"
+    click.echo(f"wrote {len(r['frames'])} frames as {files}{walls} in {output}")
     damaged(r["bad"])
 
 

@@ -413,7 +413,7 @@ def test_bad_input_is_one_line_exit_2_and_no_output(run, not_frames, tmp_path, c
 
 
 def test_the_library_raises_one_line_errors(run, tmp_path):
-    with pytest.raises(ExportError, match=r"^--format obj: expected one of vtk, vtu, ply, csv$"):
+    with pytest.raises(ExportError, match=r"^--format obj: expected one of vtk, vtu, ply, csv, usd$"):
         export_particles(run, tmp_path / "x", "obj")
     with pytest.raises(FormatError, match=r"selects no frame"):
         export_particles(run, tmp_path / "x", "vtk", frames="5:")

@@ -11,9 +11,11 @@ hard-coded: what the file holds is what is written. With ``boundary`` the wall p
 
 Formats: VTK legacy 4.2 binary (splashsurf reads 4.2, not meshio's default 5.1), VTU
 (binary, zlib), PLY (binary; a vector dataset as one scalar property per axis: velocity
-as vx, vy, vz) and CSV (a header of column names, then one row per particle). BGEO is
-not written: see UNAVAILABLE. docs/frames.md, "Exporting particles", says what is in
-the files; tests/test_export.py reads every format back.
+as vx, vy, vz) and CSV (a header of column names, then one row per particle); USD is one
+``particles.usdc`` for the whole sequence, a time-sampled UsdGeomPoints (io.usd; the
+time code is the frame number). BGEO is not written: see UNAVAILABLE. docs/frames.md,
+"Exporting particles", says what is in the files; tests/test_export.py and
+tests/test_usd.py read every format back.
 """
 
 import os
@@ -25,6 +27,8 @@ from .frames import (PHASE_WAITING, VERTEX_INDEX, FormatError, frame_names, open
                      os_error_text, parse_frames, read_frame)
 
 FORMATS = ("vtk", "vtu", "ply", "csv")
+# formats of one file for every frame (time samples) instead of one file per frame
+SEQUENCE_FORMATS = ("usd",)
 # formats asked for that cannot be written, and why (one line for the user)
 UNAVAILABLE = {
     "bgeo": "no maintained Python library writes BGEO particles with attributes "
@@ -33,6 +37,7 @@ UNAVAILABLE = {
 }
 NAME = "particles_{frame:06d}.{ext}"
 BOUNDARY_NAME = "boundary.{ext}"
+USD_NAME, USD_BOUNDARY_NAME = "particles.usdc", "boundary.usdc"  # --format usd
 # how meshio is told to write each mesh format: binary, VTK as legacy 4.2
 _MESHIO = {"vtk": "vtk42", "vtu": "vtu", "ply": "ply"}
 # the axis columns of a vector dataset in PLY and CSV: velocity -> vx, vy, vz
@@ -50,8 +55,13 @@ def check_format(fmt):
     name = str(fmt).strip().lower()
     if name in UNAVAILABLE:
         raise ExportError(f"--format {fmt}: not available: {UNAVAILABLE[name]}")
-    if name not in FORMATS:
-        raise ExportError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
+    if name not in FORMATS + SEQUENCE_FORMATS:
+        raise ExportError(f"--format {fmt}: expected one of "
+                          f"{', '.join(FORMATS + SEQUENCE_FORMATS)}")
+    if name == "usd":
+        from .usd import pxr
+
+        pxr()  # UsdUnavailable (one line) before anything is written
     return name
 
 
@@ -63,14 +73,15 @@ def export_particles(frames_path, out_dir, fmt, frames=None, boundary=False, pro
     ----------
     frames_path : a sphpipe frame file (HDF5).
     out_dir : folder for the files (made if missing).
-    fmt : one of FORMATS.
+    fmt : one of FORMATS, or 'usd' (SEQUENCE_FORMATS): one ``particles.usdc`` holding
+        every chosen frame as time samples (and ``boundary.usdc``).
     frames : slice text ('10:50:2'), a frame number, or None for all (the syntax of
         ``sphpipe reconstruct --frames``).
     boundary : also write the wall particles once, as ``boundary.EXT``.
     progress : callable(done, total) called after each file.
 
     Returns a dict: ``written`` (files written), ``files`` (their paths, frames in order,
-    then the walls' file), ``frames`` (the frame numbers written), ``points`` (the
+    then the walls' file; usd: particles.usdc, then boundary.usdc), ``frames`` (the frame numbers written), ``points`` (the
     particles in each frame's file), ``boundary`` (the walls' file or None) and ``bad``
     (one line per damaged frame, skipped; the others are written).
 
@@ -90,6 +101,7 @@ def export_particles(frames_path, out_dir, fmt, frames=None, boundary=False, pro
         constants = _per_particle(f["particles"], n, skip=(VERTEX_INDEX,))
         files, written, points, bad = [], [], [], []
         total = len(chosen) + bool(boundary)
+        usd = _usd_writer(frames_path, f, chosen) if ext == "usd" else None
         for done, k in enumerate(chosen, 1):
             try:
                 data = read_frame(f, k)
@@ -101,20 +113,31 @@ def export_particles(frames_path, out_dir, fmt, frames=None, boundary=False, pro
                 arrays.update((name, a) for name, a in constants.items() if name not in arrays)
                 arrays = {name: a[keep] for name, a in arrays.items()}
                 arrays["id"] = np.flatnonzero(keep).astype(np.int32)
-                path = os.path.join(str(out_dir), NAME.format(frame=k, ext=ext))
-                write_points(path, ext, data["position"][keep], arrays)
-                files.append(path)
+                if usd is not None:
+                    usd.add(k, data["position"][keep],
+                            {name: _storable(a) for name, a in arrays.items()})
+                else:
+                    path = os.path.join(str(out_dir), NAME.format(frame=k, ext=ext))
+                    write_points(path, ext, data["position"][keep], arrays)
+                    files.append(path)
                 written.append(k)
                 points.append(int(keep.sum()))
             if progress:
                 progress(done, total)
+        if usd is not None:
+            files.append(_save_usd(usd, os.path.join(str(out_dir), USD_NAME)))
         walls = None
         if boundary:
             b = f["boundary"]
             nb = b["position"].shape[0]
-            walls = os.path.join(str(out_dir), BOUNDARY_NAME.format(ext=ext))
-            write_points(walls, ext, b["position"][()],
-                         _per_particle(b, nb, skip=("position", VERTEX_INDEX)))
+            wall_data = _per_particle(b, nb, skip=("position", VERTEX_INDEX))
+            if usd is not None:  # the walls never move: default (time-less) values
+                walls = os.path.join(str(out_dir), USD_BOUNDARY_NAME)
+                _save_usd(_usd_writer(frames_path, f, chosen, b["position"][()], wall_data),
+                          walls)
+            else:
+                walls = os.path.join(str(out_dir), BOUNDARY_NAME.format(ext=ext))
+                write_points(walls, ext, b["position"][()], wall_data)
             files.append(walls)
             if progress:
                 progress(total, total)
@@ -216,3 +239,24 @@ def _make_folder(out_dir):
     except OSError as e:
         raise ExportError(f"{out_dir}: cannot make the output folder "
                           f"({os_error_text(e)})") from None
+
+
+def _usd_writer(frames_path, f, chosen, walls=None, wall_data=None):
+    """An io.usd.PointsWriter for the ``chosen`` frames of the open frame file ``f``
+    (widths = the particle spacing, the frame file's fps); with ``walls`` (positions)
+    and ``wall_data`` the walls' ``/boundary`` points as default (time-less) values."""
+    from .usd import PointsWriter, fps_of
+
+    first, last = (min(chosen), max(chosen)) if chosen else (0, 0)
+    w = PointsWriter(fps_of(frames_path), first, last, float(f.attrs["particle_spacing"]),
+                     name="particles" if walls is None else "boundary")
+    if walls is not None:
+        w.add(0, walls, {name: _storable(a) for name, a in wall_data.items()}, time="default")
+    return w
+
+
+def _save_usd(writer, path):
+    try:
+        return writer.save(path)
+    except OSError as e:
+        raise ExportError(f"{path}: cannot write ({os_error_text(e)})") from None

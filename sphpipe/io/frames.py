@@ -165,14 +165,8 @@ class FrameWriter:
         self.close()
 
 
-# what open_frames requires of a file unless told less: the groups every command reads
-NEEDS_FILE = ("frames", "particles/mass", "boundary/position")
-
-
-def open_frames(path, needs=NEEDS_FILE):
-    """Open a frame file for reading; raises FormatError with one line if it is not one.
-    ``needs``: the groups and datasets the file must hold (default NEEDS_FILE; a reader
-    that uses less, as reconstruct, which needs ("frames",), passes what it reads)."""
+def open_frames(path):
+    """Open a frame file for reading; raises FormatError with one line if it is not one."""
     import os
 
     if os.path.isdir(path):
@@ -191,7 +185,7 @@ def open_frames(path, needs=NEEDS_FILE):
         f.close()
         raise FormatError(f"{path}: frame file format_version {version}, newer than this "
                           f"sphpipe ({__version__}) reads (up to {FORMAT_VERSION}); upgrade sphpipe")
-    missing = [k for k in needs if k not in f]
+    missing = [k for k in ("frames", "particles/mass", "boundary/position") if k not in f]
     if missing:
         f.close()
         raise FormatError(f"{path}: damaged frame file: no {missing[0]}")
@@ -224,25 +218,18 @@ def _open_error(path, e):
     return f"{path}: not an HDF5 file ({text.split(' (')[0][:120]})"
 
 
-def check_frame(f, index, needs=None):
+def check_frame(f, index):
     """FormatError naming the frame and what is wrong when frame ``index`` lacks a
-    dataset of the contract or one of the wrong length (a damaged or hand-edited file).
-    ``needs``: None (every dataset of FRAME_FIELDS and the attributes time, step, dt) or
-    the datasets the caller reads (then only the attribute time is required, and the
-    particle count comes from the frame's position where /particles/mass is missing)."""
+    dataset of the contract or one of the wrong length (a damaged or hand-edited file)."""
     name = f"{index:06d}"
     if name not in f["frames"]:
         raise FormatError(f"frame {index}: missing")
     g = f["frames"][name]
-    fields = FRAME_FIELDS if needs is None else tuple(needs)
-    if "particles/mass" in f:
-        n = f["particles/mass"].shape[0]
-    else:
-        n = g["position"].shape[0] if "position" in g and g["position"].shape else 0
-    for key in ("time", "step", "dt") if needs is None else ("time",):
+    n = f["particles/mass"].shape[0]
+    for key in ("time", "step", "dt"):
         if key not in g.attrs:
             raise FormatError(f"frame {index}: no attribute {key}")
-    for field in fields:
+    for field in FRAME_FIELDS:
         if field not in g:
             raise FormatError(f"frame {index}: no dataset {field}")
         shape = g[field].shape
@@ -256,11 +243,10 @@ def frame_names(f):
     return sorted(f["frames"].keys(), key=int)
 
 
-def read_frame(f, index, needs=None):
-    """Dict of arrays plus 'time', 'step', 'dt' (those it has, with ``needs``) for frame
-    number ``index`` (FormatError naming the frame if it is damaged; ``needs`` as
-    check_frame's)."""
-    check_frame(f, index, needs)
+def read_frame(f, index):
+    """Dict of arrays plus 'time', 'step', 'dt' for frame number ``index`` (FormatError
+    naming the frame if it is damaged)."""
+    check_frame(f, index)
     g = f["frames"][f"{index:06d}"]
     try:
         out = {name: g[name][()] for name in g.keys() if name != "bodies"}
@@ -269,7 +255,7 @@ def read_frame(f, index, needs=None):
     except (OSError, KeyError) as e:
         why = " ".join(str(e).split())[:120]
         raise FormatError(f"frame {index}: unreadable ({why})") from None
-    out.update({k: g.attrs[k] for k in ("time", "step", "dt") if k in g.attrs})
+    out.update({k: g.attrs[k] for k in ("time", "step", "dt")})
     return out
 
 
