@@ -104,21 +104,29 @@ def _stopped_line(result, output):
 
 
 @main.command()
-@click.argument("frames", type=click.Path(dir_okay=False))
+@click.argument("frames", type=click.Path())
 @click.option("-o", "--output", "output", required=True, type=click.Path(file_okay=False),
               help="Folder for the meshes (created if missing).")
 @click.option("--frames", "frame_spec", default=None, metavar="START:STOP:STEP",
               help="Frames to reconstruct (Python slice of frame numbers; default all).")
 @click.option("--force", is_flag=True, help="Rewrite meshes that exist with the same settings.")
+@click.option("--spacing", type=float, default=None, metavar="M",
+              help="Particle spacing in metres of other tools' particle files (twice "
+                   "splashsurf's -r); required for them.")
 @surface_options
 @workers_option
 @progress_option
-def reconstruct(frames, output, frame_spec, force, workers, progress, **surface):
+def reconstruct(frames, output, frame_spec, force, spacing, workers, progress, **surface):
     """Reconstruct one surface mesh per frame of FRAMES into OUTPUT.
+
+    FRAMES is a frame file (HDF5), or other tools' particle files: a VTK, VTU, PLY, XYZ
+    or BGEO file, a quoted glob pattern or a folder of them (file k, in the order of the
+    numbers in their names, is frame k).
 
     \b
     Example:
-      sphpipe reconstruct out/dam_break.h5 -o out/meshes --smooth 5"""
+      sphpipe reconstruct out/dam_break.h5 -o out/meshes --smooth 5
+      sphpipe reconstruct 'out/particles_*.vtk' -o out/meshes --spacing 0.02"""
     from .io.frames import FormatError
     from .surface.run import parse_formats, reconstruct_file
 
@@ -131,7 +139,7 @@ def reconstruct(frames, output, frame_spec, force, workers, progress, **surface)
 
     try:
         r = reconstruct_file(frames, output, frames=frame_spec, force=force, progress=report,
-                             **kwargs)
+                             spacing=spacing, **kwargs)
     except FormatError as e:
         fail(str(e))
     finally:

@@ -165,8 +165,14 @@ class FrameWriter:
         self.close()
 
 
-def open_frames(path):
-    """Open a frame file for reading; raises FormatError with one line if it is not one."""
+# what open_frames requires of a file unless told less: the groups every command reads
+NEEDS_FILE = ("frames", "particles/mass", "boundary/position")
+
+
+def open_frames(path, needs=NEEDS_FILE):
+    """Open a frame file for reading; raises FormatError with one line if it is not one.
+    ``needs``: the groups and datasets the file must hold (default NEEDS_FILE; a reader
+    that uses less, as reconstruct, which needs ("frames",), passes what it reads)."""
     import os
 
     if os.path.isdir(path):
@@ -185,7 +191,7 @@ def open_frames(path):
         f.close()
         raise FormatError(f"{path}: frame file format_version {version}, newer than this "
                           f"sphpipe ({__version__}) reads (up to {FORMAT_VERSION}); upgrade sphpipe")
-    missing = [k for k in ("frames", "particles/mass", "boundary/position") if k not in f]
+    missing = [k for k in needs if k not in f]
     if missing:
         f.close()
         raise FormatError(f"{path}: damaged frame file: no {missing[0]}")
@@ -218,18 +224,25 @@ def _open_error(path, e):
     return f"{path}: not an HDF5 file ({text.split(' (')[0][:120]})"
 
 
-def check_frame(f, index):
+def check_frame(f, index, needs=None):
     """FormatError naming the frame and what is wrong when frame ``index`` lacks a
-    dataset of the contract or one of the wrong length (a damaged or hand-edited file)."""
+    dataset of the contract or one of the wrong length (a damaged or hand-edited file).
+    ``needs``: None (every dataset of FRAME_FIELDS and the attributes time, step, dt) or
+    the datasets the caller reads (then only the attribute time is required, and the
+    particle count comes from the frame's position where /particles/mass is missing)."""
     name = f"{index:06d}"
     if name not in f["frames"]:
         raise FormatError(f"frame {index}: missing")
     g = f["frames"][name]
-    n = f["particles/mass"].shape[0]
-    for key in ("time", "step", "dt"):
+    fields = FRAME_FIELDS if needs is None else tuple(needs)
+    if "particles/mass" in f:
+        n = f["particles/mass"].shape[0]
+    else:
+        n = g["position"].shape[0] if "position" in g and g["position"].shape else 0
+    for key in ("time", "step", "dt") if needs is None else ("time",):
         if key not in g.attrs:
             raise FormatError(f"frame {index}: no attribute {key}")
-    for field in FRAME_FIELDS:
+    for field in fields:
         if field not in g:
             raise FormatError(f"frame {index}: no dataset {field}")
         shape = g[field].shape
@@ -243,10 +256,11 @@ def frame_names(f):
     return sorted(f["frames"].keys(), key=int)
 
 
-def read_frame(f, index):
-    """Dict of arrays plus 'time', 'step', 'dt' for frame number ``index`` (FormatError
-    naming the frame if it is damaged)."""
-    check_frame(f, index)
+def read_frame(f, index, needs=None):
+    """Dict of arrays plus 'time', 'step', 'dt' (those it has, with ``needs``) for frame
+    number ``index`` (FormatError naming the frame if it is damaged; ``needs`` as
+    check_frame's)."""
+    check_frame(f, index, needs)
     g = f["frames"][f"{index:06d}"]
     try:
         out = {name: g[name][()] for name in g.keys() if name != "bodies"}
@@ -255,7 +269,7 @@ def read_frame(f, index):
     except (OSError, KeyError) as e:
         why = " ".join(str(e).split())[:120]
         raise FormatError(f"frame {index}: unreadable ({why})") from None
-    out.update({k: g.attrs[k] for k in ("time", "step", "dt")})
+    out.update({k: g.attrs[k] for k in ("time", "step", "dt") if k in g.attrs})
     return out
 
 

@@ -71,12 +71,14 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                      correction=True, influence_radius=None, radius=None,
                      liquid_influence_radius=None, liquid_radius=None,
                      grid_spacing=None, by=None, smooth_iterations=0, decimate=0.0,
-                     materials=None, iso=None, workers=1, progress=None):
+                     materials=None, iso=None, workers=1, progress=None, spacing=None):
     """Write one mesh per selected frame of ``frames_path`` into ``out_dir``.
 
     Parameters
     ----------
-    frames_path : path of a sphpipe frame file (HDF5).
+    frames_path : path of a sphpipe frame file (HDF5), or other tools' particle files
+        (sources.is_particle_source: a VTK, VTU, PLY, XYZ or BGEO file, a glob pattern or
+        a folder of them; file k of the sequence is frame k).
     out_dir : folder for the meshes, created if missing.
     fmt : one of io.meshes.FORMATS, or several comma-separated (parse_formats): each
         frame's mesh is written in each, with a ``.series`` per format; default
@@ -92,6 +94,8 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
         only their particles are reconstructed (the frame file's ``material_names``).
     workers : frames reconstructed at once, each in its own process (>= 1).
     progress : callable(done, total) or None.
+    spacing : the particle spacing (m) of other tools' particle files, required for them;
+        refused for a frame file, which has its own.
 
     Meshes an earlier reconstruct left in ``out_dir`` for frames this file does not have
     (a shorter re-simulation) are removed, with their sidecars.
@@ -109,7 +113,7 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                             radius=radius, liquid_influence_radius=liquid_influence_radius,
                             liquid_radius=liquid_radius, grid_spacing=grid_spacing, by=by,
                             smooth_iterations=smooth_iterations, decimate=decimate,
-                            materials=materials, iso=iso)
+                            materials=materials, iso=iso, spacing=spacing)
     total = len(plan.chosen)
     count = dict(done=plan.skipped, written=0)
     if progress:
@@ -165,12 +169,23 @@ class ReconstructPlan:
 def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, force=False,
                      correction=True, influence_radius=None, radius=None, grid_spacing=None,
                      by=None, smooth_iterations=0, decimate=0.0, liquid_influence_radius=None,
-                     liquid_radius=None, materials=None, iso=None):
+                     liquid_radius=None, materials=None, iso=None, spacing=None):
     """The frames of ``frames_path`` whose meshes in ``out_dir`` are missing or stale
     (reconstruct_file's arguments); creates ``out_dir``. Returns a ReconstructPlan."""
+    from .sources import is_particle_source, plan_particles
+
     formats = parse_formats(fmt)
     _parts(by)
-    with open_frames(frames_path) as f:
+    if is_particle_source(frames_path):
+        return plan_particles(frames_path, out_dir, formats, frames, force, by, spacing, dict(
+            correction=correction, influence_radius=influence_radius, radius=radius,
+            liquid_influence_radius=liquid_influence_radius, liquid_radius=liquid_radius,
+            grid_spacing=grid_spacing, smooth_iterations=smooth_iterations,
+            decimate=decimate, iso=iso), materials)
+    if spacing is not None:
+        raise FormatError(f"{frames_path}: --spacing is for other tools' particle files; a "
+                          f"frame file has its own particle_spacing")
+    with open_frames(frames_path, needs=("frames",)) as f:
         names = frame_names(f)
         spacing = float(f.attrs["particle_spacing"])
         try:
@@ -197,7 +212,7 @@ def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
         todo, skipped, bad = [], 0, []
         for k in chosen:
             try:
-                check_frame(f, k)
+                check_frame(f, k, needs=READS)
                 g = f["frames"][f"{k:06d}"]
                 t = float(g.attrs["time"])
                 # the frame's content, so that a re-simulated file is not taken as up to date
@@ -336,26 +351,38 @@ def reconstruct_frame(job, k, digest, force=False):
     if not force and _frame_up_to_date(job["out_dir"], job["formats"], job["by"], k, job["meta"],
                                        digest):
         return False
-    with open_frames(job["frames_path"]) as f:
-        data = read_frame(f, k)
-        chosen = None
-        if job.get("materials") is not None:  # a particle's material does not change
-            chosen = np.isin(f["particles"]["material"][()], job["materials"])
+    chosen, named = None, {}
+    if job.get("particle_files"):  # another tool's particle file (sources.py)
+        from .sources import frame_data
+
+        data = frame_data(job["particle_files"][k])
+        named = {"particle_file": job["particle_names"][k]}
+    else:
+        with open_frames(job["frames_path"], needs=("frames",)) as f:
+            data = read_frame(f, k, needs=READS)
+            if job.get("materials") is not None:  # a particle's material does not change
+                chosen = np.isin(f["particles"]["material"][()], job["materials"])
     pos = data["position"].astype(np.float64)
-    attrs = {"temperature": data["temperature"], "phase": data["phase"],
-             "object_id": data["object_id"], "velocity": data["velocity"]}
+    attrs = data.get("attributes") or {n: data[n] for n in READS if n != "position"}
     for tag, phases in PARTS[job["by"]]:
         keep = np.isin(data["phase"], phases)
         if chosen is not None:
             keep &= chosen
         mesh = reconstruct(pos[keep], job["params"], {n: a[keep] for n, a in attrs.items()})
-        side = dict(job["meta"], frame=k, time=float(data["time"]), positions=digest,
+        side = dict(job["meta"], **named, frame=k, time=float(data.get("time", k)),
+                    positions=digest,
                     part=tag.strip("_") or "all", vertices=int(len(mesh.vertices)),
                     bounds=_bounds(mesh.vertices), extent=_extent(pos[keep]))
         for f in job["formats"]:
             write_mesh(os.path.join(job["out_dir"], mesh_name(k, f, tag)), mesh, f,
                        metadata=side)
     return True
+
+
+# the frame datasets reconstruct reads (check_frame's needs): the positions and phases,
+# and the attributes carried onto the vertices; the others (strain, pressure, ...) and
+# /boundary may be missing
+READS = ("position", "temperature", "phase", "object_id", "velocity")
 
 
 def _bounds(vertices):
