@@ -86,9 +86,12 @@ def options(*decorators):
 surface_options = options(
     click.option("--format", "fmt", default=DEFAULT_FORMAT, show_default=True,
                  help="Mesh format(s), comma-separated: vtu (ParaView, PyVista; the "
-                      "default), ply (Blender), vtk, obj, stl; vtu, ply and vtk keep "
-                      "temperature, phase, object_id, velocity and the normals; coordinates "
-                      "are float32."),
+                      "default), ply (Blender), vtk, obj, stl, usd (one time-sampled "
+                      "surface.usdc for Blender, Houdini, usdview, built from the VTUs, "
+                      "which are written too unless ply or vtk is asked for; needs "
+                      "usd-core: pip install 'sphpipe[usd]'); vtu, ply, vtk and usd keep "
+                      "temperature, phase, object_id, velocity and the normals; "
+                      "coordinates are float32."),
     click.option("--no-correction", is_flag=True,
                  help="Plain Zhu & Bridson 2005 (f = 1) instead of the paper's correction."),
     click.option("--influence-radius", type=float, default=None,
