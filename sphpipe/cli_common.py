@@ -136,10 +136,11 @@ render_options = options(
     click.option("--color-by", type=click.Choice(["auto", "temperature", "material", "phase",
                                                   "object"]),
                  default=None,
-                 help="Colour by temperature (fixed range from the scene), material (each "
-                      "material's colour), phase or object; auto: temperature when the "
-                      "objects start at different temperatures, else material [default: the "
-                      "scene's render.color_by]."),
+                 help="Colour by temperature (fixed range from the scene; without one, "
+                      "the meshes' own), material (each material's colour), phase or "
+                      "object; auto: temperature when the objects start at different "
+                      "temperatures (without a scene: when the meshes' differ), else "
+                      "material [default: the scene's render.color_by]."),
     click.option("--resolution", default=None, metavar="WxH",
                  help="Image size in pixels [default: the scene's, 1280x720]."),
     click.option("--colormap", default=None, help="Matplotlib colormap for temperature."),

@@ -546,3 +546,38 @@ def test_the_format_written_last_is_drawn_when_a_folder_holds_two(tmp_path):
         os.utime(tmp_path / f"frame_{k:06d}.vtu", (now - SAME_RUN / 2, now - SAME_RUN / 2))
     assert mesh_sequence(str(tmp_path)) == {k: [str(tmp_path / f"frame_{k:06d}.vtu")]
                                             for k in range(3)}
+
+
+def test_meshes_without_a_scene_are_coloured_over_their_own_temperatures(tmp_path):
+    """A folder of VTU meshes that names no frame file (another tool's output), with a
+    temperature of 0 on one box and 100 on the other: by default (auto) and with
+    --color-by temperature the two boxes take the two ends of the colormap (the data's
+    own range); before, auto painted both one colour and temperature mapped both to the
+    bottom of a fixed 283-303 K range."""
+    import meshio
+    import trimesh
+
+    from sphpipe.render.images import plan_meshes, render_meshes
+
+    left = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    left.apply_translation((0.05, 0.05, 0.05))
+    right = left.copy()
+    right.apply_translation((0.15, 0.0, 0.0))
+    both = trimesh.util.concatenate([left, right])
+    temperature = np.where(both.vertices[:, 0] < 0.1, 0.0, 100.0).astype(np.float32)
+    d = tmp_path / "m"
+    d.mkdir()
+    meshio.write(str(d / "frame_000000.vtu"),
+                 meshio.Mesh(both.vertices, [("triangle", both.faces)],
+                             point_data={"temperature": temperature}))
+    plan = plan_meshes(str(d), str(tmp_path / "plan"))
+    assert plan.settings.color_by == "temperature"
+    assert plan.settings.temperature_range == (0.0, 100.0)
+    for by in (None, "temperature"):
+        png = render_meshes(str(d), str(tmp_path / f"png{by}"), color_by=by,
+                            resolution=(160, 120), shadows=False)["pngs"][0]
+        img = _image(png).astype(float)
+        cold = np.sum(img[..., 2] > img[..., 0] + 60)  # coolwarm's blue end
+        warm = np.sum(img[..., 0] > img[..., 2] + 60)  # its red end
+        print(f"\ncolor_by {by}: cold pixels {cold}, warm pixels {warm}")
+        assert cold > 300 and warm > 300

@@ -20,7 +20,7 @@ from .camera import VIEW_ANGLE, coherent_extent, resolve_camera
 from .camera import CameraSpec, fit_camera  # noqa: F401 (the camera's names, here for callers)
 from .canvas import LOOK_VERSION, Canvas
 from .inputs import (CELL, file_signature, frame_particles, mesh_extents, mesh_sequence,
-                     read_mesh, select_frames, source_and_frame, source_of)
+                     read_mesh, select_frames, source_and_frame, source_of, temperature_span)
 from .settings import RenderError, settings_for
 
 PNG_RE = re.compile(r"^frame_\d{6,}\.png$")
@@ -272,13 +272,18 @@ def plan_meshes(mesh_dir, out_dir, force=False, frames=None, **options):
     reaches every vertex. Returns a RenderPlan (draw its todo with mesh_loader)."""
     every = mesh_sequence(mesh_dir)
     chosen = select_frames(every, frames)
-    settings = settings_for(source_of(next(iter(chosen.values()))), **options)
+    source = source_of(next(iter(chosen.values())))
+    settings = settings_for(source, **options)
     spacing = settings.particle_spacing
     old = load_manifest(out_dir).get("extents") or {}
     cache = dict(old.get("meshes", {})) if old.get("spacing") == spacing else {}
-    stats = mesh_extents([p for paths in chosen.values() for p in paths], spacing, cache)
+    paths = [p for paths in chosen.values() for p in paths]
+    stats = mesh_extents(paths, spacing, cache)
     if not stats:
         raise RenderError(f"{mesh_dir}: every mesh is empty")
+    if source is None or not os.path.exists(source):  # no scene: the data's own range
+        settings = settings_for(source, data_temperature=temperature_span(paths, cache),
+                                **options)
     names = {os.path.basename(p) for paths in every.values() for p in paths}
     cache = {n: v for n, v in sorted(cache.items()) if n in names}
     lo, hi = _bounds([fit for fit, _ in stats.values()])

@@ -107,22 +107,24 @@ def mesh_extents(paths, spacing, cache=None):
     extent of the largest connected clusters of the mesh's vertices that hold 99 % of them
     (camera.coherent_extent, cells CELL particle spacings wide), ``bounds`` all of them.
     ``spacing`` None: twice the mesh's median edge length (marching cubes' edges are
-    about half a spacing). ``cache`` {name: [signature, fit, bounds]}
-    (JSON-able, updated here) spares reading meshes whose file has not changed."""
+    about half a spacing). ``cache`` {name: [signature, fit, bounds, temperatures]}
+    (JSON-able, updated here; temperatures: the mesh's (lowest, highest) vertex
+    temperature or None, see temperature_span) spares reading meshes whose file has not
+    changed."""
     cache = {} if cache is None else cache
     out = {}
     for p in paths:
         sig = file_signature([p])[0]
         name = os.path.basename(p)
         hit = cache.get(name)
-        if hit is not None and hit[0] == sig:
+        if hit is not None and hit[0] == sig and len(hit) == 4:
             if hit[1] is not None:
                 out[p] = tuple(tuple(np.asarray(b, dtype=float) for b in box)
-                               for box in hit[1:])
+                               for box in hit[1:3])
             continue
-        pts, faces, _ = read_mesh(p)
+        pts, faces, data = read_mesh(p)
         if len(pts) == 0:
-            cache[name] = [sig, None, None]
+            cache[name] = [sig, None, None, None]
             continue
         if spacing:
             cell = CELL * spacing
@@ -133,9 +135,23 @@ def mesh_extents(paths, spacing, cache=None):
             cell = float(np.ptp(pts, axis=0).max()) or 1.0
         fit = coherent_extent(pts, cell)
         bounds = (pts.min(axis=0), pts.max(axis=0))
-        cache[name] = [sig, [b.tolist() for b in fit], [b.tolist() for b in bounds]]
+        t = np.asarray(data.get("temperature", ()), dtype=float)
+        t = t[np.isfinite(t)]
+        span = [float(t.min()), float(t.max())] if len(t) else None
+        cache[name] = [sig, [b.tolist() for b in fit], [b.tolist() for b in bounds], span]
         out[p] = (fit, bounds)
     return out
+
+
+def temperature_span(paths, cache):
+    """(lowest, highest) vertex temperature of the meshes ``paths`` from mesh_extents'
+    ``cache`` (their own data: for meshes without a scene to give the colour range), or
+    None when none has one."""
+    spans = [cache[os.path.basename(p)][3] for p in paths]
+    spans = [t for t in spans if t is not None]
+    if not spans:
+        return None
+    return (min(t[0] for t in spans), max(t[1] for t in spans))
 
 
 def frame_particles(frames_path, k):

@@ -116,8 +116,12 @@ def _materials(scene, names):
 def settings_for(frames_path=None, color_by=None, resolution=None, shadows=None,
                  colormap=None, temperature_range=None, clip=None, camera=None,
                  azimuth=None, elevation=None, distance=None, camera_position=None,
-                 focal_point=None, fps=None, see_through=None):
+                 focal_point=None, fps=None, see_through=None, data_temperature=None):
     """RenderSettings from the scene in ``frames_path`` (may be None) and CLI overrides.
+
+    ``data_temperature``: (lowest, highest) temperature of the data to draw, used where
+    there is no scene (meshes of another tool's particles, a frame file moved away): the
+    colour range is the data's own, and ``auto`` colours by temperature when they differ.
 
     ``camera``: None or 'scene' (the scene's [render] camera), or a preset name (camera.
     PRESETS), which replaces the scene's camera; ``azimuth``, ``elevation``, ``distance``,
@@ -140,8 +144,14 @@ def settings_for(frames_path=None, color_by=None, resolution=None, shadows=None,
             {o.temperature for o in scene.objects}) > 1)
         extra["materials"], extra["object_material"] = _materials(
             scene, attrs.get("material_names", ()))
-    elif r.movie_fps:
-        extra["movie_fps"] = float(r.movie_fps)
+    else:
+        if r.movie_fps:
+            extra["movie_fps"] = float(r.movie_fps)
+        if data_temperature is not None:
+            lo, hi = (float(v) for v in data_temperature)
+            mid, half = 0.5 * (lo + hi), max(0.5 * (hi - lo), 0.5)
+            extra["temperature_range"] = (mid - half, mid + half)
+            extra["varied_temperature"] = hi > lo
     if fps is not None:
         if not (np.isfinite(fps) and 0 < fps <= 240):
             raise RenderError(f"--fps {fps}: expected frames per second above 0, at most 240")
