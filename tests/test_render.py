@@ -581,3 +581,44 @@ def test_meshes_without_a_scene_are_coloured_over_their_own_temperatures(tmp_pat
         warm = np.sum(img[..., 0] > img[..., 2] + 60)  # its red end
         print(f"\ncolor_by {by}: cold pixels {cold}, warm pixels {warm}")
         assert cold > 300 and warm > 300
+
+
+def _speckle(png):
+    """Mean |L - median5(L)| of the image's luminance over the floor's pixels (grey, not
+    the sky) whose 5 x 5 neighbourhood is floor too: a smooth shadow gives little, a
+    speckled one (holes between splatted vertices) much more."""
+    from scipy.ndimage import binary_erosion, median_filter
+
+    img = _image(png).astype(float)
+    lum = img.mean(axis=2)
+    floor = (img.max(axis=2) - img.min(axis=2) < 10) & (lum < 225)
+    core = binary_erosion(floor, np.ones((5, 5)))
+    return float(np.abs(lum - median_filter(lum, 5))[core].mean())
+
+
+def test_a_coarse_mesh_casts_a_smooth_shadow(tmp_path, monkeypatch):
+    """A 162-vertex sphere 5 cm above the floor (a mesh far coarser than the floor's
+    shadow cells): its triangles are sampled for the shadow (canvas.surface_samples), so
+    the shadow has no holes. Speckle measure (_speckle) measured 0.015 at 640 x 480;
+    with the vertices alone, as before, 0.130: asserted below 0.05, and above it with
+    the vertices alone."""
+    import meshio
+    import trimesh
+
+    from sphpipe.render import canvas
+    from sphpipe.render.images import render_meshes
+
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.1)
+    ball.apply_translation((0.0, 0.0, 0.15))
+    d = tmp_path / "m"
+    d.mkdir()
+    meshio.write(str(d / "frame_000000.vtu"),
+                 meshio.Mesh(ball.vertices, [("triangle", ball.faces)],
+                             point_data={"phase": np.zeros(len(ball.vertices), np.int8)}))
+    smooth = _speckle(render_meshes(str(d), str(tmp_path / "a"),
+                                    resolution=(640, 480))["pngs"][0])
+    monkeypatch.setattr(canvas, "surface_samples", lambda pts, faces, step: pts)
+    dotted = _speckle(render_meshes(str(d), str(tmp_path / "b"),
+                                    resolution=(640, 480))["pngs"][0])
+    print(f"\nspeckle: triangles sampled {smooth:.3f}, vertices alone {dotted:.3f}")
+    assert smooth < 0.05 < dotted

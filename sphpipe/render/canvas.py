@@ -295,7 +295,8 @@ class Canvas:
                           metallic=0.0, opacity=opacity, nan_color=(0.6, 0.6, 0.6),
                           **LOOK[liq], **colour)
         # what casts the shadow: the part's vertices, or what is left of them after the cut
-        self.shadow_points.extend(clipped if s.clip else [pts])
+        self.shadow_points.extend(clipped if s.clip else
+                                  [surface_samples(pts, faces, 0.5 * min(self.cell))])
 
     def _floor_colours(self, points):
         """(V, 3) uint8 colours of the floor's vertices: FLOOR_RGB, darkened up to
@@ -350,6 +351,31 @@ class Canvas:
 
     def close(self):
         self.p.close()
+
+
+def surface_samples(pts, faces, step, most=32):
+    """The vertices ``pts`` plus, on every triangle of ``faces`` with an edge longer than
+    ``step``, a barycentric lattice of points no farther apart than ``step`` (at most
+    ``most`` to an edge): what casts the floor's shadow. Splatting the vertices alone
+    left a speckle of holes under a mesh coarser than the floor's cells (the goldens'
+    blocks, drawn without a frame file, had it); a marching-cubes surface whose particle
+    spacing is known (its edges under half a spacing, the cells one) gets its vertices
+    only."""
+    faces = np.asarray(faces)
+    if len(faces) == 0:
+        return pts
+    tri = pts[faces]  # (F, 3, 3)
+    edge = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+    level = np.minimum(np.ceil(edge / step), most).astype(np.int64)
+    out = [pts]
+    for n in np.unique(level[level > 1]):
+        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+        keep = (i + j <= n).ravel()
+        a, b = i.ravel()[keep] / n, j.ravel()[keep] / n
+        t = tri[level == n]
+        out.append((a[None, :, None] * t[:, None, 0] + b[None, :, None] * t[:, None, 1]
+                    + (1.0 - a - b)[None, :, None] * t[:, None, 2]).reshape(-1, 3))
+    return np.concatenate(out)
 
 
 def submerged(parts, sample=64, share=0.1):
