@@ -113,10 +113,13 @@ def _stopped_line(result, output):
 @click.option("--spacing", type=float, default=None, metavar="M",
               help="Particle spacing in metres of other tools' particle files (twice "
                    "splashsurf's -r); required for them.")
+@click.option("--up", "up", default=None, type=click.Choice(["z", "y"]),
+              help="The up axis of other tools' particle files: y for SPlisHSPlasH's and "
+                   "Houdini's, turned to sphpipe's z [default: z].")
 @surface_options
 @workers_option
 @progress_option
-def reconstruct(frames, output, frame_spec, force, spacing, workers, progress, **surface):
+def reconstruct(frames, output, frame_spec, force, spacing, up, workers, progress, **surface):
     """Reconstruct one surface mesh per frame of FRAMES into OUTPUT.
 
     FRAMES is a frame file (HDF5), or other tools' particle files: a VTK, VTU, PLY, XYZ
@@ -126,7 +129,8 @@ def reconstruct(frames, output, frame_spec, force, spacing, workers, progress, *
     \b
     Example:
       sphpipe reconstruct out/dam_break.h5 -o out/meshes --smooth 5
-      sphpipe reconstruct 'out/particles_*.vtk' -o out/meshes --spacing 0.02"""
+      sphpipe reconstruct 'out/particles_*.vtk' -o out/meshes --spacing 0.02
+      sphpipe reconstruct 'splish/vtk/ParticleData_Fluid_*.vtk' -o m --spacing 0.05 --up y"""
     from .io.frames import FormatError
     from .surface.run import parse_formats, reconstruct_file
 
@@ -139,7 +143,7 @@ def reconstruct(frames, output, frame_spec, force, spacing, workers, progress, *
 
     try:
         r = reconstruct_file(frames, output, frames=frame_spec, force=force, progress=report,
-                             spacing=spacing, **kwargs)
+                             spacing=spacing, up=up, **kwargs)
     except FormatError as e:
         fail(str(e))
     finally:

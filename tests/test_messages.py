@@ -101,8 +101,8 @@ def test_sphpipe_alone_prints_its_usage_on_lines_and_exits_2(capsys, monkeypatch
 
 # what run does not take from the stage commands, and why: it renders meshes, always
 # writes the movie, has its own -o folder, and reconstructs its own frame file (whose
-# spacing it knows: --spacing is for other tools' particle files)
-NOT_FOR_RUN = {"--particles", "--movie", "-o", "--output", "--spacing"}
+# spacing and up axis it knows: --spacing and --up are for other tools' particle files)
+NOT_FOR_RUN = {"--particles", "--movie", "-o", "--output", "--spacing", "--up"}
 
 
 def test_run_takes_every_option_of_reconstruct_and_render():

@@ -233,3 +233,80 @@ def test_a_frame_file_without_what_reconstruct_does_not_read_still_reconstructs(
         check_frame(f, 0, needs=("position", "phase"))
         with pytest.raises(FormatError, match="frame 0: no dataset strain"):
             check_frame(f, 0, needs=("position", "strain"))
+
+
+def test_y_up_particles_are_turned_to_z_up(run):
+    """The export's particles turned to y up ((x, y, z) -> (x, z, -y), as SPlisHSPlasH and
+    Houdini write them), velocity too, reconstructed with --up y: the frame file's own
+    surface (vertices to 1e-6 m, velocity carried as the frame file's)."""
+    import meshio
+
+    from sphpipe.io.export import export_particles
+
+    d, h5, mine = run
+    out = d / "export_y_up"
+    export_particles(h5, out, "vtk")
+    for name in os.listdir(out):
+        m = meshio.read(out / name)
+
+        def y_up(a):
+            return np.stack([a[:, 0], a[:, 2], -a[:, 1]], axis=1)
+
+        data = {k: (y_up(v) if v.ndim == 2 and v.shape[1] == 3 else v)
+                for k, v in m.point_data.items()}
+        meshio.write(out / name, meshio.Mesh(y_up(m.points), m.cells, point_data=data),
+                     file_format="vtk42", binary=True)
+    theirs = d / "mesh_y_up"
+    r = _cli(["reconstruct", out / "particles_*.vtk", "-o", theirs, "--spacing", SPACING,
+              "--up", "y"], d)
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    _same_surface(mine, theirs)
+
+
+def test_a_splishsplash_run_is_reconstructed_and_rendered(tmp_path):
+    """SPlisHSPlasH's own VTK particle output (pysplishsplash 2.19, a bench dependency:
+    skipped where it is not installed) of a small dam break, y up: `sphpipe reconstruct
+    'ParticleData_Fluid_*.vtk' --spacing 0.05 --up y` gives a mesh per file, z up (the
+    first surface wraps the first file's particles turned to z up, less than a spacing
+    out on every side; the velocity carried as a vector), and `sphpipe render` draws
+    each."""
+    import glob
+    import importlib.util
+
+    if importlib.util.find_spec("pysplishsplash") is None:  # not imported here: see below
+        pytest.skip("pysplishsplash (a bench dependency) is not installed")
+
+    import meshio
+
+    import splishsplash_particles as spl
+
+    # in a child with the system libGLdispatch preloaded: importing pysplishsplash
+    # without it segfaults (benchmarks/splishsplash_dambreak.py)
+    env = dict(os.environ, OMP_NUM_THREADS="2")
+    lib = "/usr/lib/x86_64-linux-gnu/libGLdispatch.so.0"
+    if os.path.exists(lib):
+        env["LD_PRELOAD"] = lib
+    r = subprocess.run([sys.executable, spl.__file__, str(tmp_path / "spl")], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-500:]
+    files = glob.glob(str(tmp_path / "spl" / "out" / "vtk" / "ParticleData_Fluid_*.vtk"))
+    assert len(files) == 7
+    out = tmp_path / "meshes"
+    r = _cli(["reconstruct", str(tmp_path / "spl" / "out" / "vtk" / "ParticleData_Fluid_*.vtk"),
+              "-o", out, "--spacing", str(2 * spl.RADIUS), "--up", "y"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    first = meshio.read(out / "frame_000000.vtu")
+    lo, hi = first.points.min(axis=0), first.points.max(axis=0)
+    # the first file's particles, y up there: in z-up terms (x, -z, y)
+    p = meshio.read(sorted(files, key=lambda f: int(f.rsplit("_", 1)[1][:-4]))[0]).points
+    p = np.stack([p[:, 0], -p[:, 2], p[:, 1]], axis=1)
+    # the surface wraps the particles, less than a spacing out (0.6 spacings at a face)
+    assert np.all(lo < p.min(axis=0)) and np.all(hi > p.max(axis=0))
+    assert np.all(p.min(axis=0) - lo < 2 * spl.RADIUS)
+    assert np.all(hi - p.max(axis=0) < 2 * spl.RADIUS)
+    assert first.point_data["velocity"].shape == (len(first.points), 3)
+    r = _cli(["render", out, "-o", tmp_path / "png", "--resolution", "160x120",
+              "--no-progress"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert sorted(os.listdir(tmp_path / "png")).count("frame_000006.png") == 1
+    assert len(glob.glob(str(tmp_path / "png" / "frame_*.png"))) == 7

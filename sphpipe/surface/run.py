@@ -71,7 +71,8 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                      correction=True, influence_radius=None, radius=None,
                      liquid_influence_radius=None, liquid_radius=None,
                      grid_spacing=None, by=None, smooth_iterations=0, decimate=0.0,
-                     materials=None, iso=None, workers=1, progress=None, spacing=None):
+                     materials=None, iso=None, workers=1, progress=None, spacing=None,
+                     up=None):
     """Write one mesh per selected frame of ``frames_path`` into ``out_dir``.
 
     Parameters
@@ -113,7 +114,7 @@ def reconstruct_file(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                             radius=radius, liquid_influence_radius=liquid_influence_radius,
                             liquid_radius=liquid_radius, grid_spacing=grid_spacing, by=by,
                             smooth_iterations=smooth_iterations, decimate=decimate,
-                            materials=materials, iso=iso, spacing=spacing)
+                            materials=materials, iso=iso, spacing=spacing, up=up)
     total = len(plan.chosen)
     count = dict(done=plan.skipped, written=0)
     if progress:
@@ -169,7 +170,7 @@ class ReconstructPlan:
 def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, force=False,
                      correction=True, influence_radius=None, radius=None, grid_spacing=None,
                      by=None, smooth_iterations=0, decimate=0.0, liquid_influence_radius=None,
-                     liquid_radius=None, materials=None, iso=None, spacing=None):
+                     liquid_radius=None, materials=None, iso=None, spacing=None, up=None):
     """The frames of ``frames_path`` whose meshes in ``out_dir`` are missing or stale
     (reconstruct_file's arguments); creates ``out_dir``. Returns a ReconstructPlan."""
     from .sources import is_particle_source, plan_particles
@@ -181,7 +182,10 @@ def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
             correction=correction, influence_radius=influence_radius, radius=radius,
             liquid_influence_radius=liquid_influence_radius, liquid_radius=liquid_radius,
             grid_spacing=grid_spacing, smooth_iterations=smooth_iterations,
-            decimate=decimate, iso=iso), materials)
+            decimate=decimate, iso=iso), materials, up=up)
+    if up is not None:
+        raise FormatError(f"{frames_path}: --up is for other tools' particle files; a frame "
+                          f"file is z-up")
     if spacing is not None:
         raise FormatError(f"{frames_path}: --spacing is for other tools' particle files; a "
                           f"frame file has its own particle_spacing")
@@ -355,7 +359,7 @@ def reconstruct_frame(job, k, digest, force=False):
     if job.get("particle_files"):  # another tool's particle file (sources.py)
         from .sources import frame_data
 
-        data = frame_data(job["particle_files"][k])
+        data = frame_data(job["particle_files"][k], up=job.get("up", "z"))
         named = {"particle_file": job["particle_names"][k]}
     else:
         with open_frames(job["frames_path"], needs=("frames",)) as f:

@@ -169,11 +169,26 @@ def _join_vectors(data):
     return out
 
 
-def frame_data(path):
+UPS = ("z", "y")  # --up: the axis a file's "up" is (SPlisHSPlasH and Houdini: y)
+
+
+def to_z_up(a, up):
+    """(N, 3) positions or vectors of a file whose up axis is ``up``, in sphpipe's
+    frame (z up): y-up (x, y, z) becomes (x, -z, y), a turn of 90 degrees about x."""
+    a = np.asarray(a)
+    if up == "z" or a.ndim != 2 or a.shape[1] != 3:
+        return a
+    return np.stack([a[:, 0], -a[:, 2], a[:, 1]], axis=1)
+
+
+def frame_data(path, up="z"):
     """reconstruct_frame's view of one particle file: position, phase (the file's, else
     every particle liquid), time 0 and ``attributes`` (every per-point array, phase
-    included) to carry onto the vertices."""
+    included) to carry onto the vertices; with ``up`` "y" positions and every 3-vector
+    turned to z up (to_z_up)."""
     points, arrays = read_particles(path)
+    points = to_z_up(points, up)
+    arrays = {n: to_z_up(a, up) for n, a in arrays.items()}
     if "phase" in arrays:
         arrays["phase"] = np.rint(arrays["phase"]).astype(np.int8)
     else:
@@ -181,7 +196,8 @@ def frame_data(path):
     return dict(position=points, phase=arrays["phase"], attributes=arrays)
 
 
-def plan_particles(spec, out_dir, formats, frames, force, by, spacing, params, materials):
+def plan_particles(spec, out_dir, formats, frames, force, by, spacing, params, materials,
+                   up=None):
     """run.plan_reconstruct for other tools' particle files ``spec`` (is_particle_source):
     ``params`` the SurfaceParams keywords, ``spacing`` --spacing (required: none of
     these formats carries the particle spacing).
@@ -192,6 +208,9 @@ def plan_particles(spec, out_dir, formats, frames, force, by, spacing, params, m
     if materials is not None:
         raise FormatError(f"{spec}: --materials needs a frame file's material names; other "
                           f"tools' particle files have none")
+    up = "z" if up is None else str(up).lower()
+    if up not in UPS:
+        raise FormatError(f"--up {up}: expected one of {', '.join(UPS)}")
     files = particle_files(spec)
     if spacing is None:
         raise FormatError(f"{spec}: other tools' particle files do not say their particle "
@@ -212,7 +231,7 @@ def plan_particles(spec, out_dir, formats, frames, force, by, spacing, params, m
         surface = run.surface_params(spacing, **params)
     except FormatError as e:
         raise FormatError(f"{spec}: {e}") from None
-    meta = {"params": surface.as_dict(), "by": by, "spacing": float(spacing)}
+    meta = {"params": surface.as_dict(), "by": by, "spacing": float(spacing), "up": up}
     os.makedirs(out_dir, exist_ok=True)
     outputs = run._outputs(formats, by)
     series = {o: os.path.join(out_dir, f"surface{o[0]}.{o[1]}.series") for o in outputs}
@@ -228,7 +247,8 @@ def plan_particles(spec, out_dir, formats, frames, force, by, spacing, params, m
     # each file relative to the meshes (a folder moved as a whole still names them)
     names = [os.path.relpath(os.path.abspath(p), os.path.abspath(str(out_dir))) for p in files]
     job = dict(frames_path=str(spec), out_dir=str(out_dir), formats=formats, params=surface,
-               by=by, meta=meta, materials=None, particle_files=[os.path.abspath(p) for p in files],
+               by=by, meta=meta, materials=None, up=up,
+               particle_files=[os.path.abspath(p) for p in files],
                particle_names=names)
     return run.ReconstructPlan(job=job, todo=todo, chosen=chosen, skipped=skipped, bad=[],
                                entries=entries, series=series, count=len(files))
