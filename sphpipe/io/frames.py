@@ -50,6 +50,13 @@ FRAME_SOURCES = {"position": ("state", "x"), "velocity": ("state", "v"),
 FRAME_FIELDS = tuple(FRAME_SOURCES)
 # phase code of particles still waiting in an emitter (sim/fluid/emitter.py); readers skip them
 PHASE_WAITING = Phase.WAITING
+# the solver's figures a frame records as attributes (docs/frames.md): averaged over the
+# frame's steps, and the largest value over them (integers where named); sim/frame_stats.py
+# writes them, io/summary.py reads them back
+STAT_MEANS = ("density_iterations", "divergence_iterations", "viscosity_iterations",
+              "elastic_iterations", "density_error_mean")
+STAT_MAXIMA = ("density_iterations_max", "density_error_max")
+STAT_INTEGER = ("density_iterations_max",)
 # per rigid body, in /frames/NNNNNN/bodies/ (only in frames that have rigid bodies)
 BODY_FIELDS = ("body_id", "mass", "center_of_mass", "orientation", "velocity",
                "angular_velocity", "angular_momentum", "kinematic")

@@ -12,15 +12,15 @@ Frame attributes a file lacks (an older sphpipe wrote it) are None in the summar
 import numpy as np
 
 from ..phases import Phase
-from .frames import FormatError, frame_names, open_frames
+from .frames import (STAT_INTEGER, STAT_MAXIMA, STAT_MEANS, FormatError, frame_names,
+                     open_frames)
 
 # phase names as the summary and `sphpipe info` show them, in code order
 PHASES = tuple(p.name.lower() for p in Phase)  # liquid, elastic, rigid, boundary, waiting
 # frame attributes averaged over the run, each frame weighted by its steps_in_frame
-MEANS = ("density_iterations", "divergence_iterations", "viscosity_iterations",
-         "elastic_iterations", "density_error_mean")
+MEANS = STAT_MEANS
 # frame attributes whose largest value over the run is kept
-MAXIMA = {"density_iterations_max": int, "density_error_max": float}
+MAXIMA = {k: int if k in STAT_INTEGER else float for k in STAT_MAXIMA}
 
 
 def _text(value):

@@ -1,15 +1,16 @@
 """What the solver did between two frames: the frame attributes and the progress line."""
 
-# frame attribute <- the strategy's per-step counter (solvers' ``stats()``), as a mean
-# over the frame's steps or as its largest value; a strategy without a counter gives 0
-MEANS = {"density_iterations": "density_iterations",
-         "divergence_iterations": "divergence_iterations",
-         "viscosity_iterations": "viscosity_iterations",
-         "elastic_iterations": "elastic_iterations",
-         "density_error_mean": "compression_mean"}
-MAXIMA = {"density_iterations_max": "density_iterations",
-          "density_error_max": "compression_max"}
-INTEGER = {"density_iterations_max"}
+from ..io.frames import STAT_INTEGER, STAT_MAXIMA, STAT_MEANS
+
+# frame attribute (io.frames' STAT_* names) <- the strategy's per-step counter (solvers'
+# ``stats()``), as a mean over the frame's steps or as its largest value; a strategy
+# without a counter gives 0
+_COUNTER = {"density_error_mean": "compression_mean",
+            "density_iterations_max": "density_iterations",
+            "density_error_max": "compression_max"}
+MEANS = {attr: _COUNTER.get(attr, attr) for attr in STAT_MEANS}
+MAXIMA = {attr: _COUNTER.get(attr, attr) for attr in STAT_MAXIMA}
+INTEGER = set(STAT_INTEGER)
 
 
 class FrameStats:
