@@ -364,9 +364,15 @@ def surface_samples(pts, faces, step, most=32):
     faces = np.asarray(faces)
     if len(faces) == 0:
         return pts
-    tri = pts[faces]  # (F, 3, 3)
-    edge = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
-    level = np.minimum(np.ceil(edge / step), most).astype(np.int64)
+    p = np.asarray(pts, dtype=np.float32)
+    a, b, c = p[faces[:, 0]], p[faces[:, 1]], p[faces[:, 2]]
+    edge2 = np.maximum(np.maximum(((a - b) ** 2).sum(axis=1), ((b - c) ** 2).sum(axis=1)),
+                       ((c - a) ** 2).sum(axis=1))
+    long = np.flatnonzero(edge2 > step * step)
+    if len(long) == 0:
+        return pts
+    tri = np.asarray(pts)[faces[long]]  # (F', 3, 3): only the triangles to sample
+    level = np.minimum(np.ceil(np.sqrt(edge2[long]) / step), most).astype(np.int64)
     out = [pts]
     for n in np.unique(level[level > 1]):
         i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
