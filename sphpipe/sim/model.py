@@ -300,6 +300,8 @@ class State:
     kappa, kappa_v : (N,) float64, the incompressible solver's last constant-density and
         divergence-free pressure factors p / delta^2 (Pa m^6, solvers/dfsph.py), carried
         through the sort as the next step's warm start; unused by WCSPH.
+    p_sum : (N,) float64, DFSPH: the integral of the steps' pressure over the time since the
+        last frame (Pa s), of which p is the mean (solvers/dfsph.py); unused by WCSPH.
     """
 
     # The registry: every per-particle array, once. name: (components, dtype, fill, kind)
@@ -330,6 +332,8 @@ class State:
         # pressure-solve warm starts (solvers/dfsph.py): last step's stiffness per particle
         "kappa": (1, np.float64, 0.0, "carried"),
         "kappa_v": (1, np.float64, 0.0, "carried"),
+        # the frames' pressure under DFSPH: the steps' pressure times dt since the last frame
+        "p_sum": (1, np.float64, 0.0, "carried"),
         "rho": (1, np.float64, 0.0, "derived"),
         "delta": (1, np.float64, 0.0, "derived"),
         "p": (1, np.float64, 0.0, "derived"),

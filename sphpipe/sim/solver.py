@@ -210,7 +210,9 @@ class Solver:
         self.bodies.recount(self.state)
 
     def advance_to(self, t_end, on_step=None):
-        """Step until ``self.time`` reaches ``t_end`` exactly (the last step is shortened)."""
+        """Step until ``self.time`` reaches ``t_end`` exactly (the last step is shortened).
+        ``t_end`` is a frame time: under DFSPH state.p is then the mean pressure over the
+        steps since the previous call (solvers/dfsph.py)."""
         if not self._primed:
             self.prime()
         while self.time < t_end - 1e-12:
@@ -225,3 +227,5 @@ class Solver:
         if self.heat.pending > 0.0:
             self.ctx.t, self.ctx.dt = self.time, 0.0
             self.heat_and_phase(force=True)
+        # the strategy's means over the frame (DFSPH's pressure) are complete
+        self.scheme.end_frame()

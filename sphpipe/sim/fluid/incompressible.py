@@ -236,12 +236,41 @@ def non_pressure(x, v, off, end, nbr, grad, boff, bend, bnbr, bgrad, bx, mass, v
 
 
 @njit(cache=True, parallel=True)
-def solved_pressure(solve, P, delta, p, pd):
-    """p = P delta^2 (Pa) and pd = P for the unknowns (frames and the next contact pass)."""
+def solved_pressure(solve, P, pd):
+    """pd = P for the unknowns (the constant-density solve's factor, as the equation of
+    state's pd of the other particles; the next contact pass reads it)."""
     for i in prange(solve.shape[0]):
         if solve[i]:
             pd[i] = P[i]
-            p[i] = P[i] * delta[i] * delta[i]
+
+
+@njit(cache=True, parallel=True)
+def frame_pressure(solve, kappa_v, kappa, delta, dt, restart, window, p, p_sum):
+    """The pressure of the step, averaged over the frame: p_sum += dt p_step (Pa s, from 0
+    when ``restart``) and p = p_sum / window, with ``window`` the time since the last frame,
+    this step's dt included.
+
+    An unknown's p_step is the pressure both solves applied over the step,
+    (kappa_v / dt + kappa / dt^2) delta^2: the factors P = p / delta^2 of the
+    divergence-free and the constant-density solve (stored as P dt and P dt^2), each
+    applied as a kick -dt grad p / rho through the pair force, so their sum is the p
+    whose gradient gave the step's pressure impulse. The other particles' p_step is the
+    equation of state's contact pressure already in p. Averaged, because a step's own
+    pressure is not the physical one: at the default density tolerance the Jacobi solves
+    let a resting column sag for several steps and push it back in one (measured at the
+    floor of a resting column: 0.2 to 4.6 rho0 g H from step to step at dt 1 ms, a cycle
+    of ~10 steps); their mean over the frame is the pressure whose gradient gave the
+    frame's pressure impulse, and it does not depend on dt (tests/test_dfsph_pressure.py)."""
+    w = 1.0 / window
+    for i in prange(solve.shape[0]):
+        if solve[i]:
+            d2 = delta[i] * delta[i]
+            step = (kappa_v[i] / dt + kappa[i] / (dt * dt)) * d2
+        else:
+            step = p[i]
+        acc = dt * step if restart else p_sum[i] + dt * step
+        p_sum[i] = acc
+        p[i] = acc * w
 
 
 @njit(cache=True)

@@ -108,6 +108,11 @@ class DFSPH:
         self.contact_speed = float(np.sqrt(mats.gas_constant[can_solid]).max(initial=0.0))
         self.wave_speed = mats.wave_speed  # elastic materials and rigid ones that soften
         self.touching = False
+        # the frames' pressure: the steps' pressure averaged since the last frame
+        # (incompressible.frame_pressure); ``window`` the time summed, ``restart`` set when
+        # a frame was reached (end_frame), so that the next step begins a new mean
+        self.window = 0.0
+        self.restart = True
         self.last = {"density_iterations": 0, "divergence_iterations": 0,
                      "viscosity_iterations": 0, "elastic_iterations": 0,
                      "density_error": 0.0, "divergence_error": 0.0,
@@ -188,7 +193,7 @@ class DFSPH:
             self.apply(self.increment, dt, total)
             it += 1
         if not divergence:
-            inc.solved_pressure(self.in_solve, total, st.delta, st.p, st.pd)
+            inc.solved_pressure(self.in_solve, total, st.pd)
         # kept as P dt^2 (P dt) for the next step's warm start
         total *= dt if divergence else dt * dt
         return it, e
@@ -303,6 +308,11 @@ class DFSPH:
         iw = self.viscous_solve(dt)
         # constant-density solve on v*
         idn, ed = self.pressure_solve(dt, False, st.kappa)
+        # the pressure both solves applied, into the frame's mean (state.p)
+        self.window = dt if self.restart else self.window + dt
+        inc.frame_pressure(self.in_solve, st.kappa_v, st.kappa, st.delta, dt, self.restart,
+                           self.window, st.p, st.p_sum)
+        self.restart = False
         # update: heat (sub-cycled, Eq. 21) -> phase change
         fx.update(ctx)
         # integrate positions: x += v dt; rigid bodies move with their momenta
@@ -312,6 +322,11 @@ class DFSPH:
         fx.after_step(ctx)
         self.last.update(density_iterations=idn, divergence_iterations=iv, viscosity_iterations=iw,
                          density_error=ed, divergence_error=ev)
+
+    def end_frame(self):
+        """A frame time is reached (Solver.advance_to): state.p holds the mean pressure
+        since the last frame; the next step begins the next frame's mean."""
+        self.restart = True
 
     def stats(self):
         """Iterations and errors of the last step (progress line, frame attributes)."""

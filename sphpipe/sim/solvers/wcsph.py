@@ -127,6 +127,9 @@ class WCSPH:
         # effects at the end: fracture (bodies recounted), splashes over an open top
         fx.after_step(ctx)
 
+    def end_frame(self):
+        """A frame time is reached: nothing to do (state.p is the equation of state's)."""
+
     def stats(self):
         """What the progress line and the frame attributes report of the last step."""
         return {}
