@@ -60,10 +60,28 @@ def solver_for(tmp_path, young=1e5, gravity="[0.0, 0.0, 0.0]", size=0.3, height=
     return Solver(model, st, bx)
 
 
+def residual_energy(sol):
+    """U_z = sum_k c_k / 2 sum_j v_j w_kj |F_k x0_kj - (x_k - x_j)|^2 (J), the
+    zero-energy-mode term's energy (sim/solids/implicit_elastic.py) at the fits of the last
+    force evaluation; 0 without the term."""
+    ze = sol.elastic.zero_energy
+    if ze is None:
+        return 0.0
+    el, b, x = sol.elastic, sol.elastic.bonds, sol.state.x
+    where = el.solids.where
+    owner = np.repeat(np.arange(len(b.offsets) - 1), np.diff(b.offsets))
+    on = b.active & (ze.coef[owner] > 0.0)
+    k, j = owner[on], b.nbr[on]
+    fk = ze.F[k].reshape(-1, 3, 3)
+    e = np.einsum("bij,jb->ib", fk, b.x0[:, on]) - (x[:, where[k]] - x[:, where[j]])
+    return float(0.5 * np.sum(ze.coef[k] * b.vol[j] * ze.wgt[on] * np.sum(e * e, axis=0)))
+
+
 def total_energy(sol):
+    """Kinetic and stored energy (J): the strain energy plus the zero-energy term's."""
     st = sol.state
     kinetic = 0.5 * np.sum(st.mass * np.sum(st.v**2, axis=0))
-    strain = float(sol.elastic.energy @ sol.elastic.bonds.vol)
+    strain = float(sol.elastic.energy @ sol.elastic.bonds.vol) + residual_energy(sol)
     return kinetic, strain
 
 
@@ -118,7 +136,8 @@ def test_quadrupling_E_doubles_the_frequency(tmp_path):
 def test_a_spinning_body_keeps_its_energy_and_momentum(tmp_path):
     """A cube spinning at 20 rad/s in zero gravity with no contact: over 1,000 steps its
     energy (kinetic + strain) must not grow (leap-frog is symplectic and the corrected
-    strain of a rotation is exactly zero): measured -9.3e-6 to -5.2e-7, asserted within
+    strain of a rotation is exactly zero; the zero-energy term's energy counted): measured
+    -1.0e-5 to -4.1e-7, asserted within
     1e-4 (docs/physics.md's "1e-5"; it was 1%, issue 18); total momentum stays 0."""
     sol = solver_for(tmp_path)
     st = sol.state

@@ -22,7 +22,8 @@ PATHS = ["implicit", "corotated"]  # the two implicit strategies (corotated.py: 
 
 
 def implicit_solver(tmp_path, path="implicit", **kw):
-    sim = IMPLICIT.replace('"implicit"', f'"{path}"')
+    """A solver of solver_for's scene on elasticity ``path`` ("explicit": the defaults)."""
+    sim = "" if path == "explicit" else IMPLICIT.replace('"implicit"', f'"{path}"')
     return solver_for(tmp_path, sim=sim + kw.pop("sim", ""), **kw)
 
 
@@ -97,7 +98,7 @@ def test_zero_energy_term_leaves_affine_deformations_alone(tmp_path):
     assert np.abs(torque).max() < 1e-9 * big * 0.1  # 0.1 m: the body's size
 
 
-@pytest.mark.parametrize("path", PATHS)
+@pytest.mark.parametrize("path", ["explicit"] + PATHS)
 def test_a_bar_hanging_under_its_weight_stretches_by_rho_g_L2_over_2E(tmp_path, path):
     """A 16 x 4 x 4 cm bar clamped at x = 0 with gravity along +x (pulling it away from
     the clamp): the tip of a bar stretched by its own weight moves rho g L^2 / (2 E)

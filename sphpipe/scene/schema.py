@@ -19,9 +19,10 @@ from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator
 # beyond it is a typo, and arithmetic on it would overflow (issue 18's fuzzing: 1e300
 # in a corner raised OverflowError in the build).
 LIMIT = 1e6
-# zero-energy-mode control of implicit elasticity (sim/solids/implicit_elastic.py), measured on
-# the clamped cantilever of tests/test_implicit_elastic.py
-ZERO_ENERGY_CONTROL = 0.5
+# zero-energy-mode control of every elastic path (sim/solids/implicit_elastic.py), measured
+# on the clamped cantilevers of tests/test_elastic_bending.py and tests/test_corotated.py
+# (0.5 left a bar four particles thick 24% too soft)
+ZERO_ENERGY_CONTROL = 1.0
 # the elastic solves' relative residual by `elasticity` where the scene names none
 # (Simulation.elastic_tolerance says what was measured)
 ELASTIC_TOLERANCE = {"implicit": 1e-3, "corotated": 1e-4}
@@ -224,7 +225,7 @@ class Material(_Strict):
                     "gradient's zero-energy modes), else 0 (the stiffness is E alone).")
     zero_energy_control: Float = Field(
         ZERO_ENERGY_CONTROL, ge=0, le=100,
-        description="`implicit` elasticity: stiffness gamma of the zero-energy-mode term "
+        description="Stiffness gamma of the zero-energy-mode term (every `elasticity`) "
                     "gamma E v / 2 sum_j w_ij |F_i x_ij - r_ij|^2 (the non-affine part of the "
                     "bonds' deformation, which the SPH strain does not see: it makes bars a "
                     "few particles thick bend too easily), in units of E (-). It changes no "

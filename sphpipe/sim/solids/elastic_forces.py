@@ -14,6 +14,7 @@ from numba import njit, prange
 
 from . import elastic
 from ..effect import Effect
+from .implicit_elastic import ElasticEnergy
 
 
 @njit(cache=True, parallel=True)
@@ -23,6 +24,16 @@ def scale_moduli(pid, stiff, lam_max, shear_max, lam, shear):
         p = pid[i]
         lam[p] = lam_max[p] * stiff[i]
         shear[p] = shear_max[p] * stiff[i]
+
+
+@njit(cache=True, parallel=True)
+def add_accelerations(recv, where, mass, f, acc):
+    """acc (by solver index) += f / m (by pid) on the receivers."""
+    for e in prange(recv.shape[0]):
+        k = recv[e]
+        i = where[k]
+        for c in range(3):
+            acc[c, i] += f[c, k] / mass[k]
 
 
 @njit(cache=True)
@@ -103,6 +114,14 @@ class ElasticForces(Effect):
         self.changes_phase = bool(mats.changes_phase)
         self.update_moduli(state)
         self.refresh()
+        # explicit elasticity with a material's zero_energy_control: the stress and the
+        # zero-energy term together (implicit_elastic.ElasticEnergy); without the term a bar
+        # a few particles thick bends 1.7 times too far (tests/test_elastic_bending.py)
+        self.zero_energy = None
+        gamma = (np.zeros(n) if mats.zero_energy_control is None
+                 else np.ascontiguousarray(mats.zero_energy_control[mat], dtype=np.float64))
+        if model.elasticity == "explicit" and np.any(gamma[mats.can_be_elastic[mat]] > 0.0):
+            self.zero_energy = ElasticEnergy(self, gamma, damped=True)
 
     @property
     def n(self):
@@ -172,6 +191,10 @@ class ElasticForces(Effect):
             return
         acc = state.a if acc is None else acc
         b, where = self.bonds, self.solids.where
+        if self.zero_energy is not None:
+            self.zero_energy.prepare(state, dt)
+            add_accelerations(self.force_pids, where, self.mass, self.zero_energy.f, acc)
+            return
         elastic.strain_stress(state.x, where, self.pids, b.offsets, b.nbr, b.x0, b.d,
                               b.active, self.lam, self.shear, self.yield_strain,
                               self.plastic_limit, self.creep, self.damping, dt, self.eps_p,

@@ -311,7 +311,78 @@ def zero_energy_coefficients(gamma, lam, shear, vol, fitted, is_elastic, coef):
         coef[p] = c
 
 
-class ImplicitElasticity:
+class ElasticEnergy:
+    """The elastic force at the current positions, by pid (``f``): the stress of the
+    bodies' strain energy (sim/solids/elastic.py) plus the zero-energy-mode term, over an
+    :class:`ElasticForces` (moduli, plastic strain, bond table and its gradients).
+
+    The start of :class:`ImplicitElasticity`'s step, and on the explicit path the force
+    itself (ElasticForces with a material's ``zero_energy_control``): there the
+    Kelvin-Voigt damping is explicit too (``damped``), here it is in the implicit system.
+    """
+
+    def __init__(self, forces, zero_energy, damped=False):
+        self.el = forces
+        n = len(forces.mass)
+        nb = len(forces.bonds.nbr)
+        self.gamma = np.ascontiguousarray(zero_energy, dtype=np.float64)
+        self.f = np.zeros((3, n))
+        self.F = np.zeros((n, 9))
+        self.coef = np.zeros(n)
+        self.fitted = np.zeros(n, dtype=np.bool_)
+        self.wgt = np.zeros(nb)
+        self.ak = np.zeros((3, n))   # fit_sums of the bond table
+        self.rot = np.zeros((n, 9))
+        self.ep = np.zeros((3, nb))  # plastic residual per bond slot, rest frame
+        self.no_damping = np.zeros(n)
+        # the strain rate's damping in the stress: explicit only
+        self.stress_damping = forces.damping if damped else self.no_damping
+        self.plastic = False  # any elastic particle can yield (set with the geometry)
+        self.version = -1
+
+    def _geometry(self):
+        """What follows the bond table (after a refresh): the least-squares weights, which
+        particles' F is the Bonet-Lok fit."""
+        el, b = self.el, self.el.bonds
+        self.version = el.version
+        bond_weights(b.offsets, b.nbr, b.x0, b.active, float(el.h), self.wgt)
+        fit_sums(b.offsets, b.nbr, b.x0, b.active, b.vol, self.wgt, self.ak)
+        eye = np.eye(3)[:, :, None]
+        self.fitted = el.correct & ~np.all(el.kmat == eye, axis=(0, 1))
+        self.F[:] = 0.0
+        self.ep[:, ~b.active] = 0.0  # a slot freed (and maybe taken again) starts unstrained
+        self.plastic = bool(np.isfinite(el.yield_strain[el.pids]).any())
+
+    def prepare(self, state, dt):
+        """Strain, plastic flow and stress at the current positions, the fits F, the
+        zero-energy coefficients, and the elastic force there -> ``self.f`` (by pid)."""
+        el = self.el
+        if self.version != el.version:
+            self._geometry()
+        b, where, recv = el.bonds, el.solids.where, el.force_pids
+        # strain, plastic flow, stress at x (damping: see the class)
+        elastic.strain_stress(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d,
+                              b.active, el.lam, el.shear, el.yield_strain, el.plastic_limit,
+                              el.creep, self.stress_damping, dt, el.eps_p, el.eps_prev,
+                              el.piola, el.strain, el.energy)
+        # the fits F at x and the zero-energy coefficients c = gamma E v
+        deformation(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d, b.active, True,
+                    self.F)
+        zero_energy_coefficients(self.gamma, el.lam, el.shear, b.vol, self.fitted,
+                                 el.solids.is_elastic, self.coef)
+        # plastic flow of the zero-energy residuals (as the strain's, above)
+        plastic = self.plastic
+        if plastic:
+            residual_flow(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.active, b.vol,
+                          self.wgt, self.F, self.coef, el.yield_strain, el.plastic_limit,
+                          el.creep, dt, self.rot, self.ep)
+        # f(x): stress and zero-energy forces at the start of the step
+        pair_forces(state.x, where, recv, b.offsets, b.nbr, b.rev, b.x0, b.active, b.vd,
+                    b.vd_rev, el.piola, self.F, b.vol, self.wgt, self.ak, self.coef, 1.0,
+                    plastic, self.rot, self.ep, self.f)
+
+
+class ImplicitElasticity(ElasticEnergy):
     """The backward-Euler elastic step of one run over its :class:`ElasticForces`
     (moduli, plastic strain, bond table and its gradients), in pid order.
 
@@ -321,55 +392,36 @@ class ImplicitElasticity:
     """
 
     def __init__(self, forces, zero_energy, tolerance=1e-3, max_iterations=200):
-        self.el = forces
+        super().__init__(forces, zero_energy)
         n = len(forces.mass)
         nb = len(forces.bonds.nbr)
-        self.gamma = np.ascontiguousarray(zero_energy, dtype=np.float64)
         # one system in 3N unknowns, measured against the step's load or the first
         # residual, the larger (see _solve)
         self.cg = CG(n, tolerance, max_iterations, per_component=False, against_first=True)
         z3 = lambda: np.zeros((3, n))  # noqa: E731
-        self.f, self.vel, self.dv, self.rhs = z3(), z3(), z3(), z3()
+        self.vel, self.dv, self.rhs = z3(), z3(), z3()
         self.kv, self.kw = z3(), z3()
-        self.F = np.zeros((n, 9))
         self.dF = np.zeros((n, 9))
         self.dP = np.zeros((n, 9))
-        self.coef = np.zeros(n)
         self.inv_diag = np.zeros(n)
         self.gd = np.zeros(n)
         self.gw = np.zeros(n)
         self.free = np.zeros(n, dtype=np.bool_)
-        self.fitted = np.zeros(n, dtype=np.bool_)
-        self.wgt = np.zeros(nb)
-        self.ak = np.zeros((3, n))   # fit_sums of the bond table
         self.zero_x0 = np.zeros((3, nb))
-        self.rot = np.zeros((n, 9))
-        self.ep = np.zeros((3, nb))  # plastic residual per bond slot, rest frame
         self.ident = np.arange(n, dtype=np.int64)
-        self.no_damping = np.zeros(n)
         self.contact = None  # this step's ImplicitContact (set by step)
-        self.plastic = False  # any elastic particle can yield (set with the geometry)
-        self.version = -1
         self.dt = 0.0  # the step's, for the CG operator (_apply)
         self.iterations = 0
         self.residual = 0.0
 
     def _geometry(self):
-        """What follows the bond table (after a refresh): the least-squares weights, which
-        particles' F is the Bonet-Lok fit, no stale stress increments."""
-        el, b = self.el, self.el.bonds
-        self.version = el.version
-        bond_weights(b.offsets, b.nbr, b.x0, b.active, float(el.h), self.wgt)
-        fit_sums(b.offsets, b.nbr, b.x0, b.active, b.vol, self.wgt, self.ak)
+        """ElasticEnergy's, the Jacobi diagonal's bond sums, no stale stress increments."""
+        super()._geometry()
+        b = self.el.bonds
         geometry_sums(b.offsets, b.nbr, b.rev, b.active, b.d, b.vol, self.wgt, self.gd,
                       self.gw)
-        eye = np.eye(3)[:, :, None]
-        self.fitted = el.correct & ~np.all(el.kmat == eye, axis=(0, 1))
         self.dP[:] = 0.0
-        self.F[:] = 0.0
         self.dF[:] = 0.0
-        self.ep[:, ~b.active] = 0.0  # a slot freed (and maybe taken again) starts unstrained
-        self.plastic = bool(np.isfinite(el.yield_strain[el.pids]).any())
 
     def force_increment(self, w, dt, out):
         """out = Kf(w) = -(dt D + dt^2 H) w: the change of the elastic forces (by pid) under
@@ -420,34 +472,6 @@ class ImplicitElasticity:
         self._solve(dt)
         # the step's elastic forces at v + dv (antisymmetric pair terms: momentum exact)
         effective_forces(recv, where, el.mass, self.f, self.kv, dt, state.a)
-
-    def prepare(self, state, dt):
-        """Strain, plastic flow and stress at the current positions, the fits F, the
-        zero-energy coefficients, and the elastic force there -> ``self.f`` (by pid)."""
-        el = self.el
-        if self.version != el.version:
-            self._geometry()
-        b, where, recv = el.bonds, el.solids.where, el.force_pids
-        # strain, plastic flow, stress at x (the damping is in the implicit system)
-        elastic.strain_stress(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d,
-                              b.active, el.lam, el.shear, el.yield_strain, el.plastic_limit,
-                              el.creep, self.no_damping, dt, el.eps_p, el.eps_prev, el.piola,
-                              el.strain, el.energy)
-        # the fits F at x and the zero-energy coefficients c = gamma E v
-        deformation(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d, b.active, True,
-                    self.F)
-        zero_energy_coefficients(self.gamma, el.lam, el.shear, b.vol, self.fitted,
-                                 el.solids.is_elastic, self.coef)
-        # plastic flow of the zero-energy residuals (as the strain's, above)
-        plastic = self.plastic
-        if plastic:
-            residual_flow(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.active, b.vol,
-                          self.wgt, self.F, self.coef, el.yield_strain, el.plastic_limit,
-                          el.creep, dt, self.rot, self.ep)
-        # f(x): stress and zero-energy forces at the start of the step
-        pair_forces(state.x, where, recv, b.offsets, b.nbr, b.rev, b.x0, b.active, b.vd,
-                    b.vd_rev, el.piola, self.F, b.vol, self.wgt, self.ak, self.coef, 1.0,
-                    plastic, self.rot, self.ep, self.f)
 
     def _solve(self, dt):
         """CG (sim/linalg.py) on (M + dt D + dt^2 H) dv = r from self.cg.r (the guess's
