@@ -251,7 +251,8 @@ def test_a_bar_stretched_past_the_fracture_limit_breaks_in_two():
                      shear_modulus=arr(g), elastic_limit=arr(np.inf),
                      plastic_limit=arr(np.inf), creep=arr(1.0), fracture_limit=arr(1.2),
                      gradient_correction=arr(True, bool))
-    model = SimpleNamespace(materials=mats, h=H, spacing=S, object_group=None, object_paths=None)
+    model = SimpleNamespace(materials=mats, h=H, spacing=S, object_group=None, object_paths=None,
+                            elasticity="explicit")
     rigid = RigidBodies(st.n, S)
     solids = SolidBodies(model, st, rigid)
     forces = ElasticForces(model, st, solids)

@@ -226,7 +226,7 @@ def piola_row(out, p, f00, f01, f02, f10, f11, f12, f20, f21, f22, sxx, syy, szz
 @njit(cache=True, parallel=True)
 def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shear,
                   yield_strain, plastic_limit, creep, damping, dt, eps_p, eps_prev, piola,
-                  strain_eq, energy):
+                  strain_eq, energy, fit=None):
     """Strain, plastic flow, stress and P = F sig of every elastic particle.
 
     x : (3, N) positions in solver order; where : (N,) solver index of each pid.
@@ -238,6 +238,8 @@ def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shea
         dt = 0). The Green strain is objective, so a rigid rotation is not damped.
     piola : (N, 9) output P = F sig, row-major per particle (Pa). strain_eq : (N,) von Mises
     equivalent of the total strain (-). energy : (N,) strain energy density (J/m^3).
+    fit : (N, 9) or None, output F = I + grad u row-major per particle (the Bonet-Lok fit the
+    zero-energy term needs: implicit_elastic.ElasticEnergy), saving it a pass over the bonds.
 
     Written in scalars: small temporary arrays inside a prange loop are heap allocations
     (measured: 2.4x the cost of the whole loop on a 40k block).
@@ -249,6 +251,10 @@ def strain_stress(x, where, elastic_pids, offsets, nbr, x0, d, active, lam, shea
         f00 += 1.0
         f11 += 1.0
         f22 += 1.0
+        if fit is not None:
+            fit[p, 0], fit[p, 1], fit[p, 2] = f00, f01, f02
+            fit[p, 3], fit[p, 4], fit[p, 5] = f10, f11, f12
+            fit[p, 6], fit[p, 7], fit[p, 8] = f20, f21, f22
         # Green strain E = (F^T F - I) / 2
         exx = 0.5 * (f00 * f00 + f10 * f10 + f20 * f20 - 1.0)
         eyy = 0.5 * (f01 * f01 + f11 * f11 + f21 * f21 - 1.0)

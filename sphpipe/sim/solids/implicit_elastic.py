@@ -360,14 +360,12 @@ class ElasticEnergy:
         if self.version != el.version:
             self._geometry()
         b, where, recv = el.bonds, el.solids.where, el.force_pids
-        # strain, plastic flow, stress at x (damping: see the class)
+        # strain, plastic flow, stress at x (damping: see the class), and the fits F there
         elastic.strain_stress(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d,
                               b.active, el.lam, el.shear, el.yield_strain, el.plastic_limit,
                               el.creep, self.stress_damping, dt, el.eps_p, el.eps_prev,
-                              el.piola, el.strain, el.energy)
-        # the fits F at x and the zero-energy coefficients c = gamma E v
-        deformation(state.x, where, el.pids, b.offsets, b.nbr, b.x0, b.d, b.active, True,
-                    self.F)
+                              el.piola, el.strain, el.energy, self.F)
+        # the zero-energy coefficients c = gamma E v
         zero_energy_coefficients(self.gamma, el.lam, el.shear, b.vol, self.fitted,
                                  el.solids.is_elastic, self.coef)
         # plastic flow of the zero-energy residuals (as the strain's, above)
