@@ -16,6 +16,7 @@ normals) and ``vx vy vz``. ``read_mesh`` joins them again.
 """
 
 import json
+import os
 
 import numpy as np
 
@@ -26,6 +27,7 @@ from .atomic import atomic_path, write_text
 # earlier reconstruct's PLYs is drawn from the meshes a default reconstruct keeps current
 FORMATS = {"vtu": ".vtu", "ply": ".ply", "vtk": ".vtk", "obj": ".obj", "stl": ".stl"}
 DEFAULT_FORMAT = "vtu"
+_FORMAT_OF = {ext: fmt for fmt, ext in FORMATS.items()}  # ".vtu" -> "vtu" (read_mesh)
 KEEPS_ATTRIBUTES = {"ply", "vtu", "vtk"}
 # meshio's writer options: binary PLY, VTK and STL (float32 by the STL standard; meshio
 # writes ASCII by default); VTU binary with zlib (meshio's default, spelled out: lzma
@@ -83,18 +85,25 @@ def read_mesh(path):
     attributes, measured with VTK 9.7), with the vector attributes
     under their names in ``VECTORS`` whichever format they were written in. Raises
     OSError or ValueError (meshio's errors, whatever their kind, as ValueError)."""
-    import meshio
+    # meshio's own read() prints a failed reader's message and calls sys.exit(1) (a
+    # damaged VTU, an empty PLY): the format's reader is called instead, which raises
+    from meshio._helpers import reader_map
 
-    fast = _read_triangle_ply(path) if str(path).endswith(".ply") else None
+    fmt = _FORMAT_OF.get(os.path.splitext(str(path))[1].lower())
+    if fmt is None:
+        raise ValueError(f"not a mesh file (expected {', '.join(FORMATS.values())})")
+    try:
+        fast = _read_triangle_ply(path) if fmt == "ply" else None
+        m = reader_map[fmt](str(path)) if fast is None else None
+    except OSError:
+        raise
+    except Exception as e:  # noqa: BLE001  meshio raises many kinds
+        why = " ".join(str(e).split())[:120]  # a damaged VTU's ReadError has no text
+        raise ValueError(f"damaged or not a {fmt.upper()} file"
+                         + (f": {why}" if why else "")) from None
     if fast is not None:
         points, faces, data = fast
     else:
-        try:
-            m = meshio.read(path)
-        except OSError:
-            raise
-        except Exception as e:  # noqa: BLE001  meshio raises many kinds
-            raise ValueError(str(e)) from None
         points = m.points
         faces = m.cells_dict.get("triangle", np.zeros((0, 3), dtype=np.int64))
         data = dict(m.point_data)
