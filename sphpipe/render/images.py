@@ -75,12 +75,16 @@ def write_movie(path, pngs, fps):
 # ----------------------------------------------------------------------------- the loops
 
 def load_manifest(out_dir):
-    """The folder's render.json ({} when there is none)."""
+    """The folder's render.json ({} when there is none, or it is damaged: it is only a
+    record, rebuilt from the images' own stamps (png_stamp) without drawing them again)."""
     try:
         with open(os.path.join(out_dir, MANIFEST)) as fh:
-            return json.load(fh)
+            doc = json.load(fh)
     except (OSError, ValueError):
         return {}
+    ok = isinstance(doc, dict) and all(isinstance(doc.get(k) or {}, dict)
+                                       for k in ("frames", "extents"))
+    return doc if ok else {}
 
 
 def _save_manifest(out_dir, doc):

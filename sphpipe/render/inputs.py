@@ -71,14 +71,28 @@ def source_of(mesh_paths):
 
 def source_and_frame(mesh_paths):
     """(frame file, frame number or None) from the first sidecar that names a source;
-    (None, None) without one."""
+    (None, None) without one (another tool's meshes have none). RenderError naming the
+    sidecar when one is there but damaged: drawn without it, the frame would silently
+    lose the scene's look (its colours, the cut-away's particles)."""
     for p in mesh_paths:
+        side = f"{p}.json"
         try:
-            with open(f"{p}.json") as fh:
+            with open(side) as fh:
                 doc = json.load(fh)
-            src = doc.get("source")
-        except (OSError, ValueError, AttributeError):
+        except FileNotFoundError:
             continue
+        except OSError as e:
+            raise RenderError(f"{side}: cannot read the mesh sidecar "
+                              f"({e.strerror or e})") from None
+        except ValueError as e:  # UnicodeDecodeError is one
+            why = " ".join(str(e).split())[:120]
+            raise RenderError(f"{side}: damaged mesh sidecar (not JSON: {why}); `sphpipe "
+                              "reconstruct` writes it again") from None
+        src = doc.get("source") if isinstance(doc, dict) else None
+        if not isinstance(doc, dict) or not isinstance(src, (str, type(None))):
+            raise RenderError(f"{side}: damaged mesh sidecar (expected a JSON object whose "
+                              "source names the frame file); `sphpipe reconstruct` writes it "
+                              "again")
         if src:
             frame = doc.get("frame")
             return (os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(p)), src)),

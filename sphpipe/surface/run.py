@@ -333,6 +333,8 @@ def _up_to_date(path, meta, digest):
             old = json.load(fh)
     except (OSError, ValueError):
         return False
+    if not isinstance(old, dict):  # a damaged sidecar: the mesh is made again, and it
+        return False               # rewritten
     return (old.get("params") == meta["params"] and old.get("by") == meta["by"]
             and old.get("materials") == meta.get("materials") and old.get("positions") == digest)
 
