@@ -189,7 +189,7 @@ def open_frames(path, needs=NEEDS_FILE):
     except FileNotFoundError:
         raise FormatError(f"{path}: no such file") from None
     except OSError as e:
-        raise FormatError(_open_error(path, e)) from None
+        raise FormatError(f"{path}: {open_error_reason(e)}") from None
     if f.attrs.get("format") != FORMAT:
         f.close()
         raise FormatError(f"{path}: not a sphpipe frame file (root attribute format != '{FORMAT}')")
@@ -216,19 +216,20 @@ def os_error_text(e):
     return text.split(" (")[0][:120]
 
 
-def _open_error(path, e):
-    """One line for h5py's OSError on opening ``path`` (its messages run over lines)."""
+def open_error_reason(e):
+    """Why h5py could not open a file, in one line (its OSError's messages run over lines):
+    truncated (how many bytes), locked, permission denied, or not HDF5."""
     text = " ".join(str(e).split())
     m = re.search(r"truncated file: eof = (\d+).*stored_eof = (\d+)", text)
     if m:
-        return (f"{path}: truncated: {int(m.group(1)):,} of its {int(m.group(2)):,} bytes are "
+        return (f"truncated: {int(m.group(1)):,} of its {int(m.group(2)):,} bytes are "
                 "there (a copy cut short, or a full disk?)")
     if "errno = 11" in text or "Errno 11" in text or "unable to lock file" in text:
-        return (f"{path}: locked: another process is writing it (a running simulate?); "
+        return ("locked: another process is writing it (a running simulate?); "
                 "wait for it to finish")
     if "Permission denied" in text or "errno = 13" in text:
-        return f"{path}: permission denied"
-    return f"{path}: not an HDF5 file ({text.split(' (')[0][:120]})"
+        return "permission denied"
+    return f"not an HDF5 file ({text.split(' (')[0][:120]})"
 
 
 def check_frame(f, index, needs=None):

@@ -38,7 +38,7 @@ import h5py
 from ..identity import run_key, same_scene, stored_run_key
 from ..io import tree
 from ..io.atomic import atomic_path, partial_path
-from ..io.frames import os_error_text
+from ..io.frames import open_error_reason
 from ..scene.load import SceneError, load_scene_text
 from .frame_stats import FrameStats
 from .model import build
@@ -92,11 +92,19 @@ def read_attrs(path):
         with h5py.File(path, "r") as f:
             a = dict(f.attrs)
     except OSError as e:
-        raise CheckpointError(f"{path}: unreadable checkpoint ({os_error_text(e)})") from None
+        why = open_error_reason(e)
+        # cut short or not HDF5, it cannot be used: the run starts over (a locked or
+        # forbidden one may be whole)
+        again = "" if why.startswith(("locked", "permission")) else \
+            "; simulate again without --resume"
+        raise CheckpointError(f"{path}: unreadable checkpoint: {why}{again}") from None
     if a.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a sphpipe checkpoint (root attribute format != "
                               f"'{FORMAT}')")
-    version = int(a.get("format_version", -1))
+    try:
+        version = int(a.get("format_version", -1))
+    except (TypeError, ValueError):  # a damaged or hand-edited attribute: no version we read
+        version = None
     if version != FORMAT_VERSION:
         older = " (a pickle of the solver, which this version does not read)" \
             if version == 1 else ""
@@ -121,7 +129,8 @@ def load(path):
         text, where = str(a["scene"]), str(a.get("scene_path", "scene.toml"))
         overrides = tuple(o for o in str(a["overrides"]).split("\n") if o)
         scale = float(a["scale"])
-    except (KeyError, ValueError) as e:
+        frame, mid_frame = int(a["frame"]), bool(a["mid_frame"])
+    except (KeyError, ValueError, TypeError) as e:
         raise CheckpointError(f"{path}: damaged checkpoint (root attribute {e})") from None
     try:
         loaded = load_scene_text(text, where, scale, overrides)
@@ -144,7 +153,7 @@ def load(path):
     except (OSError, KeyError, TypeError, ValueError) as e:
         why = " ".join(str(e).split())[:120]
         raise CheckpointError(f"{path}: damaged checkpoint ({why})") from None
-    return solver, stats, loaded, int(a["frame"]), bool(a["mid_frame"])
+    return solver, stats, loaded, frame, mid_frame
 
 
 def remove(path):
