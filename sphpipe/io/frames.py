@@ -259,6 +259,18 @@ def check_frame(f, index, needs=None):
                               f"{(n, 3) if field in ('position', 'velocity') else (n,)}")
 
 
+def check_positions(index, position):
+    """FormatError naming frame ``index`` and how many of its particles have a position
+    that is not finite (NaN or inf): a damaged or hand-edited file, as the solver stops
+    at a blow-up before it writes one. The frame is refused whole rather than drawn
+    without those particles, which would show a surface or a count that is not the run's
+    (docs/frames.md)."""
+    bad = int(np.count_nonzero(~np.isfinite(np.asarray(position)).all(axis=-1)))
+    if bad:
+        raise FormatError(f"frame {index}: {bad} of {len(position)} particles have a "
+                          "position that is not finite (NaN or inf)")
+
+
 def frame_names(f):
     """Names of the frames in order (numeric, so frame 1000000 follows 999999)."""
     return sorted(f["frames"].keys(), key=int)
@@ -266,8 +278,8 @@ def frame_names(f):
 
 def read_frame(f, index, needs=None):
     """Dict of arrays plus 'time', 'step', 'dt' (those it has, with ``needs``) for frame
-    number ``index`` (FormatError naming the frame if it is damaged; ``needs`` as
-    check_frame's)."""
+    number ``index`` (FormatError naming the frame if it is damaged, check_positions'
+    included; ``needs`` as check_frame's)."""
     check_frame(f, index, needs)
     g = f["frames"][f"{index:06d}"]
     try:
@@ -277,6 +289,8 @@ def read_frame(f, index, needs=None):
     except (OSError, KeyError) as e:
         why = " ".join(str(e).split())[:120]
         raise FormatError(f"frame {index}: unreadable ({why})") from None
+    if "position" in out:
+        check_positions(index, out["position"])
     out.update({k: g.attrs[k] for k in ("time", "step", "dt") if k in g.attrs})
     return out
 

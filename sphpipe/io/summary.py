@@ -12,8 +12,8 @@ Frame attributes a file lacks (an older sphpipe wrote it) are None in the summar
 import numpy as np
 
 from ..phases import Phase
-from .frames import (STAT_INTEGER, STAT_MAXIMA, STAT_MEANS, FormatError, frame_names,
-                     open_frames)
+from .frames import (STAT_INTEGER, STAT_MAXIMA, STAT_MEANS, FormatError, check_positions,
+                     frame_names, open_frames)
 
 # phase names as the summary and `sphpipe info` show them, in code order
 PHASES = tuple(p.name.lower() for p in Phase)  # liquid, elastic, rigid, boundary, waiting
@@ -59,6 +59,10 @@ def _frame(f, path, name, materials):
     if len(material) != len(phase) or position.shape != (len(phase), 3):
         raise FormatError(f"{path}: damaged frame file: frame {int(name)}'s phase, position "
                           f"and /particles/material differ in length")
+    try:
+        check_positions(int(name), position)  # NaN bounds would be no JSON
+    except FormatError as e:
+        raise FormatError(f"{path}: damaged frame file: {e}") from None
     counts = {m: {p: int(np.count_nonzero((material == i) & (phase == code)))
                   for code, p in enumerate(PHASES)}
               for i, m in enumerate(materials)}

@@ -420,7 +420,7 @@ def render_particles(frames_path, out_dir, movie=False, force=False, progress=No
                      frames=None, **options):
     """PNG per frame of a frame file's particles drawn as spheres of the particle spacing
     (with ``clip``, those behind the cut); ``frames`` as render_meshes'."""
-    from ..io.frames import FormatError, check_frame, frame_names, open_frames
+    from ..io.frames import FormatError, check_frame, check_positions, frame_names, open_frames
 
     try:
         f = open_frames(frames_path)
@@ -436,11 +436,18 @@ def render_particles(frames_path, out_dir, movie=False, force=False, progress=No
                 names[int(n)] = int(n)
             except FormatError as e:  # a damaged frame: named, skipped
                 bad.append(f"{frames_path}: {e}")
-        chosen = select_frames(names, frames) if names else names
+        chosen = dict(select_frames(names, frames) if names else names)
         fits, bounds = [], []
-        for k in chosen:
+        for k in list(chosen):
             g = f["frames"][f"{k:06d}"]
-            pts = g["position"][()][g["phase"][()] != Phase.WAITING]
+            pts = g["position"][()]
+            try:
+                check_positions(k, pts)
+            except FormatError as e:  # named, skipped, as a frame lacking a dataset
+                bad.append(f"{frames_path}: {e}")
+                del chosen[k], names[k]
+                continue
+            pts = pts[g["phase"][()] != Phase.WAITING]
             if len(pts):
                 fits.append(coherent_extent(pts, cell or float(np.ptp(pts, axis=0).max())))
                 bounds.append((pts.min(axis=0), pts.max(axis=0)))

@@ -170,12 +170,14 @@ def temperature_span(paths, cache):
 
 def frame_particles(frames_path, k):
     """(positions, {temperature, phase, object_id}) of frame ``k`` of a frame file,
-    without the particles still waiting in an emitter."""
-    from ..io.frames import open_frames
+    without the particles still waiting in an emitter (FormatError for a position that
+    is not finite: io.frames.check_positions)."""
+    from ..io.frames import check_positions, open_frames
 
     with open_frames(frames_path) as f:
         g = f["frames"][f"{k:06d}"]
         data = {n: g[n][()] for n in ("temperature", "phase", "object_id")}
         pts = g["position"][()].astype(float)
+    check_positions(k, pts)
     shown = data["phase"] != Phase.WAITING
     return pts[shown], {n: a[shown] for n, a in data.items()}

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..extent import extent_of
-from ..io.frames import (FormatError, check_frame, frame_names, open_frames, parse_frames,
-                         read_frame)
+from ..io.frames import (FormatError, check_frame, check_positions, frame_names, open_frames,
+                         parse_frames, read_frame)
 from ..io.meshes import DEFAULT_FORMAT, FORMATS, mesh_name, write_mesh, write_series
 from ..phases import Phase
 from ..threads import limit_numba_threads
@@ -219,9 +219,12 @@ def plan_reconstruct(frames_path, out_dir, fmt=DEFAULT_FORMAT, frames=None, forc
                 check_frame(f, k, needs=READS)
                 g = f["frames"][f"{k:06d}"]
                 t = float(g.attrs["time"])
+                position = g["position"][()]
+                # here, not only in reconstruct_frame: a mesh an earlier version made of
+                # the damaged frame would be taken as up to date
+                check_positions(k, position)
                 # the frame's content, so that a re-simulated file is not taken as up to date
-                digest = hashlib.blake2b(g["position"][()].tobytes(),
-                                         digest_size=16).hexdigest()
+                digest = hashlib.blake2b(position.tobytes(), digest_size=16).hexdigest()
             except (FormatError, OSError) as e:
                 bad.append(f"{frames_path}: {e}" if isinstance(e, FormatError)
                            else f"{frames_path}: frame {k}: unreadable")
