@@ -114,12 +114,18 @@ def sweep(scene, grids, **o):
     import tomllib
 
     from .batch import BatchError, grid_points, parse_grid, read_sweep_file
+    from .batch.points import SWEEP_KEYS
 
     try:
         with open(scene, "rb") as fh:
-            is_sweep_file = "grid" in tomllib.load(fh)
+            data = tomllib.load(fh)
+        # without --grid a file of sweep keys only (or none: an empty file) is a sweep
+        # file cut short or damaged, which read_sweep_file names with what it lacks
+        is_sweep_file = "grid" in data or (not grids and set(data) <= set(SWEEP_KEYS))
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
-        is_sweep_file = False  # load_scene says what is wrong with it
+        # unreadable: with --grid a scene, which load_scene names with the fault; without,
+        # only a sweep file would do
+        is_sweep_file = not grids
     try:
         grid, base = [], ()
         if is_sweep_file:

@@ -87,9 +87,21 @@ def journal_missing(log, output, task, started):
 
 
 def read_journal(log):
-    """The journal's records, in order ([] when there is none)."""
+    """The journal's records, in order ([] when there is none). A line that is not a
+    JSON record (cut short by a full disk, or damaged) is left out: the journal only
+    records outputs, and journal_missing then names that output again rather than fail
+    the task that asked."""
     try:
-        with open(log) as fh:
-            return [json.loads(line) for line in fh if line.strip()]
+        with open(log, encoding="utf-8", errors="replace") as fh:
+            lines = [line for line in fh if line.strip()]
     except OSError:
         return []
+    records = []
+    for line in lines:
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(rec, dict):
+            records.append(rec)
+    return records
