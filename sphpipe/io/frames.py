@@ -189,7 +189,7 @@ def open_frames(path, needs=NEEDS_FILE):
     except FileNotFoundError:
         raise FormatError(f"{path}: no such file") from None
     except OSError as e:
-        raise FormatError(_open_error(path, e)) from None
+        raise FormatError(f"{path}: {open_error_reason(e)}") from None
     if f.attrs.get("format") != FORMAT:
         f.close()
         raise FormatError(f"{path}: not a sphpipe frame file (root attribute format != '{FORMAT}')")
@@ -216,19 +216,20 @@ def os_error_text(e):
     return text.split(" (")[0][:120]
 
 
-def _open_error(path, e):
-    """One line for h5py's OSError on opening ``path`` (its messages run over lines)."""
+def open_error_reason(e):
+    """Why h5py could not open a file, in one line (its OSError's messages run over lines):
+    truncated (how many bytes), locked, permission denied, or not HDF5."""
     text = " ".join(str(e).split())
     m = re.search(r"truncated file: eof = (\d+).*stored_eof = (\d+)", text)
     if m:
-        return (f"{path}: truncated: {int(m.group(1)):,} of its {int(m.group(2)):,} bytes are "
+        return (f"truncated: {int(m.group(1)):,} of its {int(m.group(2)):,} bytes are "
                 "there (a copy cut short, or a full disk?)")
     if "errno = 11" in text or "Errno 11" in text or "unable to lock file" in text:
-        return (f"{path}: locked: another process is writing it (a running simulate?); "
+        return ("locked: another process is writing it (a running simulate?); "
                 "wait for it to finish")
     if "Permission denied" in text or "errno = 13" in text:
-        return f"{path}: permission denied"
-    return f"{path}: not an HDF5 file ({text.split(' (')[0][:120]})"
+        return "permission denied"
+    return f"not an HDF5 file ({text.split(' (')[0][:120]})"
 
 
 def check_frame(f, index, needs=None):
@@ -258,6 +259,18 @@ def check_frame(f, index, needs=None):
                               f"{(n, 3) if field in ('position', 'velocity') else (n,)}")
 
 
+def check_positions(index, position):
+    """FormatError naming frame ``index`` and how many of its particles have a position
+    that is not finite (NaN or inf): a damaged or hand-edited file, as the solver stops
+    at a blow-up before it writes one. The frame is refused whole rather than drawn
+    without those particles, which would show a surface or a count that is not the run's
+    (docs/frames.md)."""
+    bad = int(np.count_nonzero(~np.isfinite(np.asarray(position)).all(axis=-1)))
+    if bad:
+        raise FormatError(f"frame {index}: {bad} of {len(position)} particles have a "
+                          "position that is not finite (NaN or inf)")
+
+
 def frame_names(f):
     """Names of the frames in order (numeric, so frame 1000000 follows 999999)."""
     return sorted(f["frames"].keys(), key=int)
@@ -265,8 +278,8 @@ def frame_names(f):
 
 def read_frame(f, index, needs=None):
     """Dict of arrays plus 'time', 'step', 'dt' (those it has, with ``needs``) for frame
-    number ``index`` (FormatError naming the frame if it is damaged; ``needs`` as
-    check_frame's)."""
+    number ``index`` (FormatError naming the frame if it is damaged, check_positions'
+    included; ``needs`` as check_frame's)."""
     check_frame(f, index, needs)
     g = f["frames"][f"{index:06d}"]
     try:
@@ -276,6 +289,8 @@ def read_frame(f, index, needs=None):
     except (OSError, KeyError) as e:
         why = " ".join(str(e).split())[:120]
         raise FormatError(f"frame {index}: unreadable ({why})") from None
+    if "position" in out:
+        check_positions(index, out["position"])
     out.update({k: g.attrs[k] for k in ("time", "step", "dt") if k in g.attrs})
     return out
 
