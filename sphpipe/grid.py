@@ -146,6 +146,9 @@ def gather(src, order, dst):
 class SortedGrid:
     """A grid plus the buffers of one sort: reused every step, allocated once."""
 
+    # per-particle arrays (sim/registry.py's terms, written out: this layer is below sim)
+    PARTICLE_ARRAYS = {"cells": ("solver", "scratch"), "order": ("solver", "scratch")}
+
     def __init__(self, grid, n):
         self.grid = grid
         self.cell_start = np.zeros(grid.ncell + 1, dtype=np.int64)

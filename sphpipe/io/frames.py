@@ -39,9 +39,10 @@ from ..phases import Phase
 FORMAT = "sphpipe-frames"
 FORMAT_VERSION = 2  # 2: phase 4 (waiting in an emitter)
 # the per-particle datasets of a frame, in output (pid) order, and where each comes from
-# in the solver: (owner, attribute), the owner "state" (State.FIELDS, solver order) or an
-# effect by name (Solver.effects, an array it keeps in pid order); sim/run.frame_data
-# reads this table, docs/frames.md documents every entry (tests/test_frames.py)
+# in the solver: (owner, attribute), the owner "state" or an effect by name
+# (Solver.effects), the attribute an array registered in either index space
+# (sim/registry.py); sim/run.frame_data reads this table and reorders each by its
+# registered order, docs/frames.md documents every entry (tests/test_frames.py)
 FRAME_SOURCES = {"position": ("state", "x"), "velocity": ("state", "v"),
                  "density": ("state", "rho"), "pressure": ("state", "p"),
                  "temperature": ("state", "temperature"), "phase": ("state", "phase"),

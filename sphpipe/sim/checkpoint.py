@@ -10,7 +10,10 @@ root attributes
     format, format_version, sphpipe_version (of the writer), scene (the scene text),
     scene_path, scale, overrides, frame (the next frame to compute; frames before it are
     in the frame file), mid_frame (True when written by a signal between two frames),
-    time (s), step, dt (s).
+    time (s), step, dt (s), particle_arrays (JSON: the path of every per-particle dataset
+    under /solver with its index space, "solver" (the cell-sorted order of
+    /solver/state, whose ``pid`` maps it to particle ids) or "pid", and its kind, "state",
+    "table", "scratch" or "index": sim/registry.py).
 /state
     position, velocity (N, 3) and temperature (N) in float64, in output order: the state
     at a glance, not needed to resume.
@@ -31,6 +34,7 @@ The file is written under a temporary name, flushed to disk and renamed over the
 one, so a kill at any moment leaves the previous checkpoint or the new one, whole.
 """
 
+import json
 import os
 
 import h5py
@@ -41,6 +45,7 @@ from ..io.atomic import atomic_path, partial_path
 from ..io.frames import open_error_reason
 from ..scene.load import SceneError, load_scene_text
 from .frame_stats import FrameStats
+from . import registry
 from .model import build
 from .neighbours.pair_list import NeighbourList
 from .solids.stretch_system import Factor
@@ -80,6 +85,8 @@ def save(path, solver, stats, loaded, frame, mid_frame=False):
             g.create_dataset("temperature", data=st.in_output_order("temperature"))
             tree.write(f, "solver", solver)
             tree.write(f, "stats", stats)
+            # which of those datasets are per-particle, in which order (sim/registry.py)
+            a["particle_arrays"] = json.dumps(registry.listing(solver, st.n, "/solver"))
 
 
 def read_attrs(path):

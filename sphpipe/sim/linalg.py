@@ -31,6 +31,8 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import overload
 
+from .registry import ANY, SCRATCH
+
 CHUNKS = 256  # the dot products' fixed chunks
 
 
@@ -171,6 +173,9 @@ class CG:
     the module). The caller writes the first guess's residual into ``r`` and calls
     :meth:`solve`; ``iterations`` and ``residual`` (relative, the largest component's
     where per component) describe the last solve."""
+
+    # per-particle arrays (sim/registry.py): one solve's vectors, in its caller's order
+    PARTICLE_ARRAYS = {k: (ANY, SCRATCH) for k in ("r", "z", "p", "q")}
 
     def __init__(self, n, tolerance, max_iterations, per_component=False,
                  against_first=False):

@@ -17,6 +17,7 @@ from .fluid.boundary import wall_layers
 from .solids.elastic import lame
 from .fluid.emitter import EmitterModel, emitter_particles
 from .kernels import wendland
+from .registry import SCRATCH, SOLVER, STATE
 
 # the phase codes (sphpipe/phases.py), under the names tests and scripts import from here
 PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = (Phase.LIQUID, Phase.ELASTIC,
@@ -342,6 +343,9 @@ class State:
         "contact": (1, np.bool_, True, "derived"),
         "cells": (1, np.int64, 0, "derived"),
     }
+    # the same in the registry's terms (sim/registry.py): every array in the solver's order
+    PARTICLE_ARRAYS = {k: (SOLVER, STATE if f[3] == "carried" else SCRATCH)
+                       for k, f in FIELDS.items()}
     VEC = tuple(k for k, f in FIELDS.items() if f[0] == 3 and f[3] == "carried")
     SCALAR = tuple(k for k, f in FIELDS.items() if f[0] == 1 and f[3] == "carried")
     DERIVED = tuple(k for k, f in FIELDS.items() if f[3] == "derived")

@@ -5,6 +5,7 @@ import os
 import time as _time
 
 from ..io.frames import FRAME_SOURCES, FormatError, FrameWriter, os_error_text
+from . import registry
 from . import checkpoint
 from ..io.xdmf import write_xdmf
 from .frame_stats import FrameStats
@@ -32,12 +33,11 @@ class RunResult:
 def frame_data(solver):
     """The per-frame datasets of the contract (io/frames.FRAME_SOURCES), in output (pid)
     order, and the rigid bodies' group."""
-    data = {}
+    data, st = {}, solver.state
     for name, (owner, attr) in FRAME_SOURCES.items():
-        if owner == "state":
-            data[name] = solver.state.in_output_order(attr)
-        else:
-            data[name] = getattr(getattr(solver.effects, owner), attr).copy()
+        obj = st if owner == "state" else getattr(solver.effects, owner)
+        # reordered by the index space the array is registered in (sim/registry.py)
+        data[name] = registry.in_output_order(st, obj, attr, getattr(obj, attr))
     data["bodies"] = solver.rigid.frame_data(data["body_id"])
     return solver.emitters.patch_output(data)
 

@@ -29,6 +29,7 @@ from .release import Releases
 from .solids.rigid import RigidBodies
 from .fluid.surface_tension import SurfaceTension
 from .solvers import time_step
+from .registry import ANY, TABLE
 
 
 class BlowUp(RuntimeError):
@@ -40,6 +41,9 @@ class Solver:
 
     Allocates every buffer once; a step allocates nothing.
     """
+
+    # per-particle arrays (sim/registry.py): constants handed to kernels
+    PARTICLE_ARRAYS = {"_ones": (ANY, TABLE), "_none": (ANY, TABLE)}
 
     def __init__(self, model, state, boundary_x):
         self.model = model

@@ -24,6 +24,7 @@ import numpy as np
 
 from ...phases import Phase
 from ..effect import Effect
+from ..registry import PID, SCRATCH
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,6 +114,9 @@ class Emitters(Effect):
     ``waiting`` (the state's array) says which particles still wait; ``count`` is how
     many do, and after every sort they are the slots ``0 .. count - 1``.
     """
+
+    # per-particle arrays (sim/registry.py): the sort's pid -> solver index map
+    PARTICLE_ARRAYS = {"where": (PID, SCRATCH)}
 
     name = "emitters"
 

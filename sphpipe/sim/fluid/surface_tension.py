@@ -32,6 +32,7 @@ from ...phases import ELASTIC, LIQUID, RIGID
 from ..effect import Effect
 from ..kernels import adhesion, cohesion, wendland_dr
 from ..model import lattice_distances
+from ..registry import SCRATCH, SOLVER
 
 
 @njit(cache=True, parallel=True)
@@ -118,6 +119,9 @@ class SurfaceTension(Effect):
     """The effect over a run: the materials' gamma and beta, a normal buffer, and the
     step bound of the forces' stiffness. ``enabled`` is False when no material sets either
     key: then nothing is allocated and the solvers skip the pass."""
+
+    # per-particle arrays (sim/registry.py): the step's surface normals
+    PARTICLE_ARRAYS = {"nrm": (SOLVER, SCRATCH)}
 
     name = "surface_tension"
 

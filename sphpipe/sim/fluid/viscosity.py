@@ -25,6 +25,7 @@ from numba import njit, prange
 
 from ..kernels import viscosity_lap
 from ..linalg import CG
+from ..registry import SCRATCH, SOLVER
 
 
 @njit(cache=True, inline="always")
@@ -170,6 +171,9 @@ def reaction(x, off, end, nbr, vol, mu, solve, h, mass, sol, v, acc):
 
 class ImplicitViscosity:
     """Backward-Euler viscosity of the liquid over a neighbour list (see the module)."""
+
+    # per-particle arrays (sim/registry.py): one solve's, by solver index
+    PARTICLE_ARRAYS = {k: (SOLVER, SCRATCH) for k in ("sol", "b", "diag", "inv_diag", "wall")}
 
     # relative residual |b - A v'| / |b| per component at which the iterations stop
     TOLERANCE = 1e-5

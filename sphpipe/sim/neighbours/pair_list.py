@@ -24,6 +24,7 @@ from numba import njit, prange
 
 from ..kernels import wendland, wendland_gf
 from ...grid import ROWS, cell_coords, neighbour_row
+from ..registry import SCRATCH, SOLVER
 
 
 @njit(cache=True, inline="always")
@@ -115,6 +116,10 @@ class NeighbourList:
     bnbr : uint32 wall neighbours (indices into Walls.x); bgrad : (3, Kb).
     count, bcount : (N,) int64 neighbours and wall neighbours of each particle.
     """
+
+    # per-particle arrays (sim/registry.py): the step's list, by solver index
+    PARTICLE_ARRAYS = {k: (SOLVER, SCRATCH) for k in ("count", "bcount", "off", "end",
+                                                       "boff", "bend")}
 
     def __init__(self, n, stride=48, bstride=48):
         self.n = n

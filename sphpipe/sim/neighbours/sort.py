@@ -7,6 +7,7 @@ import numpy as np
 from numba import njit, prange
 
 from ...grid import SortedGrid, gather, gather_vec
+from ..registry import PID, SCRATCH
 
 
 @njit(cache=True, parallel=True)
@@ -23,6 +24,9 @@ class ParticleSort:
     pass that always follows. ``count``: sorts so far. ``where`` (N,) int64: the solver
     index of each particle id after the last sort (updated in place: a reference to it stays
     current)."""
+
+    # per-particle arrays (sim/registry.py): pid -> solver index after the last sort
+    PARTICLE_ARRAYS = {"where": (PID, SCRATCH)}
 
     def __init__(self, grid, state):
         self.state = state

@@ -18,6 +18,7 @@ import numpy as np
 from ...phases import Phase
 from . import elastic
 from ..effect import Effect
+from ..registry import PID, SCRATCH, TABLE
 
 
 class SolidBodies(Effect):
@@ -34,6 +35,13 @@ class SolidBodies(Effect):
     As an effect (sim/effect.py): after any bond edit or release, the masks and the
     bodies follow (:meth:`on_bonds_changed`, :meth:`on_membership_changed`).
     """
+
+    # per-particle arrays (sim/registry.py), by pid; ``where`` is the sort's map
+    PARTICLE_ARRAYS = {
+        **{k: (PID, TABLE) for k in ("material", "is_elastic", "is_rigid", "is_solid",
+                                     "_object_of_pid")},
+        "where": (PID, SCRATCH),
+    }
 
     name = "bodies"
 

@@ -14,6 +14,8 @@ shape) are kept.
 import numpy as np
 from numba import njit
 
+from ..registry import PID, TABLE
+
 # particles closer than this fraction of h are not bonded: a bond's reference vector
 # x_ij divides the kernel gradient (elastic.py), and at |x_ij| = 0 it is 0/0
 COINCIDENT = 1e-6
@@ -78,6 +80,9 @@ class Bonds:
     vd, vd_rev : (3, B) float64, v_i d_ij and v_j d_ji (m^2): the force's two factors of
         bond b laid out along b, so that the force loop reads them in sequence.
     """
+
+    # per-particle arrays (sim/registry.py); the rest are per bond slot
+    PARTICLE_ARRAYS = {"vol": (PID, TABLE)}
 
     def __init__(self, offsets, nbr, x0, active=None):
         self.offsets = offsets

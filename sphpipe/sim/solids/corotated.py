@@ -53,6 +53,7 @@ from .bonds import components
 from .rigid_rows import (rigid_frames, rigid_load, rigid_predict, rigid_project,
                          rigid_rows_apply)
 from .stretch_system import Factor, assemble
+from ..registry import INDEX, PID, SCRATCH, SOLVER, STATE, TABLE
 
 
 # ------------------------------------------------------------------------- kernels
@@ -171,6 +172,15 @@ class CorotatedElasticity(ImplicitElasticity):
     body; ``factorisations`` and ``factor_seconds``: made so far and the time they took
     (s); ``refactor``: the bodies whose stamp moved on are refactored at the next step.
     """
+
+    # per-particle arrays (sim/registry.py), by pid: quat warm-starts the rotations
+    PARTICLE_ARRAYS = {
+        "quat": (PID, STATE), "rows": (PID, INDEX), "rigid_rows": (PID, INDEX),
+        **{k: (PID, TABLE) for k in ("no_coef", "covered", "anchored")},
+        **{k: (PID, SCRATCH) for k in ("xt", "vstar", "R", "B", "P", "dF_contact",
+                                       "body_sums", "modulus", "rigid_lab", "momenta")},
+        "_x": (SOLVER, SCRATCH),  # the step's state.x, by solver index
+    }
 
     # bodies whose largest diagonal of dt^2 K + dt D is below this many times the mass
     # go without a factor (Jacobi): soft ones, whose system is near M

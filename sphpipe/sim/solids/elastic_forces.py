@@ -15,6 +15,7 @@ from numba import njit, prange
 from . import elastic
 from ..effect import Effect
 from .implicit_elastic import ElasticEnergy
+from ..registry import INDEX, PID, SCRATCH, STATE, TABLE
 
 
 @njit(cache=True, parallel=True)
@@ -71,6 +72,18 @@ class ElasticForces(Effect):
         sim/solids/implicit_elastic.py): the force stage leaves them out once a step is under way.
     broken_total : bonds broken by fracture so far.
     """
+
+    # per-particle arrays (sim/registry.py): moduli and limits by pid, the plastic strain
+    # and the damping's last strain carried, stress and energy of the step
+    PARTICLE_ARRAYS = {
+        **{k: (PID, TABLE) for k in ("mass", "correct_table", "rest_volume", "lam_max",
+                                     "shear_max", "lam", "shear", "yield_strain",
+                                     "plastic_limit", "creep", "damping", "fracture_limit",
+                                     "kmat", "correct")},
+        "eps_p": (PID, STATE), "eps_prev": (PID, STATE),
+        "piola": (PID, SCRATCH), "strain": (PID, SCRATCH), "energy": (PID, SCRATCH),
+        "pids": (PID, INDEX), "force_pids": (PID, INDEX),
+    }
 
     name = "elastic"
 

@@ -24,6 +24,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ..registry import SCRATCH, SOLVER
+
 WALL = math.sqrt(2.0)
 
 
@@ -143,6 +145,10 @@ def _diagonal(coff, cnbr, cgrad, gw, kappa, pid, a, inv_diag):
 class ImplicitContact:
     """The contact stiffness of one step, by solver index; its product with a velocity
     field by pid (the elastic solve's order)."""
+
+    # per-particle arrays (sim/registry.py): built every step from the pair list
+    PARTICLE_ARRAYS = {k: (SOLVER, SCRATCH) for k in ("count", "gw", "kappa", "s", "free",
+                                                       "pid")}
 
     def __init__(self, n):
         self.count = np.zeros(n, dtype=np.int64)

@@ -50,6 +50,7 @@ from numba import njit, prange
 from . import elastic
 from ..linalg import CG
 from .zero_energy import bond_weights, residual_flow
+from ..registry import INDEX, PID, SCRATCH, STATE, TABLE
 
 
 # ------------------------------------------------------------------------- kernels
@@ -321,6 +322,12 @@ class ElasticEnergy:
     Kelvin-Voigt damping is explicit too (``damped``), here it is in the implicit system.
     """
 
+    # per-particle arrays (sim/registry.py), by pid
+    PARTICLE_ARRAYS = {
+        **{k: (PID, TABLE) for k in ("gamma", "fitted", "ak", "no_damping", "stress_damping")},
+        **{k: (PID, SCRATCH) for k in ("f", "F", "coef", "rot")},
+    }
+
     def __init__(self, forces, zero_energy, damped=False):
         self.el = forces
         n = len(forces.mass)
@@ -388,6 +395,13 @@ class ImplicitElasticity(ElasticEnergy):
     other non-pressure forces, which enter the solve as a known load). ``iterations`` and
     ``residual`` (relative) describe the last solve.
     """
+
+    # per-particle arrays (sim/registry.py), by pid: dv is the next solve's first guess
+    PARTICLE_ARRAYS = {
+        "dv": (PID, STATE), "gd": (PID, TABLE), "gw": (PID, TABLE), "ident": (PID, INDEX),
+        **{k: (PID, SCRATCH) for k in ("vel", "rhs", "kv", "kw", "dF", "dP", "inv_diag",
+                                       "free")},
+    }
 
     def __init__(self, forces, zero_energy, tolerance=1e-3, max_iterations=200):
         super().__init__(forces, zero_energy)

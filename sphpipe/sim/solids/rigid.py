@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from ..effect import Effect
+from ..registry import PID, TABLE
 
 
 # ---------------------------------------------------------------------------- numerics
@@ -214,6 +215,10 @@ class RigidBodies(Effect):
     r_body : (3, N) by pid, each particle's position in its body's frame (m).
     body_of_pid : (N,) int32 by pid, the body index (-1 for other particles).
     """
+
+    # per-particle arrays (sim/registry.py), by pid, set when the membership changes; the
+    # rest are per body
+    PARTICLE_ARRAYS = {"r_body": (PID, TABLE), "body_of_pid": (PID, TABLE)}
 
     name = "rigid"  # integrated by the strategies themselves (drift, kick, impulse, move)
 

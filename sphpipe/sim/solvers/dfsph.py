@@ -31,10 +31,19 @@ from ..solids.implicit_elastic import ImplicitElasticity
 from ..neighbours.pair_list import NeighbourList
 from ...phases import Phase
 from ..fluid.viscosity import ImplicitViscosity
+from ..registry import ANY, SCRATCH, SOLVER, TABLE
 
 
 class DFSPH:
     """The divergence-free time step over a :class:`~sphpipe.sim.effect.StepContext`."""
+
+    # per-particle arrays (sim/registry.py): the step's, by solver index (the warm starts
+    # kappa and kappa_v are the state's, which the sort carries)
+    PARTICLE_ARRAYS = {
+        **{k: (SOLVER, SCRATCH) for k in ("in_solve", "bsum", "wsum", "inv_alpha", "touch",
+                                           "err", "increment", "react")},
+        "_no_one": (ANY, TABLE),
+    }
 
     name = "dfsph"
     MIN_DENSITY_ITERATIONS = 2     # SPlisHSPlasH's minimum for the constant-density solve

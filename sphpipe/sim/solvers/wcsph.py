@@ -16,11 +16,14 @@ import numpy as np
 from .. import integrate
 from ..fluid import equation_of_state as fluid
 from ..neighbours.pair_list import NeighbourList
+from ..registry import SCRATCH, SOLVER
 
 
 class WCSPH:
     """The weakly compressible time step over a :class:`~sphpipe.sim.effect.StepContext`."""
 
+    # per-particle arrays (sim/registry.py): a pair list's number density, by solver index
+    PARTICLE_ARRAYS = {"_spare": (SOLVER, SCRATCH)}
     name = "wcsph"
 
     def __init__(self, ctx):

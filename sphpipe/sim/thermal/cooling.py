@@ -24,6 +24,7 @@ from numba import njit, prange
 from ..effect import Effect, scheduled
 from ..kernels import wendland_gf
 from ..model import lattice_volume
+from ..registry import SCRATCH, SOLVER
 
 # the normal's length (share of a flat surface's) below which a particle is inside (the
 # normals of a disordered liquid's inside scatter up to about this) and above which it
@@ -84,6 +85,9 @@ def ambient_cooling(weight, temperature, rate_coefficient, ambient, rate):
 class AmbientCooling(Effect):
     """The air's cooling of the free surface (scene keys ``heat.surface_cooling``,
     ``heat.ambient_temperature``, ``heat.cooling_schedule``)."""
+
+    # per-particle arrays (sim/registry.py): the step's surface weights
+    PARTICLE_ARRAYS = {"weight": (SOLVER, SCRATCH)}
 
     name = "cooling"
 

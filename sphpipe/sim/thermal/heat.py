@@ -42,6 +42,7 @@ from numba import njit, prange
 from ..effect import Effect, scheduled
 from ..kernels import wendland_gf_c
 from ..model import lattice_volume
+from ..registry import PID, SCRATCH, SOLVER
 
 
 def laplacian_factor(s, h):
@@ -158,6 +159,9 @@ class Heat(Effect):
     interval : float, dt_heat (s).
     ran : bool, whether the last :meth:`step` changed temperatures.
     """
+
+    # per-particle arrays (sim/registry.py): the sort's map, a heat pass's rates
+    PARTICLE_ARRAYS = {"where": (PID, SCRATCH), "rate": (SOLVER, SCRATCH)}
 
     name = "heat"
 

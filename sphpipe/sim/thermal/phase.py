@@ -37,6 +37,7 @@ from numba import njit, prange
 from ...phases import BOUNDARY, ELASTIC, LIQUID, RIGID, SOLID
 from ..solids.bonds import COINCIDENT, add_bonds, partners, remove_bonds_of
 from ..effect import Effect
+from ..registry import SCRATCH, SOLVER
 
 
 @njit(cache=True, parallel=True)
@@ -99,6 +100,9 @@ def solid_pairs(x, phase, pid, off, end, nbr, h, new, pi, pj, dx):
 class PhaseChange(Effect):
     """Phase change of one run: the per-step classification and the bond edits; as an
     effect (sim/effect.py), the update stage after each heat pass."""
+
+    # per-particle arrays (sim/registry.py): the phases before a pass, by solver index
+    PARTICLE_ARRAYS = {"old": (SOLVER, SCRATCH)}
 
     name = "phase_change"
 
