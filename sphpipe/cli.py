@@ -43,6 +43,11 @@ def simulate(scene, output, scale, overrides, resume, progress):
       sphpipe simulate scenes/dam_break.toml -o out/dam_break.h5 --scale 0.5"""
     import os
 
+    from .threads import ThreadGovernor
+
+    # first, so that its first look at the machine covers the start-up (threads.py); it
+    # polls during the run only, when the bar below exists
+    governor = ThreadGovernor(note=lambda line: bar.note(line))
     from .io.frames import FormatError
     from .scene import SceneError, load_scene
     from .sim.checkpoint import CheckpointError
@@ -67,11 +72,13 @@ def simulate(scene, output, scale, overrides, resume, progress):
     bar = Progress(name, progress)
 
     def report(done, total, t, rate, info=""):
+        if governor.threads < governor.limit:
+            info = f"{info} {governor.threads} of {governor.limit} threads".strip()
         bar(done, total, f"t={t:.3f}s {rate:,.0f} steps/s {info}".rstrip())
 
     try:
-        with StopOnSignals() as stop:
-            result = run_sim(loaded, output, progress=report, stop=stop,
+        with StopOnSignals() as stop, governor:
+            result = run_sim(loaded, output, progress=report, stop=governor.wrap_stop(stop),
                              resume=resume is not None)
     except (SceneError, FormatError, CheckpointError) as e:
         bar.close()
@@ -220,6 +227,10 @@ def run_command(scene, output, scale, overrides, workers, frame_spec, force, pro
     Example:
       sphpipe run scenes/dam_break.toml -o out/dam_break --format vtu
       sphpipe run scenes/dam_break.toml -o out/db --frames 10:30 --camera front --fps 10"""
+    from .threads import ThreadGovernor
+
+    # first, so that its first look at the machine covers the start-up (threads.py)
+    governor = ThreadGovernor(note=lambda line: _note_run(bars, line))
     from .io.frames import FormatError
     from .pipeline import SimulationFailed, SimulationStopped, run_pipeline
     from .render.offscreen import RenderUnavailable
@@ -233,6 +244,8 @@ def run_command(scene, output, scale, overrides, workers, frame_spec, force, pro
     bars = {}
 
     def report(stage, done, total):
+        if stage != "simulate":
+            governor.restore()  # the surfaces and images on the process's own threads
         if stage not in bars:
             for b in bars.values():
                 b.close()
@@ -244,9 +257,10 @@ def run_command(scene, output, scale, overrides, workers, frame_spec, force, pro
             b.close()
 
     try:
-        with StopOnSignals() as stop:
+        with StopOnSignals() as stop, governor:
             report_lines, movie = run_pipeline(scene, output, scale=scale, overrides=overrides,
-                                               force=force, progress=report, stop=stop,
+                                               force=force, progress=report,
+                                               stop=governor.wrap_stop(stop),
                                                surface=surface, looks=looks,
                                                frames=frame_spec)
     except (SceneError, FormatError, RenderError, RenderUnavailable, CheckpointError) as e:
@@ -268,6 +282,15 @@ def run_command(scene, output, scale, overrides, workers, frame_spec, force, pro
         click.echo("nothing to do: every stage is up to date")
     click.echo(f"movie: {movie}")
     damaged(report_lines.bad)
+
+
+def _note_run(bars, line):
+    """A line of the thread governor during `run`: above the simulate stage's bar."""
+    bar = bars.get("simulate")
+    if bar is not None:
+        bar.note(line)
+    else:
+        click.echo(f"simulate: {line}", err=True)
 
 
 _register_batch(main)  # sweep and batch (cli_batch.py)

@@ -55,6 +55,13 @@ class Progress:
             click.echo(f"{self.desc}: {self.unit} {done}/{total} {info} "
                        f"({_clock(el)} elapsed{left})".replace("  ", " "), err=True)
 
+    def note(self, line):
+        """A line of its own among the progress (above the bar; none with --no-progress)."""
+        if self.mode == "bar" and self.bar is not None:
+            self.bar.write(f"{self.desc}: {line}", file=sys.stderr)
+        elif self.mode is not None:
+            click.echo(f"{self.desc}: {line}", err=True)
+
     def close(self):
         if self.bar is not None:
             self.bar.close()

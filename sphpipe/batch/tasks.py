@@ -11,7 +11,7 @@ import json
 import os
 import time
 
-from ..threads import limit_numba_threads
+from ..threads import ThreadGovernor, limit_numba_threads
 from .index import journal, journal_missing, outcome
 
 
@@ -29,12 +29,16 @@ def simulate_task(point, folder, scale, threads=None, force=False, log=None, top
 
     started = time.time()
     limit_numba_threads(threads)
+    # fewer threads while other processes (other points' tasks among them) take CPUs
+    governor = ThreadGovernor()
     h5 = os.path.join(folder, f"{point.stem}.h5")
     try:
         loaded = load_scene(point.scene, scale=scale, overrides=point.overrides)
         os.makedirs(folder, exist_ok=True)
-        message, wrote, resumed_from = simulate_stage(loaded, h5, force=force,
-                                                      progress=_news(topic, point.name))
+        with governor:
+            message, wrote, resumed_from = simulate_stage(loaded, h5, force=force,
+                                                          progress=_news(topic, point.name),
+                                                          stop=governor.wrap_stop())
     except (SceneError, FormatError, CheckpointError, SimulationFailed) as e:
         return {"error": str(e), "seconds": time.time() - started}
     (journal if wrote else journal_missing)(log, h5, "simulate", started)
