@@ -58,9 +58,9 @@ class Progress:
     def note(self, line):
         """A line of its own among the progress (above the bar; none with --no-progress)."""
         if self.mode == "bar" and self.bar is not None:
-            self.bar.write(f"{self.desc}: {line}", file=sys.stderr)
+            self.bar.write(f"{self.desc.rstrip()}: {line}", file=sys.stderr)
         elif self.mode is not None:
-            click.echo(f"{self.desc}: {line}", err=True)
+            click.echo(f"{self.desc.rstrip()}: {line}", err=True)
 
     def close(self):
         if self.bar is not None:
