@@ -88,6 +88,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_scaling.py
 	$(BIN)/python benchmarks/bench_walls.py
 	$(BIN)/python benchmarks/bench_batch.py
+	$(BIN)/python benchmarks/bench_shared_machine.py
 
 docs: $(STAMP)
 	$(BIN)/python -m sphpipe.scene.docs > docs/scene.md

@@ -7,9 +7,10 @@ regions a fraction of a millisecond apart, so the pool threads never sleep: ever
 thread is always runnable. When another CPU-bound process takes a core, the step's
 threads outnumber the free cores, and every region waits at its end for a thread the
 kernel has descheduled for a time slice. Measured on the project's 2-core machine
-(dam break at scale 0.5, 4,563 particles; docs/performance.md gives the commands):
-2 threads alone 207-229 steps/s; 2 threads beside one other busy process 2.7 steps/s
-(80x slower, not 2x); 1 thread beside it 58-83. Letting the threads sleep instead
+(dam break at scale 0.5, 4,563 particles; docs/performance.md#beside-another-process
+gives the commands): 2 threads alone 180-230 steps/s; beside an identical simulation,
+or another job that took one CPU, 2.7 steps/s (70x slower, not 2x); one thread beside
+such a process 77-128. Letting the threads sleep instead
 (OMP_WAIT_POLICY=PASSIVE or GOMP_SPINCOUNT=0) rescues the shared case but makes a run
 alone 15-20% slower (176-182 steps/s: every region then waits for its threads to wake),
 and Numba's workqueue layer is slower still alone (117). So the threads keep spinning
