@@ -88,6 +88,7 @@ def test_a_cantilever_bends_as_euler_bernoulli_says_on_the_default_path(tmp_path
     assert abs(ratio - 1.0) < 0.15
 
 
+@pytest.mark.slow  # 25 s; the test above already fails without the control (1.677)
 def test_without_the_zero_energy_control_the_default_path_bends_too_far(tmp_path):
     """The same bar with `zero_energy_control = 0`: the SPH strain does not see the
     bending's non-affine part and the bar sags more than 25% past Euler-Bernoulli
