@@ -17,7 +17,7 @@ from .fluid.boundary import wall_layers
 from .solids.elastic import lame
 from .fluid.emitter import EmitterModel, emitter_particles
 from .kernels import wendland
-from .registry import SCRATCH, SOLVER, STATE
+from .registry import SCRATCH, SOLVER, STATE, by_pid
 
 # the phase codes (sphpipe/phases.py), under the names tests and scripts import from here
 PHASE_LIQUID, PHASE_ELASTIC, PHASE_RIGID, PHASE_BOUNDARY = (Phase.LIQUID, Phase.ELASTIC,
@@ -367,14 +367,7 @@ class State:
     def in_output_order(self, name):
         """A copy of attribute ``name`` ordered by ``pid`` (the order written to disk);
         vectors come back as (N, 3)."""
-        arr = getattr(self, name)
-        if arr.ndim == 2:
-            out = np.empty((arr.shape[1], 3), dtype=arr.dtype)
-            out[self.pid] = arr.T
-        else:
-            out = np.empty_like(arr)
-            out[self.pid] = arr
-        return out
+        return by_pid(self.pid, getattr(self, name))
 
 
 def object_motion(x, velocity, angular_velocity):

@@ -141,10 +141,12 @@ def in_output_order(state, owner, name, array):
     order, _ = spec_of(type(owner))[name]
     if order == PID:
         return np.array(array, copy=True)
-    return state.in_output_order(name) if owner is state else _reorder(state.pid, array)
+    return by_pid(state.pid, array)
 
 
-def _reorder(pid, arr):
+def by_pid(pid, arr):
+    """A copy of a solver-order array ``arr`` in pid order (``pid`` the state's, by solver
+    index); vectors (3, N) come back as (N, 3)."""
     if arr.ndim == 2:
         out = np.empty((arr.shape[1], arr.shape[0]), dtype=arr.dtype)
         out[pid] = arr.T

@@ -79,7 +79,7 @@ class ElasticForces(Effect):
         **{k: (PID, TABLE) for k in ("mass", "correct_table", "rest_volume", "lam_max",
                                      "shear_max", "lam", "shear", "yield_strain",
                                      "plastic_limit", "creep", "damping", "fracture_limit",
-                                     "kmat", "correct")},
+                                     "gamma", "kmat", "correct")},
         "eps_p": (PID, STATE), "eps_prev": (PID, STATE),
         "piola": (PID, SCRATCH), "strain": (PID, SCRATCH), "energy": (PID, SCRATCH),
         "pids": (PID, INDEX), "force_pids": (PID, INDEX),
@@ -114,6 +114,8 @@ class ElasticForces(Effect):
         self.creep = table("creep", 0.0)
         self.damping = table("damping", 0.0)
         self.fracture_limit = table("fracture_limit", np.inf)
+        # the zero-energy-mode stiffness gamma (every elastic path's: ElasticEnergy)
+        self.gamma = table("zero_energy_control", 0.0)
         self.eps_p = np.zeros((6, n))
         self.eps_prev = np.zeros((6, n))
         self.piola = np.zeros((n, 9))
@@ -131,10 +133,8 @@ class ElasticForces(Effect):
         # zero-energy term together (implicit_elastic.ElasticEnergy); without the term a bar
         # a few particles thick bends 1.7 times too far (tests/test_elastic_bending.py)
         self.zero_energy = None
-        gamma = (np.zeros(n) if mats.zero_energy_control is None
-                 else np.ascontiguousarray(mats.zero_energy_control[mat], dtype=np.float64))
-        if model.elasticity == "explicit" and np.any(gamma[mats.can_be_elastic[mat]] > 0.0):
-            self.zero_energy = ElasticEnergy(self, gamma, damped=True)
+        if model.elasticity == "explicit" and np.any(self.gamma[mats.can_be_elastic[mat]] > 0.0):
+            self.zero_energy = ElasticEnergy(self, self.gamma, damped=True)
 
     @property
     def n(self):

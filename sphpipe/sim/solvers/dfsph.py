@@ -80,12 +80,9 @@ class DFSPH:
         # implicit elasticity: the backward-Euler solve of the elastic forces, this step's
         self.elastic_solve = None
         if m.elasticity in ("implicit", "corotated"):
-            mats = m.materials
-            gamma = (np.zeros(n) if mats.zero_energy_control is None
-                     else mats.zero_energy_control[self.elastic.solids.material])
             strategy = (CorotatedElasticity if m.elasticity == "corotated"
                         else ImplicitElasticity)
-            self.elastic_solve = strategy(self.elastic, gamma, m.elastic_tolerance,
+            self.elastic_solve = strategy(self.elastic, self.elastic.gamma, m.elastic_tolerance,
                                           m.elastic_iterations)
             self.elastic.solved = True
         self.list = NeighbourList(n)
